@@ -1,0 +1,128 @@
+"""The ``pvcell`` command line.
+
+``pvcell scenes`` lists the registered scenes and their parameters,
+``pvcell run`` runs one scene with one method and writes the result contract
+(README, "Result contract"), ``pvcell report`` writes the verification report.
+
+Exit codes: 0 success, 1 numerical failure during a run, 2 bad input (always
+detected before any work starts).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+from comparisons.params import InputError, fields, nearest, parse_assignments, read_config, resolve
+from comparisons.registry import SCENES, NumericalFailure
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit code 2
+        sys.stderr.write(f"pvcell: error: {message}\n")
+        sys.exit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="pvcell", description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    commands.add_parser("scenes", help="list scenes, their methods and parameters")
+
+    run = commands.add_parser("run", help="run one scene with one method")
+    run.add_argument("scene")
+    run.add_argument("--method", help="method (default: the scene's first)")
+    run.add_argument("--set", dest="assignments", action="append", default=[], metavar="KEY=VALUE",
+                     help="override one parameter (repeatable)")
+    run.add_argument("--config", help="TOML file of parameter values, applied before --set")
+    run.add_argument("--out", help="output folder (default runs/SCENE-METHOD)")
+    run.add_argument("--no-vtk", action="store_true", help="do not write the VTK series")
+    run.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+
+    report = commands.add_parser("report", help="write the verification report")
+    report.add_argument("--out", default="report", help="report folder (default: report)")
+    report.add_argument("--quick", action="store_true", help="coarse settings, for the test suite")
+    return parser
+
+
+def _list_scenes() -> None:
+    for scene in SCENES.values():
+        print(f"{scene.name}: {scene.summary}")
+        print(f"  methods: {', '.join(scene.methods)}")
+        for name, spec in fields(scene.params).items():
+            meta = spec.metadata
+            unit = f" [{meta['unit']}]" if meta["unit"] else ""
+            only = f" ({', '.join(meta['methods'])} only)" if meta["methods"] else ""
+            choices = f" one of {', '.join(meta['choices'])};" if meta["choices"] else ""
+            print(f"  {name} = {spec.default!r}{unit}:{choices} {meta['doc']}{only}")
+        print()
+
+
+def _run(args: argparse.Namespace) -> int:
+    from comparisons.output import result_document, write_run
+
+    if args.scene not in SCENES:
+        raise InputError(f"unknown scene '{args.scene}'{nearest(args.scene, SCENES)}; see 'pvcell scenes'")
+    scene = SCENES[args.scene]
+    method = args.method or next(iter(scene.methods))
+    if method not in scene.methods:
+        raise InputError(
+            f"unknown method '{method}' for scene '{scene.name}'{nearest(method, scene.methods)}; "
+            f"available: {', '.join(scene.methods)}"
+        )
+    config = read_config(args.config) if args.config else {}
+    params = resolve(scene.params, method, config, parse_assignments(args.assignments), scene=scene.name)
+    out = Path(args.out or f"runs/{scene.name}-{method}")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out '{out}' exists and is not a folder")
+
+    from tqdm import tqdm
+
+    t_end = getattr(params, "t_end", None)
+    with tqdm(total=t_end, desc=f"{scene.name}/{method}", unit="t", delay=2.0, disable=args.quiet,
+              bar_format="{l_bar}{bar}| t={n:.4g}/{total:.4g} [{elapsed}<{remaining}]") as bar:
+
+        def progress(t: float) -> None:
+            bar.update(t - bar.n)
+
+        start = time.perf_counter()
+        result = scene.methods[method](params, frames=not args.no_vtk, progress=progress)
+        wall = time.perf_counter() - start
+    document = result_document(scene.name, method, params, result, wall)
+    write_run(out, document, result, write_vtk=not args.no_vtk)
+    if not args.quiet:
+        errors = ", ".join(f"{k} = {v:.3e}" for k, v in result.errors.items()) or "none measured"
+        print(f"{scene.name}/{method}: {result.n_steps} steps in {wall:.3g} s; errors: {errors}; wrote {out}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``pvcell`` console script."""
+    import comparisons.scenes  # noqa: F401  (registers the scenes)
+
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "scenes":
+            _list_scenes()
+            return 0
+        if args.command == "run":
+            return _run(args)
+        if args.command == "report":
+            from comparisons.report import write_report
+
+            write_report(Path(args.out), quick=args.quick)
+            return 0
+    except InputError as error:
+        sys.stderr.write(f"pvcell: error: {error}\n")
+        return 2
+    except NumericalFailure as error:
+        sys.stderr.write(f"pvcell: numerical failure: {error}\n")
+        return 1
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""Writing a run to disk: ``result.json`` and the VTK series, all or nothing.
+
+Everything is written into a temporary sibling folder that is renamed onto
+the requested one only when complete, so a run that fails part way leaves
+no half-written result (and an older complete result stays in place).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+import tempfile
+from contextlib import contextmanager
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from comparisons import vtk
+from comparisons.params import as_dict
+from comparisons.registry import RunResult
+
+_ROOT = Path(__file__).resolve().parent.parent
+
+
+def version() -> str:
+    """Package version, plus the git commit (and ``-dirty``) when run from a checkout."""
+    try:
+        base = metadata.version("pvcell")
+    except metadata.PackageNotFoundError:
+        base = "0+unknown"
+    try:
+        described = subprocess.run(
+            ["git", "-C", str(_ROOT), "describe", "--always", "--dirty", "--abbrev=12"],
+            capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return base
+    return f"{base}+g{described}" if described else base
+
+
+def to_json(value: Any) -> Any:
+    """Arrays to lists; non-finite floats to JSON-safe values (``inf`` as a string, NaN as null)."""
+    if isinstance(value, dict):
+        return {str(k): to_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_json(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        value = float(value)
+        if math.isnan(value):
+            return None
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return value
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def result_document(scene: str, method: str, params: Any, result: RunResult, wall_time_s: float) -> dict:
+    """The ``result.json`` contract (see the README)."""
+    document = {
+        "scene": scene,
+        "method": method,
+        "params": as_dict(params),
+        "version": version(),
+        "wall_time_s": wall_time_s,
+        "n_steps": result.n_steps,
+        **result.size,
+        "series": result.series,
+        "errors": result.errors,
+        **result.extra,
+    }
+    return to_json(document)
+
+
+@contextmanager
+def atomic_folder(out: Path) -> Iterator[Path]:
+    """Yield a temporary sibling of ``out`` to write into; rename it onto ``out`` on success.
+
+    On any exception the temporary folder is removed and an existing ``out``
+    is left as it was.
+    """
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    try:
+        yield staging
+        if out.exists():
+            retired = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+            out.rename(retired / out.name)
+            staging.rename(out)
+            shutil.rmtree(retired, ignore_errors=True)
+        else:
+            staging.rename(out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+
+
+def write_run(out: Path, document: dict, result: RunResult, *, write_vtk: bool) -> None:
+    """Write ``document`` as ``out/result.json`` and the frames as ``out/vtk/<scene>.pvd``."""
+    with atomic_folder(out) as staging:
+        if write_vtk and result.frames:
+            vtk.write_series(result.frames, staging / "vtk", document["scene"])
+        (staging / "result.json").write_text(json.dumps(document, indent=1, allow_nan=False) + "\n")

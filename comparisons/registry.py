@@ -1,0 +1,93 @@
+"""The scene registry: the CLI, the report and the tests loop over it.
+
+A scene module builds one :class:`Scene` and passes it to :func:`register`
+when it is imported; :mod:`comparisons.scenes` imports every scene module.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from lagrangian.diagnostics import NumericalFailure  # noqa: F401  (re-exported for the CLI)
+
+
+@dataclass
+class Frame:
+    """One output time of a VTK series: a triangle mesh with its fields.
+
+    Point data arrays have one row per point, cell data one row per triangle;
+    2-vectors and 2x2 tensors are padded to 3 and 3x3 by the writer.
+    """
+
+    t: float
+    points: np.ndarray
+    triangles: np.ndarray
+    point_data: dict[str, np.ndarray] = field(default_factory=dict)
+    cell_data: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass
+class RunResult:
+    """What one method returns for one scene: arrays only, no I/O.
+
+    Attributes
+    ----------
+    series : dict of str to array
+        Equal-length time series, the key ``t`` first.
+    errors : dict of str to float
+        Measured errors against the exact solution, named ``<quantity>_<norm>``.
+    n_steps : int
+        Time steps taken.
+    size : dict of str to int
+        ``{"n_nodes": ...}`` for particle methods, ``{"n_dofs": ...}`` for FEM.
+    frames : list of Frame
+        The VTK series (empty when VTK output was not asked for).
+    extra : dict
+        Scene-specific contract fields (``snapshots``, ``u_max``, ...).
+    """
+
+    series: dict[str, np.ndarray]
+    errors: dict[str, float]
+    n_steps: int
+    size: dict[str, int]
+    frames: list[Frame] = field(default_factory=list)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class Method(Protocol):
+    def __call__(self, params: Any, *, frames: bool, progress: Callable[[float], None]) -> RunResult: ...
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A registered scene.
+
+    Attributes
+    ----------
+    name : str
+        Name on the command line.
+    summary : str
+        One line for ``pvcell scenes``.
+    params : type
+        Frozen dataclass of the scene's parameters (see :mod:`comparisons.params`).
+    methods : dict of str to callable
+        ``method(params, frames=..., progress=...) -> RunResult``; ``progress``
+        is called with the simulated time reached, for a progress bar.
+    """
+
+    name: str
+    summary: str
+    params: type
+    methods: dict[str, Method]
+
+
+SCENES: dict[str, Scene] = {}
+
+
+def register(scene: Scene) -> Scene:
+    """Add ``scene`` to :data:`SCENES`."""
+    SCENES[scene.name] = scene
+    return scene

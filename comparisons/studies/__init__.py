@@ -1,0 +1,3 @@
+"""Report sections; importing this package registers every one of them."""
+
+from comparisons.studies import shear  # noqa: F401

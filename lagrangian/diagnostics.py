@@ -1,0 +1,62 @@
+"""Catching a particle run that has gone wrong, at the step where it happens.
+
+A blown-up or inverted mesh would otherwise go on producing NaNs silently;
+instead the run stops with a message naming the time, the triangle or node,
+and the likely cause, which the scene supplies because it knows its own
+stability limits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class NumericalFailure(RuntimeError):
+    """A run that cannot go on: blow-up, inverted triangle, membrane through a wall.
+
+    The message names the time, the place and the likely cause.
+    """
+
+
+def signed_areas(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Signed area of every triangle: positive when counter-clockwise."""
+    p0, p1, p2 = (points[triangles[:, k]] for k in range(3))
+    e1, e2 = p1 - p0, p2 - p0
+    return 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+
+
+def check_mesh(t: float, X: np.ndarray, s: np.ndarray, triangles: np.ndarray, likely_cause: str) -> None:
+    """Raise :class:`NumericalFailure` if positions are not finite or a triangle is inverted.
+
+    A triangle is inverted when its current or its reference orientation is
+    not positive; ``J = det A`` is their ratio, so ``J <= 0`` is caught too.
+
+    Parameters
+    ----------
+    t : float
+        Time of the state, for the message.
+    X, s : ndarray, shape (n_nodes, 2)
+        Current and reference positions.
+    triangles : ndarray, shape (n_triangles, 3)
+    likely_cause : str
+        What the scene believes went wrong, appended to the message.
+    """
+    for name, points in (("position", X), ("reference position", s)):
+        bad = ~np.isfinite(points).all(axis=1)
+        if bad.any():
+            node = int(np.flatnonzero(bad)[0])
+            raise NumericalFailure(
+                f"blow-up at t = {t:.6g}: {name} of node {node} is not finite "
+                f"({int(bad.sum())} nodes affected); likely cause: {likely_cause}"
+            )
+    for name, points in (("current", X), ("reference", s)):
+        area = signed_areas(points, triangles)
+        bad = area <= 0
+        if bad.any():
+            tri = int(np.flatnonzero(bad)[0])
+            centre = points[triangles[tri]].mean(axis=0)
+            raise NumericalFailure(
+                f"inverted triangle at t = {t:.6g}: triangle {tri} near ({centre[0]:.4g}, {centre[1]:.4g}) "
+                f"has {name} area {area[tri]:.3g} <= 0 (J <= 0; {int(bad.sum())} triangles affected); "
+                f"likely cause: {likely_cause}"
+            )

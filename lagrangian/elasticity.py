@@ -1,0 +1,397 @@
+r"""Constitutive laws and the vertex-force kernel of the Lagrangian structure.
+
+The network is a triangle mesh with reference node positions ``s`` and current
+positions ``X``; the deformation map is linear on each triangle, so the
+deformation gradient is constant there (Eq. 10)
+
+.. math:: (\tilde X^{(1)}\ \tilde X^{(2)}) = \mathcal A\,(\tilde s^{(1)}\ \tilde s^{(2)}),
+          \qquad \tilde X^{(i)} = X^{(i)} - X^{(0)},
+
+i.e. :math:`\mathcal A = \sum_k X^{(k)} (\nabla_s N_k)^T` with :math:`N_k` the
+linear shape functions of the triangle.  Triangle ``T`` contributes the force
+(not force density) at its vertex ``k`` (Eqs. 11-12)
+
+.. math:: (\hat F_T^{(k)})_n = -\sum_{ij} \mathcal P_{ij}
+          \frac{\partial \mathcal A_{ij}}{\partial X^{(k)}_n} dA_0(T)
+          = -dA_0(T)\,(\mathcal P\,\nabla_s N_k)_n,
+          \qquad \mathcal P = \partial W / \partial \mathcal A,
+
+and the force density at node ``k`` divides the summed forces by one third of
+the reference area of the triangles at ``k`` (Eq. 13).  For a law with a stored
+energy ``W`` these forces are minus the gradient of the discrete energy
+:math:`E = \sum_T W(\mathcal A_T)\,dA_0(T)` (Eqs. 7-8).
+
+Laws
+----
+* :class:`CompressibleNeoHookean`, Eq. 9:
+  :math:`W = \tfrac G2(\operatorname{tr}(\mathcal A\mathcal A^T)/J^2 - 2) + \tfrac K2 (J-1)^2`.
+* :class:`IncompressibleNeoHookean`, Eq. 20: :math:`\mathcal P = G\mathcal A`,
+  with :math:`\sigma = G\mathcal A\mathcal A^T` (Eqs. 14-15).
+* :class:`JScaledNeoHookean`, Section 3.2.1: :math:`\mathcal P = JG\mathcal A`,
+  equivalent through Eq. 19, :math:`\mathcal P = J\sigma\mathcal A^{-T}`, to
+  :math:`\sigma = G\mathcal A\mathcal A^T` (Eq. 54).  It has no stored energy.
+
+All functions are pure and vectorised over leading axes; none checks for
+inverted triangles (``J <= 0``).  Callers that must reject them use
+:func:`jacobians`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar, Protocol
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = [
+    "CompressibleNeoHookean",
+    "ConstitutiveLaw",
+    "ForceKernel",
+    "IncompressibleNeoHookean",
+    "JScaledNeoHookean",
+    "LAWS",
+    "deformation_gradient",
+    "jacobians",
+    "reference_gradients",
+]
+
+
+def jacobians(A: np.ndarray) -> np.ndarray:
+    """Determinant ``J = det A`` of 2x2 matrices.
+
+    Parameters
+    ----------
+    A : ndarray, shape (..., 2, 2)
+        Deformation gradients.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        ``J``; a value ``<= 0`` marks an inverted or collapsed triangle.
+    """
+    return A[..., 0, 0] * A[..., 1, 1] - A[..., 0, 1] * A[..., 1, 0]
+
+
+def _cofactor(A: np.ndarray) -> np.ndarray:
+    # cof(A) = J A^{-T} = dJ/dA; in 2D it is a signed permutation of the
+    # entries, so it stays finite even where J -> 0.
+    return np.stack(
+        [
+            np.stack([A[..., 1, 1], -A[..., 1, 0]], axis=-1),
+            np.stack([-A[..., 0, 1], A[..., 0, 0]], axis=-1),
+        ],
+        axis=-2,
+    )
+
+
+def _finger(A: np.ndarray) -> np.ndarray:
+    return A @ np.swapaxes(A, -1, -2)
+
+
+def _trace_finger(A: np.ndarray) -> np.ndarray:
+    # tr(A A^T) is the squared Frobenius norm; no need to form A A^T.
+    return np.einsum("...ij,...ij->...", A, A)
+
+
+def _require_nonnegative(**moduli: float) -> None:
+    for key, value in moduli.items():
+        if not value >= 0.0:  # also rejects NaN
+            raise ValueError(f"{key} must be >= 0, got {value!r}")
+
+
+class ConstitutiveLaw(Protocol):
+    """What :class:`ForceKernel` needs from a material law."""
+
+    name: ClassVar[str]
+    has_energy: ClassVar[bool]
+
+    def energy_density(self, A: np.ndarray) -> np.ndarray: ...
+
+    def first_piola(self, A: np.ndarray) -> np.ndarray: ...
+
+    def cauchy(self, A: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class CompressibleNeoHookean:
+    r"""2D compressible neo-Hookean material, Eq. 9 exactly as the paper writes it.
+
+    .. math:: W = \frac G2\left(\frac{\operatorname{tr}(\mathcal A\mathcal A^T)}{J^2} - 2\right)
+              + \frac K2 (J-1)^2,
+    .. math:: \mathcal P = \frac{G}{J^2}\left(\mathcal A
+              - \operatorname{tr}(\mathcal A\mathcal A^T)\,\mathcal A^{-T}\right)
+              + K J (J-1)\,\mathcal A^{-T}.
+
+    The isochoric term is divided by ``J**2``, not the ``J`` that makes the
+    usual 2D neo-Hookean energy stress-free at rest, so the identity is *not*
+    a rest state: ``W(I) = 0`` but ``P(I) = -G I``, an isotropic tension that
+    drives expansion.  This is kept on purpose: it is the paper's law, and it
+    matches its remark (Fig. 9) that positive ``W`` means compression and
+    negative ``W`` expansion.
+
+    Parameters
+    ----------
+    shear_modulus : float
+        ``G``.
+    bulk_modulus : float
+        ``K``.
+    """
+
+    shear_modulus: float
+    bulk_modulus: float
+    name: ClassVar[str] = "neo-hookean"
+    has_energy: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        _require_nonnegative(shear_modulus=self.shear_modulus, bulk_modulus=self.bulk_modulus)
+
+    def energy_density(self, A: np.ndarray) -> np.ndarray:
+        """Strain energy density ``W(A)`` of Eq. 9, shape ``A.shape[:-2]``."""
+        J = jacobians(A)
+        G, K = self.shear_modulus, self.bulk_modulus
+        return 0.5 * G * (_trace_finger(A) / J**2 - 2.0) + 0.5 * K * (J - 1.0) ** 2
+
+    def first_piola(self, A: np.ndarray) -> np.ndarray:
+        """First Piola-Kirchhoff stress ``P = dW/dA`` (Eq. 12), shape ``(..., 2, 2)``."""
+        J = jacobians(A)[..., None, None]
+        trC = _trace_finger(A)[..., None, None]
+        G, K = self.shear_modulus, self.bulk_modulus
+        # Written with cof(A) = J A^{-T}, which avoids forming an inverse.
+        return G / J**2 * A + (K * (J - 1.0) - G * trC / J**3) * _cofactor(A)
+
+    def cauchy(self, A: np.ndarray) -> np.ndarray:
+        """Cauchy stress ``sigma = P A^T / J`` (Eq. 19 inverted), shape ``(..., 2, 2)``."""
+        J = jacobians(A)[..., None, None]
+        return self.first_piola(A) @ np.swapaxes(A, -1, -2) / J
+
+
+@dataclass(frozen=True)
+class IncompressibleNeoHookean:
+    r"""Incompressible neo-Hookean material in Piola form, Eq. 20: ``P = G A``.
+
+    ``P`` is the derivative of the stored energy
+    :math:`W = \frac G2(\operatorname{tr}(\mathcal A\mathcal A^T) - 2)`.
+    Nothing here enforces ``J = 1``; at rest ``W(I) = 0`` and ``P(I) = G I``.
+
+    Parameters
+    ----------
+    shear_modulus : float
+        ``G``.
+    """
+
+    shear_modulus: float
+    name: ClassVar[str] = "incompressible"
+    has_energy: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        _require_nonnegative(shear_modulus=self.shear_modulus)
+
+    def energy_density(self, A: np.ndarray) -> np.ndarray:
+        """Stored energy density ``W = G/2 (tr(A A^T) - 2)``, shape ``A.shape[:-2]``."""
+        return 0.5 * self.shear_modulus * (_trace_finger(A) - 2.0)
+
+    def first_piola(self, A: np.ndarray) -> np.ndarray:
+        """First Piola-Kirchhoff stress ``P = G A`` (Eq. 20), shape ``(..., 2, 2)``."""
+        return self.shear_modulus * np.asarray(A, dtype=float)
+
+    def cauchy(self, A: np.ndarray) -> np.ndarray:
+        """Cauchy stress ``sigma = G A A^T`` (Eq. 14), shape ``(..., 2, 2)``.
+
+        Eq. 20 was derived from Eq. 14 by setting ``J = 1``, so Eq. 14 is
+        returned as it stands, not ``P A^T / J``; the two differ by the factor
+        ``J`` wherever the discrete motion is not exactly area preserving.
+        """
+        return self.shear_modulus * _finger(A)
+
+
+@dataclass(frozen=True)
+class JScaledNeoHookean:
+    r"""The law of Section 3.2.1: ``P = J G A``, i.e. ``sigma = G A A^T`` (Eq. 54).
+
+    Through Eq. 19 it is the compressible counterpart of Eq. 14.  Its tangent
+    ``dP/dA`` is not symmetric, so ``P`` is the derivative of no stored energy
+    and :meth:`ForceKernel.energy` is not a potential of its forces.
+    At rest ``P(I) = G I``.
+
+    Parameters
+    ----------
+    shear_modulus : float
+        ``G``.
+    """
+
+    shear_modulus: float
+    name: ClassVar[str] = "j-scaled"
+    has_energy: ClassVar[bool] = False
+
+    def __post_init__(self) -> None:
+        _require_nonnegative(shear_modulus=self.shear_modulus)
+
+    def energy_density(self, A: np.ndarray) -> np.ndarray:
+        """Diagnostic ``G/2 (tr(A A^T) - 2)``, shape ``A.shape[:-2]``.
+
+        A strain measure for plots only: it is *not* a potential of
+        :meth:`first_piola` (no such potential exists).
+        """
+        return 0.5 * self.shear_modulus * (_trace_finger(A) - 2.0)
+
+    def first_piola(self, A: np.ndarray) -> np.ndarray:
+        """First Piola-Kirchhoff stress ``P = J G A``, shape ``(..., 2, 2)``."""
+        return self.shear_modulus * jacobians(A)[..., None, None] * A
+
+    def cauchy(self, A: np.ndarray) -> np.ndarray:
+        """Cauchy stress ``sigma = G A A^T`` (Eq. 54; equals ``P A^T / J``), shape ``(..., 2, 2)``."""
+        return self.shear_modulus * _finger(A)
+
+
+LAWS: dict[str, type] = {
+    law.name: law for law in (CompressibleNeoHookean, IncompressibleNeoHookean, JScaledNeoHookean)
+}
+"""Law classes by their ``name``, for picking a law from the command line."""
+
+
+def reference_gradients(s: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shape-function gradients and areas of the triangles in the reference configuration.
+
+    Parameters
+    ----------
+    s : ndarray, shape (n_nodes, 2)
+        Reference node positions.
+    triangles : ndarray of int, shape (n_triangles, 3)
+        Node indices of each triangle.
+
+    Returns
+    -------
+    grad_N : ndarray, shape (n_triangles, 3, 2)
+        ``grad_N[T, k]`` is the reference gradient of the linear shape
+        function of vertex ``k`` of triangle ``T``.
+    area0 : ndarray, shape (n_triangles,)
+        Signed reference area ``dA0(T)``: positive for counter-clockwise
+        triangles, negative for clockwise ones (which would flip the sign of
+        that triangle's force and energy, so meshes must be counter-clockwise).
+    """
+    s_tri = np.asarray(s, dtype=float)[triangles]
+    e1 = s_tri[:, 1] - s_tri[:, 0]
+    e2 = s_tri[:, 2] - s_tri[:, 0]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    # Rows of D_s^{-1}, D_s = (e1 e2): the gradients of N_1 and N_2; the three
+    # gradients sum to zero because the shape functions sum to one.
+    grad_1 = np.stack([e2[:, 1], -e2[:, 0]], axis=-1) / det[:, None]
+    grad_2 = np.stack([-e1[:, 1], e1[:, 0]], axis=-1) / det[:, None]
+    grad_N = np.stack([-grad_1 - grad_2, grad_1, grad_2], axis=1)
+    return grad_N, 0.5 * det
+
+
+def _gradient_from(X: np.ndarray, triangles: np.ndarray, grad_N: np.ndarray) -> np.ndarray:
+    # A = sum_k X^(k) grad_N_k^T as a batched (2,3) @ (3,2) product.
+    return np.swapaxes(np.asarray(X, dtype=float)[triangles], 1, 2) @ grad_N
+
+
+def deformation_gradient(
+    X: np.ndarray, s: np.ndarray, triangles: np.ndarray, grad_N: np.ndarray | None = None
+) -> np.ndarray:
+    """Deformation gradient of each triangle, Eq. 10.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n_nodes, 2)
+        Current node positions.
+    s : ndarray, shape (n_nodes, 2)
+        Reference node positions.
+    triangles : ndarray of int, shape (n_triangles, 3)
+        Node indices of each triangle.
+    grad_N : ndarray, shape (n_triangles, 3, 2), optional
+        :func:`reference_gradients` of ``s``, when the caller already has them.
+
+    Returns
+    -------
+    ndarray, shape (n_triangles, 2, 2)
+        ``A = D_X D_s^{-1} = sum_k X^(k) (grad_N_k)^T``.
+    """
+    if grad_N is None:
+        grad_N, _ = reference_gradients(s, triangles)
+    return _gradient_from(X, triangles, grad_N)
+
+
+class ForceKernel:
+    """Elastic vertex forces on a mesh of fixed connectivity (Eqs. 11-13).
+
+    Build once per connectivity and reuse: the node/triangle-vertex incidence
+    is kept as a sparse matrix so that scattering to nodes is one sparse
+    product (faster than ``np.add.at``).  Positions ``X`` and ``s`` are passed
+    on every call because the reference configuration relaxes in time (Eq. 35).
+
+    Parameters
+    ----------
+    triangles : ndarray of int, shape (n_triangles, 3)
+        Node indices of each triangle, counter-clockwise in the reference
+        configuration.
+    n_nodes : int
+        Number of nodes.
+    """
+
+    def __init__(self, triangles: np.ndarray, n_nodes: int) -> None:
+        triangles = np.asarray(triangles)
+        if triangles.ndim != 2 or triangles.shape[1] != 3:
+            raise ValueError(f"triangles must have shape (n, 3), got {triangles.shape}")
+        if triangles.size and (triangles.min() < 0 or triangles.max() >= n_nodes):
+            raise ValueError("triangle node index out of range")
+        self.triangles = triangles.astype(np.intp)
+        self.n_nodes = int(n_nodes)
+        n_slots = self.triangles.size
+        # Column 3*T + k (triangle T, local vertex k) holds a 1 in row triangles[T, k].
+        self.incidence = sp.csr_matrix(
+            (np.ones(n_slots), (self.triangles.ravel(), np.arange(n_slots))),
+            shape=(self.n_nodes, n_slots),
+        )
+
+    def triangle_forces(self, X: np.ndarray, s: np.ndarray, law: ConstitutiveLaw) -> np.ndarray:
+        """Force of each triangle on each of its vertices, Eq. 11.
+
+        Returns
+        -------
+        ndarray, shape (n_triangles, 3, 2)
+            ``F_T^(k) = -dA0(T) P(A_T) grad_N_k``.
+        """
+        grad_N, area0 = reference_gradients(s, self.triangles)
+        P = law.first_piola(_gradient_from(X, self.triangles, grad_N))
+        return -area0[:, None, None] * (grad_N @ np.swapaxes(P, 1, 2))
+
+    def node_forces(self, X: np.ndarray, s: np.ndarray, law: ConstitutiveLaw) -> np.ndarray:
+        """Total elastic force (not density) on each node, shape ``(n_nodes, 2)``."""
+        return self.incidence @ self.triangle_forces(X, s, law).reshape(-1, 2)
+
+    def node_areas(self, s: np.ndarray) -> np.ndarray:
+        """Node areas ``dA_k``: one third of the reference areas of the triangles at ``k`` (Eq. 13)."""
+        _, area0 = reference_gradients(s, self.triangles)
+        return self.incidence @ np.repeat(area0 / 3.0, 3)
+
+    def force_density(self, X: np.ndarray, s: np.ndarray, law: ConstitutiveLaw) -> np.ndarray:
+        """Lagrangian elastic force density, Eq. 13, shape ``(n_nodes, 2)``."""
+        return self.node_forces(X, s, law) / self.node_areas(s)[:, None]
+
+    def node_average(self, values: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """Weighted mean, at each node, of per-triangle ``values`` over the triangles at the node.
+
+        Parameters
+        ----------
+        values : ndarray, shape (n_triangles, ...)
+        weights : ndarray, shape (n_triangles,)
+
+        Returns
+        -------
+        ndarray, shape (n_nodes, ...)
+        """
+        flat = (weights[:, None] * values.reshape(len(values), -1)).repeat(3, axis=0)
+        total = self.incidence @ np.repeat(weights, 3)
+        return ((self.incidence @ flat) / total[:, None]).reshape((self.n_nodes, *values.shape[1:]))
+
+    def energy(self, X: np.ndarray, s: np.ndarray, law: ConstitutiveLaw) -> float:
+        """Discrete energy ``E = sum_T W(A_T) dA0(T)`` (Eq. 8).
+
+        For a law with ``has_energy = False`` this sums its diagnostic density
+        and is not a potential of :meth:`node_forces`.
+        """
+        grad_N, area0 = reference_gradients(s, self.triangles)
+        W = law.energy_density(_gradient_from(X, self.triangles, grad_N))
+        return float(W @ area0)

@@ -1,0 +1,68 @@
+"""Every registered fixed-step integrator against closed-form solutions."""
+
+import numpy as np
+import pytest
+
+from comparisons.convergence import fit_order
+from lagrangian.integrators import INTEGRATORS, integrate, output_times, steps_per_interval
+
+
+def _solve(scheme, dt: float) -> float:
+    """y' = -y + cos t, y(0) = 1, to t = 2: y = (cos t + sin t)/2 + e^{-t}/2."""
+    final = {}
+    integrate(lambda t, y: -y + np.cos(t), np.array([1.0]), np.array([0.0, 2.0]), dt, scheme,
+              on_output=lambda t, y: final.update(y=y[0]))
+    return abs(final["y"] - ((np.cos(2.0) + np.sin(2.0)) / 2 + np.exp(-2.0) / 2))
+
+
+@pytest.mark.parametrize("name", list(INTEGRATORS))
+def test_fitted_order_matches_design_order(name):
+    scheme = INTEGRATORS[name]
+    dts = np.array([0.1, 0.05, 0.025, 0.0125])
+    errors = np.array([_solve(scheme, dt) for dt in dts])
+    # ±0.15: the asymptotic constant is not reached exactly on the coarsest step.
+    assert abs(fit_order(dts, errors) - scheme.order) < 0.15
+    # Ceiling: the finest error must be small in absolute terms too, not just decreasing.
+    assert errors[-1] < 10.0 * 0.0125**scheme.order
+
+
+@pytest.mark.parametrize("name", list(INTEGRATORS))
+def test_linear_system_is_integrated_componentwise(name):
+    """A state of any shape works: the (n, 2) arrays of the particle method."""
+    y0 = np.arange(6.0).reshape(3, 2)
+    final = {}
+    integrate(lambda t, y: -2.0 * y, y0, np.array([0.0, 0.5]), 1e-3, INTEGRATORS[name],
+              on_output=lambda t, y: final.update(y=y))
+    # Tolerance: forward Euler's relative error is about t λ² dt / 2 = 1e-3 here; the others are far below.
+    np.testing.assert_allclose(final["y"], y0 * np.exp(-1.0), rtol=2e-3)
+
+
+def test_steps_are_shortened_to_hit_every_output_time():
+    seen = []
+    n_steps = integrate(lambda t, y: np.ones_like(y), np.zeros(1), np.array([0.0, 0.3, 1.0]), 0.25,
+                        INTEGRATORS["euler"], on_output=lambda t, y: seen.append((t, y[0])))
+    # y' = 1 is integrated exactly by every scheme, so y equals t at each output.
+    assert [t for t, _ in seen] == [0.0, 0.3, 1.0]
+    np.testing.assert_allclose([y for _, y in seen], [0.0, 0.3, 1.0], rtol=1e-14)
+    assert n_steps == steps_per_interval(0.3, 0.25) + steps_per_interval(0.7, 0.25) == 2 + 3
+
+
+def test_exact_multiples_do_not_round_up_to_an_extra_step():
+    assert steps_per_interval(0.01, 1e-4) == 100
+    assert steps_per_interval(2.2, 0.1) == 22
+
+
+def test_output_times_include_both_ends():
+    np.testing.assert_allclose(output_times(5.0, 0.01), np.linspace(0, 5, 501), atol=1e-12)
+    t = output_times(1.05, 0.1)
+    assert t[0] == 0.0 and t[-1] == 1.05 and len(t) == 12
+
+
+def test_check_stops_at_the_failing_step():
+    def check(t, y):
+        if y[0] > 0.5:
+            raise RuntimeError(f"t={t}")
+
+    with pytest.raises(RuntimeError, match="t=0.6"):
+        integrate(lambda t, y: np.ones_like(y), np.zeros(1), np.array([0.0, 1.0]), 0.1,
+                  INTEGRATORS["euler"], check=check)
