@@ -67,6 +67,12 @@ def figure_block(png: str, csv_name: str, caption: str) -> str:
     return f"![{png}]({png})\n\n{caption} (table: [{csv_name}]({csv_name}))\n"
 
 
+def publish(out: Path, name: str, fig, columns: dict, caption: str, header: list[str], rows: list[list]) -> str:
+    """Save ``fig`` and ``columns`` as ``name.png`` / ``name.csv``; return their Markdown with a summary table."""
+    png, csv_name = save_figure(fig, out, name), save_table(out, name, columns)
+    return figure_block(png, csv_name, caption) + "\n" + markdown_table(header, rows)
+
+
 def markdown_table(header: list[str], rows: list[list]) -> str:
     """A small Markdown table; floats in scientific notation."""
     def fmt(v):

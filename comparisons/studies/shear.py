@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from comparisons.convergence import fit_order
-from comparisons.report import figure_block, markdown_table, save_figure, save_table, section
+from comparisons.report import publish, save_table, section
 from comparisons.scenes.shear import ShearParams, exact_A12, run_fem, run_lagrangian
 from lagrangian.integrators import INTEGRATORS
 
@@ -68,17 +68,13 @@ def _time_history(out: Path, quick: bool) -> str:
     bottom.set_xlabel("t (arb. time)")
     bottom.set_ylabel("|A12 - exact| / max|exact|")
     bottom.legend()
-    png = save_figure(fig, out, "shear_A12_history")
-    csv = save_table(out, "shear_A12_history", columns)
-    return (
-        figure_block(
-            png, csv,
-            "A12 of the particle method (reference relaxation, Eq. 35) against the exact Eq. 46 over t in [0, 5] "
-            "(paper Fig. 3a), and the relative error over time. Both integrators track the exact solution; the "
-            "error of forward Euler is first order in dt, that of RK4 is smaller by orders of magnitude at a "
-            "hundred times the step.",
-        )
-        + "\n" + markdown_table(["run", "A12_max_rel"], rows)
+    return publish(
+        out, "shear_A12_history", fig, columns,
+        "A12 of the particle method (reference relaxation, Eq. 35) against the exact Eq. 46 over t in [0, 5] "
+        "(paper Fig. 3a), and the relative error over time. Both integrators track the exact solution; the "
+        "error of forward Euler is first order in dt, that of RK4 is smaller by orders of magnitude at a "
+        "hundred times the step.",
+        ["run", "A12_max_rel"], rows,
     )
 
 
@@ -102,16 +98,12 @@ def _step_convergence(out: Path, quick: bool) -> str:
     ax.set_xlabel("dt (arb. time)")
     ax.set_ylabel("|A12(2.2) - exact| / max|exact|")
     ax.legend()
-    png = save_figure(fig, out, "shear_step_convergence")
-    csv = save_table(out, "shear_step_convergence", columns)
-    return (
-        figure_block(
-            png, csv,
-            "Error of A12 at t = 2.2 against the time step for each registered integrator (paper Fig. 3b, "
-            "where forward Euler shows order 1). There is no spatial error in this scene, so the fitted slopes "
-            "are the integrators' orders.",
-        )
-        + "\n" + markdown_table(["integrator", "design order", "fitted order", "smallest error"], rows)
+    return publish(
+        out, "shear_step_convergence", fig, columns,
+        "Error of A12 at t = 2.2 against the time step for each registered integrator (paper Fig. 3b, "
+        "where forward Euler shows order 1). There is no spatial error in this scene, so the fitted slopes "
+        "are the integrators' orders.",
+        ["integrator", "design order", "fitted order", "smallest error"], rows,
     )
 
 
@@ -147,19 +139,15 @@ def _linear_maxwell(out: Path, quick: bool) -> str:
     right.set_xlabel("γ (1/arb. time)")
     right.set_ylabel("max_t relative σ11 difference")
     right.legend()
-    png = save_figure(fig, out, "shear_linear_maxwell")
-    csv = save_table(out, "shear_linear_maxwell", {"t": t, **{f"{k}_rel_diff": diff[k] for k in names}})
     csv2 = save_table(out, "shear_linear_maxwell_gamma", {"gamma": gammas, "sigma11_max_rel_diff": peak})
     rows = [[k, float(diff[k].max())] for k in names]
-    return (
-        figure_block(
-            png, csv,
-            f"Left (paper Fig. 4): at γ = 1e-3 the particle method's stress differs from the linearised Maxwell "
-            f"model (FEM, Eq. 50) only in σ11, by G A12² (Eq. 49 against Eq. 52), below γ²; σ12 and σ22 agree to "
-            f"the time-integration error. Right: the σ11 difference scales as γ^{order:.2f} (table "
-            f"[{csv2}]({csv2})), the quadratic order the paper claims.",
-        )
-        + "\n" + markdown_table(["component", "max relative difference at γ = 1e-3"], rows)
+    return publish(
+        out, "shear_linear_maxwell", fig, {"t": t, **{f"{k}_rel_diff": diff[k] for k in names}},
+        f"Left (paper Fig. 4): at γ = 1e-3 the particle method's stress differs from the linearised Maxwell "
+        f"model (FEM, Eq. 50) only in σ11, by G A12² (Eq. 49 against Eq. 52), below γ²; σ12 and σ22 agree to "
+        f"the time-integration error. Right: the σ11 difference scales as γ^{order:.2f} (table "
+        f"[{csv2}]({csv2})), the quadratic order the paper claims.",
+        ["component", "max relative difference at γ = 1e-3"], rows,
     )
 
 
@@ -193,18 +181,14 @@ def _ucm(out: Path, quick: bool) -> str:
     right.set_xlabel("t (arb. time)")
     right.set_ylabel("|σ_Eq.22 - σ_UCM| / G")
     right.legend()
-    png = save_figure(fig, out, "shear_ucm")
-    csv = save_table(out, "shear_ucm", columns)
-    return (
-        figure_block(
-            png, csv,
-            f"At γ = 0.5 the paper's deformation relaxation (Eq. 22) and the upper-convected Maxwell model "
-            f"(Eq. 18), both solved by the FEM reference, give the same shear stress σ12 and σ22 = G to the "
-            f"integration tolerance; they differ only in the first normal stress σ11, which Eq. 22 relaxes at "
-            f"rate 2/λ_T and UCM at 1/λ_T. After the transient (t > 5 λ_T) UCM's normal-stress excursion is "
-            f"{ratio:.2f} times the paper model's.",
-        )
-        + "\n" + markdown_table(["component", "max over t of abs(Eq. 22 - UCM) / G"], rows)
+    return publish(
+        out, "shear_ucm", fig, columns,
+        f"At γ = 0.5 the paper's deformation relaxation (Eq. 22) and the upper-convected Maxwell model "
+        f"(Eq. 18), both solved by the FEM reference, give the same shear stress σ12 and σ22 = G to the "
+        f"integration tolerance; they differ only in the first normal stress σ11, which Eq. 22 relaxes at "
+        f"rate 2/λ_T and UCM at 1/λ_T. After the transient (t > 5 λ_T) UCM's normal-stress excursion is "
+        f"{ratio:.2f} times the paper model's.",
+        ["component", "max over t of abs(Eq. 22 - UCM) / G"], rows,
     )
 
 
@@ -213,9 +197,9 @@ def build(out: Path, quick: bool) -> str:
     """The shear section: Fig. 3a, Fig. 3b, Fig. 4, and Eq. 22 against UCM."""
     return "\n".join(
         [
-            "### A12 over time (Fig. 3a)\n", _time_history(out, quick),
-            "### Time-step convergence at t = 2.2 (Fig. 3b)\n", _step_convergence(out, quick),
-            "### Against the linearised Maxwell model (Fig. 4)\n", _linear_maxwell(out, quick),
-            "### Against the upper-convected Maxwell model\n", _ucm(out, quick),
+        "### A12 over time (Fig. 3a)\n", _time_history(out, quick),
+        "### Time-step convergence at t = 2.2 (Fig. 3b)\n", _step_convergence(out, quick),
+        "### Against the linearised Maxwell model (Fig. 4)\n", _linear_maxwell(out, quick),
+        "### Against the upper-convected Maxwell model\n", _ucm(out, quick),
         ]
     )
