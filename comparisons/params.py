@@ -175,6 +175,19 @@ def resolve(cls: type, method: str, *layers: Mapping[str, Any], scene: str = "")
     return instance
 
 
+def require_below(params: Any, names: Iterable[str], limit: str, *, strict: bool = False) -> None:
+    """Raise :class:`InputError` if any parameter in ``names`` exceeds the parameter ``limit``.
+
+    ``strict`` also rejects equality (a mesh size equal to the domain size).
+    """
+    bound = getattr(params, limit)
+    for name in names:
+        value = getattr(params, name)
+        if value > bound or (strict and value == bound):
+            relation = "must be smaller than" if strict else "is larger than"
+            raise InputError(f"{name} = {value} {relation} {limit} = {bound}")
+
+
 def as_dict(params: Any) -> dict[str, Any]:
     """Every resolved parameter, defaults included."""
     return dataclasses.asdict(params)

@@ -51,7 +51,7 @@ import numpy as np
 import skfem
 
 from comparisons import meshing
-from comparisons.params import InputError, param
+from comparisons.params import param, require_below
 from comparisons.registry import Frame, RunResult, Scene, register
 from lagrangian.diagnostics import check_mesh, signed_areas
 from lagrangian.elasticity import ForceKernel, IncompressibleNeoHookean, deformation_gradient, jacobians
@@ -85,12 +85,8 @@ class ShearParams:
     )
 
     def validate(self) -> None:
-        if self.dt > self.t_end:
-            raise InputError(f"time step dt = {self.dt} is larger than the end time t_end = {self.t_end}")
-        if self.output_dt > self.t_end:
-            raise InputError(f"output_dt = {self.output_dt} is larger than the end time t_end = {self.t_end}")
-        if self.mesh_size >= self.length:
-            raise InputError(f"mesh_size = {self.mesh_size} must be smaller than the side length = {self.length}")
+        require_below(self, ("dt", "output_dt"), "t_end")
+        require_below(self, ("mesh_size",), "length", strict=True)
 
 
 def exact_A12(t: np.ndarray, gamma: float, omega: float, relaxation_time: float) -> np.ndarray:

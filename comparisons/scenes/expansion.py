@@ -1,0 +1,215 @@
+r"""Linear expansion of a porous viscoelastic disk (paper Section 3.2, Appendix A).
+
+The boundary of the unit disk moves outward along its normal at speed
+``U0`` (Eq. 55); with no fluid velocity the interior moves by the force
+balance ``U = F_elastic / ξ`` (Eq. 6 with ``u = 0``, forces from Eqs. 11–13
+with the law ``P = J G A``, equivalent to ``σ = G A Aᵀ``, Eq. 54), and the
+reference configuration relaxes by Eq. 35.  Linearised about the rest state
+this is the linearised Maxwell problem (Eqs. A.5–A.8)
+
+.. math:: \lambda_T \partial_t U_r + U_r = \frac{2G\lambda_T}{\xi}
+          \Big(U_r'' + \frac{U_r'}{r} - \frac{U_r}{r^2}\Big),
+          \quad U_r(R, t) = U_0,\ U_r(r, 0) = 0,
+
+whose exact solution is the Appendix-A series (Eq. A.17,
+:class:`pvfem.analytic.ExpansionSolution`).  With ``U0 = 1e-2`` over
+``t = 0.1`` the relative deformation is ``1e-3``, so the nonlinear particle
+method differs from the linearised series by ``O(1e-3)`` relative — a floor
+below which no refinement can take its error.
+
+The comparison is made on the undeformed disk: each node's radial velocity
+``U·X0/|X0|`` is compared with the series at its *initial* radius
+``r0 = |X0|``, where the linearised problem lives.
+
+Methods
+-------
+``lagrangian``
+    State ``(X, s)`` on a gmsh mesh; boundary nodes move at ``U0 X0/|X0|``
+    (the initial normal), interior nodes at ``F_elastic/ξ``; every node's
+    reference position relaxes by Eq. 35 (:mod:`lagrangian.relaxation`).
+``fem``
+    The vector form of the linearised problem on P2 elements over a curved
+    gmsh mesh, second-order implicit in time (:mod:`pvfem.expansion`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from comparisons import meshing
+from comparisons.params import InputError, param, require_below
+from comparisons.registry import Frame, RunResult, Scene, register
+from lagrangian.diagnostics import check_mesh
+from lagrangian.elasticity import ForceKernel, JScaledNeoHookean, deformation_gradient, jacobians
+from lagrangian.integrators import INTEGRATORS, integrate, output_times, steps_per_interval
+from lagrangian.relaxation import reference_rate
+from pvfem.analytic import ExpansionSolution
+from pvfem.expansion import disk_mesh, radial_error_l2, solve_expansion
+
+
+@dataclass(frozen=True)
+class ExpansionParams:
+    """Parameters of the expansion test; defaults from the paper, Section 3.2.1."""
+
+    radius: float = param(1.0, unit="arb. length", doc="disk radius R", positive=True)
+    xi: float = param(0.5, unit="arb.", doc="drag coefficient ξ", positive=True)
+    relaxation_time: float = param(0.05, unit="arb. time", doc="relaxation time λ_T (inf: poroelastic)", positive=True)
+    shear_modulus: float = param(1.0, unit="arb. stress", doc="elastic modulus G of σ = G A Aᵀ", positive=True)
+    u0: float = param(1e-2, unit="arb. length/time", doc="boundary speed U0 (Eq. 55)", positive=True)
+    t_end: float = param(0.1, unit="arb. time", doc="end time", positive=True)
+    output_dt: float = param(0.01, unit="arb. time", doc="interval between snapshots", positive=True)
+    mesh_size: float = param(
+        0.13, unit="arb. length", positive=True,
+        doc="gmsh target edge length of the particle mesh (0.13 gives 255 nodes, the paper's ~256)",
+        methods=("lagrangian",),
+    )
+    dt: float = param(1e-5, unit="arb. time", doc="time step (the paper's)", positive=True, methods=("lagrangian",))
+    integrator: str = param("euler", doc="time integrator", choices=tuple(INTEGRATORS), methods=("lagrangian",))
+    fem_mesh_size: float = param(
+        0.07, unit="arb. length", positive=True, methods=("fem",),
+        doc="gmsh target edge length of the curved P2 mesh (0.07 reaches U_r_L2_rel 6e-6 at t = 0.1)",
+    )
+    fem_dt: float = param(1e-3, unit="arb. time", doc="time step of the BDF2 scheme", positive=True, methods=("fem",))
+
+    def validate(self) -> None:
+        require_below(self, ("dt", "fem_dt", "output_dt"), "t_end")
+        require_below(self, ("mesh_size", "fem_mesh_size"), "radius", strict=True)
+
+    def exact(self) -> ExpansionSolution:
+        return ExpansionSolution(
+            radius=self.radius, xi=self.xi, relaxation_time=self.relaxation_time,
+            shear_modulus=self.shear_modulus, u0=self.u0,
+        )
+
+
+def _radial_velocity(points: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Initial radius of each point and the radial component of ``U`` there (0 at the centre)."""
+    r0 = np.linalg.norm(points, axis=1)
+    e_r = np.divide(points, r0[:, None], out=np.zeros_like(points), where=r0[:, None] > 0)
+    return r0, np.einsum("ni,ni->n", U, e_r)
+
+
+def _snapshots(t_out, r0, U_r) -> list[dict]:
+    return [{"t": float(t), "r0": r0, "U_r": u} for t, u in zip(t_out, U_r)]
+
+
+def run_lagrangian(p: ExpansionParams, *, frames: bool = False, progress=None) -> RunResult:
+    """The paper's particle method for the expansion (Eqs. 6, 11–13, 35)."""
+    mesh = meshing.disk(p.radius, p.mesh_size)
+    kernel = ForceKernel(mesh.triangles, mesh.n_nodes)
+    law = JScaledNeoHookean(p.shear_modulus)
+    X0 = mesh.points
+    boundary = np.zeros(mesh.n_nodes, dtype=bool)
+    boundary[mesh.boundary] = True
+    boundary_velocity = p.u0 * X0[boundary] / np.linalg.norm(X0[boundary], axis=1)[:, None]
+    scheme = INTEGRATORS[p.integrator]
+
+    def velocity(X: np.ndarray, s: np.ndarray) -> np.ndarray:
+        U = kernel.force_density(X, s, law) / p.xi
+        U[boundary] = boundary_velocity
+        return U
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        X, s = y
+        return np.stack([velocity(X, s), reference_rate(X, s, kernel, p.relaxation_time)])
+
+    h = mesh.mean_edge
+    # Explicit elastic diffusion: dt must stay below C ξ h² / G (see the stability study).
+    cause = (
+        f"time step dt = {p.dt:g} too large for explicit '{p.integrator}' "
+        f"(ξ h²/G = {p.xi * h * h / p.shear_modulus:.3g} with mean edge h = {h:.3g}); reduce dt"
+    )
+
+    def check(t: float, y: np.ndarray) -> None:
+        check_mesh(t, y[0], y[1], mesh.triangles, cause)
+
+    t_out = output_times(p.t_end, p.output_dt)
+    radial, out_frames = [], []
+    r0 = np.linalg.norm(X0, axis=1)
+
+    def record(t: float, y: np.ndarray) -> None:
+        X, s = y
+        # The state at t = 0 has the boundary already moving (U0 for t > 0, Eq. 55).
+        U = velocity(X, s) if t > 0 else np.zeros_like(X)
+        radial.append(_radial_velocity(X0, U)[1])
+        if frames:
+            A = deformation_gradient(X, s, mesh.triangles)
+            out_frames.append(
+                Frame(
+                    t=t, points=X, triangles=mesh.triangles,
+                    point_data={"displacement": X - X0, "velocity": U, "reference_position": s},
+                    cell_data={
+                        "deformation_gradient": A, "cauchy_stress": law.cauchy(A), "J": jacobians(A),
+                        "strain_energy_density": law.energy_density(A),
+                    },
+                )
+            )
+        if progress is not None:
+            progress(t)
+
+    n_steps = integrate(rhs, np.stack([X0, X0]), t_out, p.dt, scheme, on_output=record, check=check)
+    radial = np.array(radial)
+    exact = p.exact().velocity(r0, float(t_out[-1]))
+    weights = kernel.node_areas(X0)
+    error = radial[-1] - exact
+    errors = {
+        "U_r_L2_rel": float(np.sqrt(np.sum(weights * error**2) / np.sum(weights)) / p.u0),
+        "U_r_Linf_rel": float(np.max(np.abs(error)) / p.u0),
+    }
+    return RunResult(
+        series={"t": t_out, "U_r_boundary_mean": radial[:, boundary].mean(axis=1)},
+        errors=errors, n_steps=n_steps, size={"n_nodes": mesh.n_nodes}, frames=out_frames,
+        extra={"snapshots": _snapshots(t_out, r0, radial)},
+    )
+
+
+def run_fem(p: ExpansionParams, *, frames: bool = False, progress=None) -> RunResult:
+    """Linearised Maxwell problem on curved P2 elements, BDF2 in time."""
+    t_out = output_times(p.t_end, p.output_dt)
+    # BDF2 takes uniform steps t_end / n; every output time must be one of them.
+    step = p.t_end / steps_per_interval(p.t_end, p.fem_dt)
+    if np.max(np.abs(t_out / step - np.rint(t_out / step))) > 1e-6:
+        raise InputError(
+            f"output_dt = {p.output_dt} and t_end = {p.t_end} must be multiples of the FEM step {step:g} "
+            f"(t_end split into equal steps no longer than fem_dt = {p.fem_dt})"
+        )
+    mesh = disk_mesh(p.radius, p.fem_mesh_size)
+    fields = solve_expansion(
+        mesh, xi=p.xi, relaxation_time=p.relaxation_time, shear_modulus=p.shear_modulus,
+        u0=p.u0, t_out=t_out, dt=p.fem_dt,
+    )
+    r0 = np.linalg.norm(fields.nodes, axis=1)
+    radial = np.array([_radial_velocity(fields.nodes, U)[1] for U in fields.U])
+    solution = p.exact()
+    t_end = float(t_out[-1])
+    errors = {
+        "U_r_L2_rel": radial_error_l2(fields, len(t_out) - 1, lambda r: solution.velocity(r, t_end)) / p.u0,
+        "U_r_Linf_rel": float(np.max(np.abs(radial[-1] - solution.velocity(r0, t_end))) / p.u0),
+    }
+    out_frames = []
+    if frames:
+        # Linear triangles on the vertices; the midside P2 nodes ride along as extra points.
+        for k, t in enumerate(t_out):
+            out_frames.append(
+                Frame(t=float(t), points=fields.nodes, triangles=mesh.t.T, point_data={"velocity": fields.U[k]})
+            )
+    if progress is not None:
+        progress(t_end)
+    boundary = np.abs(r0 - p.radius) < 1e-9 * p.radius
+    return RunResult(
+        series={"t": t_out, "U_r_boundary_mean": radial[:, boundary].mean(axis=1)},
+        errors=errors, n_steps=fields.n_steps, size={"n_dofs": fields.n_dofs}, frames=out_frames,
+        extra={"snapshots": _snapshots(t_out, r0, radial)},
+    )
+
+
+SCENE = register(
+    Scene(
+        name="expansion",
+        summary="linear expansion of a porous viscoelastic disk (Section 3.2, Appendix A)",
+        params=ExpansionParams,
+        methods={"lagrangian": run_lagrangian, "fem": run_fem},
+    )
+)
