@@ -11,6 +11,7 @@ detected before any work starts).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -61,6 +62,17 @@ def _list_scenes() -> None:
         print()
 
 
+def _check_writable(out: Path) -> None:
+    """Reject an output folder that could not be created, before any work starts."""
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out '{out}' exists and is not a folder")
+    ancestor = out.absolute().parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir() or not os.access(ancestor, os.W_OK | os.X_OK):
+        raise InputError(f"--out '{out}' cannot be created: '{ancestor}' is not a writable folder")
+
+
 def _run(args: argparse.Namespace) -> int:
     from comparisons.output import result_document, write_run
 
@@ -76,8 +88,7 @@ def _run(args: argparse.Namespace) -> int:
     config = read_config(args.config) if args.config else {}
     params = resolve(scene.params, method, config, parse_assignments(args.assignments), scene=scene.name)
     out = Path(args.out or f"runs/{scene.name}-{method}")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out '{out}' exists and is not a folder")
+    _check_writable(out)
 
     from tqdm import tqdm
 

@@ -29,6 +29,7 @@ def param(
     unit: str = "",
     doc: str,
     positive: bool = False,
+    finite: bool = True,
     choices: Iterable[str] | None = None,
     methods: Iterable[str] | None = None,
 ) -> Any:
@@ -44,7 +45,10 @@ def param(
     doc : str
         One-line meaning.
     positive : bool
-        Reject zero and negative values (``inf`` is allowed: it is positive).
+        Reject zero and negative values.
+    finite : bool
+        Reject ``inf`` (numbers only); ``finite=False`` where ``inf`` means
+        something, as ``relaxation_time = inf`` for no relaxation.
     choices : iterable of str, optional
         The admissible values of a string parameter.
     methods : iterable of str, optional
@@ -54,6 +58,7 @@ def param(
         "unit": unit,
         "doc": doc,
         "positive": positive,
+        "finite": finite,
         "choices": tuple(choices) if choices is not None else None,
         "methods": tuple(methods) if methods is not None else None,
     }
@@ -126,6 +131,8 @@ def read_config(path: str | Path) -> dict[str, Any]:
             data = tomllib.load(handle)
     except OSError as error:
         raise InputError(f"cannot read config file '{path}': {error.strerror}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"config file '{path}' is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as error:
         raise InputError(f"config file '{path}' is not valid TOML: {error}") from None
     nested = [key for key, value in data.items() if isinstance(value, dict)]
@@ -161,6 +168,8 @@ def resolve(cls: type, method: str, *layers: Mapping[str, Any], scene: str = "")
             values[name] = _convert(name, raw, types[name])
     for name, value in values.items():
         meta = known[name].metadata
+        if isinstance(value, float) and meta["finite"] and math.isinf(value):
+            raise InputError(f"parameter '{name}' must be finite, got {value}")
         if meta["positive"] and not value > 0:
             raise InputError(f"parameter '{name}' must be positive, got {value}")
         if meta["choices"] is not None and value not in meta["choices"]:
@@ -171,17 +180,23 @@ def resolve(cls: type, method: str, *layers: Mapping[str, Any], scene: str = "")
     instance = cls(**values)
     validate = getattr(instance, "validate", None)
     if validate is not None:
-        validate()
+        validate(method)
     return instance
 
 
-def require_below(params: Any, names: Iterable[str], limit: str, *, strict: bool = False) -> None:
+def require_below(params: Any, method: str, names: Iterable[str], limit: str, *, strict: bool = False) -> None:
     """Raise :class:`InputError` if any parameter in ``names`` exceeds the parameter ``limit``.
 
-    ``strict`` also rejects equality (a mesh size equal to the domain size).
+    Parameters that do not apply to ``method`` are not checked (they cannot
+    be set for it, so they must not stop it).  ``strict`` also rejects
+    equality (a mesh size equal to the domain size).
     """
     bound = getattr(params, limit)
+    specs = fields(type(params))
     for name in names:
+        methods = specs[name].metadata["methods"]
+        if methods is not None and method not in methods:
+            continue
         value = getattr(params, name)
         if value > bound or (strict and value == bound):
             relation = "must be smaller than" if strict else "is larger than"

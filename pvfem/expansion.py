@@ -290,7 +290,7 @@ class ExpansionFields:
     basis: Basis
 
 
-def _time_grid(t_out: np.ndarray, dt: float) -> tuple[int, np.ndarray]:
+def time_grid(t_out: np.ndarray, dt: float) -> tuple[int, np.ndarray]:
     """Number of uniform steps (of size <= dt) reaching max(t_out), and the
     step index of every output time; the times must lie on that grid."""
     if dt <= 0.0:
@@ -322,7 +322,7 @@ def solve_expansion(mesh: MeshTri2, *, xi: float, relaxation_time: float,
     if xi <= 0.0 or shear_modulus <= 0.0 or relaxation_time <= 0.0:
         raise ValueError("xi, shear_modulus and relaxation_time must be positive")
     t_out = np.asarray(t_out, dtype=np.float64)
-    n_steps, out_steps = _time_grid(t_out, dt)
+    n_steps, out_steps = time_grid(t_out, dt)
     system = _assemble(mesh, u0)
     x = _march(system, 1.0 / relaxation_time, shear_modulus / xi,
                t_out.max() / n_steps if n_steps else dt, n_steps, out_steps)

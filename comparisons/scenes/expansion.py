@@ -43,10 +43,10 @@ from comparisons.params import InputError, param, require_below
 from comparisons.registry import Frame, RunResult, Scene, register
 from lagrangian.diagnostics import check_mesh
 from lagrangian.elasticity import ForceKernel, JScaledNeoHookean, deformation_gradient, jacobians
-from lagrangian.integrators import INTEGRATORS, integrate, output_times, steps_per_interval
+from lagrangian.integrators import INTEGRATORS, integrate, output_times
 from lagrangian.relaxation import reference_rate
 from pvfem.analytic import ExpansionSolution
-from pvfem.expansion import disk_mesh, radial_error_l2, solve_expansion
+from pvfem.expansion import disk_mesh, radial_error_l2, solve_expansion, time_grid
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,9 @@ class ExpansionParams:
 
     radius: float = param(1.0, unit="arb. length", doc="disk radius R", positive=True)
     xi: float = param(0.5, unit="arb.", doc="drag coefficient ξ", positive=True)
-    relaxation_time: float = param(0.05, unit="arb. time", doc="relaxation time λ_T (inf: poroelastic)", positive=True)
+    relaxation_time: float = param(
+        0.05, unit="arb. time", doc="relaxation time λ_T (inf: poroelastic)", positive=True, finite=False
+    )
     shear_modulus: float = param(1.0, unit="arb. stress", doc="elastic modulus G of σ = G A Aᵀ", positive=True)
     u0: float = param(1e-2, unit="arb. length/time", doc="boundary speed U0 (Eq. 55)", positive=True)
     t_end: float = param(0.1, unit="arb. time", doc="end time", positive=True)
@@ -73,9 +75,14 @@ class ExpansionParams:
     )
     fem_dt: float = param(1e-3, unit="arb. time", doc="time step of the BDF2 scheme", positive=True, methods=("fem",))
 
-    def validate(self) -> None:
-        require_below(self, ("dt", "fem_dt", "output_dt"), "t_end")
-        require_below(self, ("mesh_size", "fem_mesh_size"), "radius", strict=True)
+    def validate(self, method: str) -> None:
+        require_below(self, method, ("dt", "fem_dt", "output_dt"), "t_end")
+        require_below(self, method, ("mesh_size", "fem_mesh_size"), "radius", strict=True)
+        if method == "fem":
+            try:  # BDF2 takes uniform steps; every output time must be one of them.
+                time_grid(output_times(self.t_end, self.output_dt), self.fem_dt)
+            except ValueError as error:
+                raise InputError(f"output_dt = {self.output_dt} does not fit the FEM time grid: {error}") from None
 
     def exact(self) -> ExpansionSolution:
         return ExpansionSolution(
@@ -106,8 +113,8 @@ def run_lagrangian(p: ExpansionParams, *, frames: bool = False, progress=None) -
     boundary_velocity = p.u0 * X0[boundary] / np.linalg.norm(X0[boundary], axis=1)[:, None]
     scheme = INTEGRATORS[p.integrator]
 
-    def velocity(X: np.ndarray, s: np.ndarray) -> np.ndarray:
-        U = kernel.force_density(X, s, law) / p.xi
+    def velocity(X: np.ndarray, s: np.ndarray, force: np.ndarray | None = None) -> np.ndarray:
+        U = (kernel.force_density(X, s, law) if force is None else force) / p.xi
         U[boundary] = boundary_velocity
         return U
 
@@ -131,15 +138,19 @@ def run_lagrangian(p: ExpansionParams, *, frames: bool = False, progress=None) -
 
     def record(t: float, y: np.ndarray) -> None:
         X, s = y
+        force = kernel.force_density(X, s, law)
         # The state at t = 0 has the boundary already moving (U0 for t > 0, Eq. 55).
-        U = velocity(X, s) if t > 0 else np.zeros_like(X)
+        U = velocity(X, s, force) if t > 0 else np.zeros_like(X)
         radial.append(_radial_velocity(X0, U)[1])
         if frames:
             A = deformation_gradient(X, s, mesh.triangles)
             out_frames.append(
                 Frame(
                     t=t, points=X, triangles=mesh.triangles,
-                    point_data={"displacement": X - X0, "velocity": U, "reference_position": s},
+                    point_data={
+                        "displacement": X - X0, "velocity": U, "reference_position": s,
+                        "elastic_force_density": force, "drag_velocity": force / p.xi,
+                    },
                     cell_data={
                         "deformation_gradient": A, "cauchy_stress": law.cauchy(A), "J": jacobians(A),
                         "strain_energy_density": law.energy_density(A),
@@ -168,13 +179,6 @@ def run_lagrangian(p: ExpansionParams, *, frames: bool = False, progress=None) -
 def run_fem(p: ExpansionParams, *, frames: bool = False, progress=None) -> RunResult:
     """Linearised Maxwell problem on curved P2 elements, BDF2 in time."""
     t_out = output_times(p.t_end, p.output_dt)
-    # BDF2 takes uniform steps t_end / n; every output time must be one of them.
-    step = p.t_end / steps_per_interval(p.t_end, p.fem_dt)
-    if np.max(np.abs(t_out / step - np.rint(t_out / step))) > 1e-6:
-        raise InputError(
-            f"output_dt = {p.output_dt} and t_end = {p.t_end} must be multiples of the FEM step {step:g} "
-            f"(t_end split into equal steps no longer than fem_dt = {p.fem_dt})"
-        )
     mesh = disk_mesh(p.radius, p.fem_mesh_size)
     fields = solve_expansion(
         mesh, xi=p.xi, relaxation_time=p.relaxation_time, shear_modulus=p.shear_modulus,

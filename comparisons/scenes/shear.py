@@ -69,7 +69,9 @@ class ShearParams:
         0.1, unit="arb.", positive=True,
         doc="drag coefficient ξ; the motion is prescribed, so ξ only scales the drag velocity F_elastic/ξ written to VTK",
     )
-    relaxation_time: float = param(0.5, unit="arb. time", doc="relaxation time λ_T (inf: no relaxation)", positive=True)
+    relaxation_time: float = param(
+        0.5, unit="arb. time", doc="relaxation time λ_T (inf: no relaxation)", positive=True, finite=False
+    )
     shear_modulus: float = param(0.5, unit="arb. stress", doc="shear modulus G", positive=True)
     gamma: float = param(0.5, unit="1/arb. time", doc="shear-rate amplitude γ of Eq. 38")
     omega: float = param(1.0, unit="1/arb. time", doc="frequency ω of Eq. 38 (cycles per time unit)", positive=True)
@@ -84,9 +86,9 @@ class ShearParams:
         "relaxation", doc="constitutive model: Eq. 22, Eq. 50 or Eq. 18", choices=MODELS, methods=("fem",)
     )
 
-    def validate(self) -> None:
-        require_below(self, ("dt", "output_dt"), "t_end")
-        require_below(self, ("mesh_size",), "length", strict=True)
+    def validate(self, method: str) -> None:
+        require_below(self, method, ("dt", "output_dt"), "t_end")
+        require_below(self, method, ("mesh_size",), "length", strict=True)
 
 
 def exact_A12(t: np.ndarray, gamma: float, omega: float, relaxation_time: float) -> np.ndarray:

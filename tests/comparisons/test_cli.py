@@ -34,7 +34,10 @@ def _in_tmp(tmp_path, monkeypatch):
         (["run", "shear", "--set", "dt=10"], "dt = 10.0 is larger than t_end = 5.0"),
         (["run", "shear", "--set", "mesh_size=1"], "mesh_size = 1.0 must be smaller than length = 1.0"),
         (["run", "expansion", "--set", "dt=1"], "dt = 1.0 is larger than t_end = 0.1"),
-        (["run", "expansion", "--method", "fem", "--set", "output_dt=0.0015"], "must be multiples of the FEM step"),
+        (["run", "expansion", "--method", "fem", "--set", "output_dt=0.0015"], "does not fit the FEM time grid"),
+        (["run", "shear", "--set", "t_end=inf"], "parameter 't_end' must be finite"),
+        (["run", "shear", "--set", "omega=1e400"], "parameter 'omega' must be finite"),
+        (["run", "expansion", "--set", "radius=inf"], "parameter 'radius' must be finite"),
         (["run", "shear", "--set", "dt=nan"], "parameter 'dt' must not be NaN"),
         (["run", "shear", "--set", "integrator=rk5"], "parameter 'integrator' must be one of euler, midpoint, rk4"),
         (["run", "shear", "--set", "model=ucm"], "parameter 'model' applies only to method fem"),
@@ -62,6 +65,43 @@ def test_unreadable_config_is_rejected(tmp_path, capsys):
     (tmp_path / "bad.toml").write_text("dt = = 3\n")
     assert main(["run", "shear", "--config", "bad.toml"]) == 2
     assert "is not valid TOML" in capsys.readouterr().err
+
+
+def test_non_utf8_config_is_rejected(tmp_path, capsys):
+    (tmp_path / "latin1.toml").write_bytes("gamma = 0.5 # \xe9\n".encode("latin-1"))
+    assert main(["run", "shear", "--config", "latin1.toml"]) == 2
+    assert "is not UTF-8 text" in capsys.readouterr().err
+
+
+def test_output_under_a_file_is_rejected_before_work(tmp_path, capsys):
+    (tmp_path / "afile").write_text("")
+    assert main(["run", "shear", "--out", "afile/sub"]) == 2
+    assert "cannot be created" in capsys.readouterr().err
+
+
+def test_infinite_relaxation_time_is_accepted(tmp_path):
+    assert main(["run", "shear", *FAST, "--set", "relaxation_time=inf", "--no-vtk", "--out", "r"]) == 0
+    assert json.loads((tmp_path / "r" / "result.json").read_text())["params"]["relaxation_time"] == "inf"
+
+
+def test_other_methods_bounds_do_not_block_a_run(tmp_path):
+    """fem_dt cannot be set for lagrangian, so its default must not reject a short lagrangian run."""
+    argv = ["run", "expansion", "--set", "t_end=2e-5", "--set", "output_dt=1e-5", "--quiet", "--no-vtk", "--out", "r"]
+    assert main(argv) == 0
+
+
+def test_expansion_result_has_snapshots_and_vtk_fields(tmp_path):
+    argv = ["run", "expansion", "--set", "t_end=2e-4", "--set", "output_dt=1e-4", "--set", "mesh_size=0.3",
+            "--quiet", "--out", "r"]
+    assert main(argv) == 0
+    doc = json.loads((tmp_path / "r" / "result.json").read_text())
+    assert {"U_r_L2_rel", "U_r_Linf_rel"} <= set(doc["errors"])
+    assert [s["t"] for s in doc["snapshots"]] == pytest.approx([0.0, 1e-4, 2e-4])
+    assert all(len(s["r0"]) == len(s["U_r"]) == doc["n_nodes"] for s in doc["snapshots"])
+    mesh = meshio.read(tmp_path / "r" / "vtk" / "expansion_00002.vtu")
+    assert {"displacement", "velocity", "reference_position", "elastic_force_density", "drag_velocity"} <= set(
+        mesh.point_data)
+    assert {"deformation_gradient", "cauchy_stress", "J", "strain_energy_density"} <= set(mesh.cell_data)
 
 
 def test_config_is_applied_and_set_overrides_it(tmp_path):

@@ -5,8 +5,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from comparisons import meshing
 from comparisons.scenes.expansion import ExpansionParams, run_fem, run_lagrangian
 from lagrangian.diagnostics import NumericalFailure
+from lagrangian.elasticity import ForceKernel
 
 P = ExpansionParams()
 
@@ -32,9 +34,12 @@ def test_errors_agree_with_what_the_snapshots_and_series_give(paper_run):
     exact = P.exact().velocity(r0, P.t_end)
     # The L∞ norm needs no weights: recomputed from the snapshot it must match to round-off.
     assert np.max(np.abs(U_r - exact)) / P.u0 == pytest.approx(paper_run.errors["U_r_Linf_rel"], rel=1e-12)
-    # An unweighted RMS differs from the area-weighted one only by the mesh's grading: within 30 %.
-    rms = np.sqrt(np.mean((U_r - exact) ** 2)) / P.u0
-    assert rms == pytest.approx(paper_run.errors["U_r_L2_rel"], rel=0.3)
+    # The L2 norm weights by the node areas of Eq. 13 on the (deterministic) gmsh mesh.
+    mesh = meshing.disk(P.radius, P.mesh_size)
+    np.testing.assert_allclose(np.linalg.norm(mesh.points, axis=1), r0, rtol=1e-15)
+    weights = ForceKernel(mesh.triangles, mesh.n_nodes).node_areas(mesh.points)
+    l2 = np.sqrt(np.sum(weights * (U_r - exact) ** 2) / np.sum(weights)) / P.u0
+    assert l2 == pytest.approx(paper_run.errors["U_r_L2_rel"], rel=1e-12)
 
 
 def test_snapshots_cover_every_output_time_and_start_at_rest(paper_run):

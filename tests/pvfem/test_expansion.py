@@ -9,10 +9,11 @@ U0 = 1e-2, R = 1.
 
 from __future__ import annotations
 
-import time
 from functools import lru_cache
 
 import numpy as np
+
+from comparisons.convergence import fit_order
 import pytest
 from scipy.integrate import quad
 from scipy.special import iv, jn_zeros, jv
@@ -69,10 +70,6 @@ def azimuthal_rms(fields: ExpansionFields, k: int) -> float:
 def mean_edge(m) -> float:
     p = m.doflocs
     return float(np.linalg.norm(p[:, m.facets[1]] - p[:, m.facets[0]], axis=0).mean())
-
-
-def fitted_order(x, y) -> float:
-    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
 
 
 # ---------------------------------------------------------------------------
@@ -180,7 +177,7 @@ def test_bdf2_time_error_is_second_order():
     errors = np.array([np.max(np.abs(solve(dt=dt, **kw).U[0] - ref)) for dt in dts]) / U0
     # Measured local orders 2.11, 2.06 (the non-smooth start's O(dt^2 / t^2)
     # terms are still visible at dt = 2.5e-3); 2 +- 0.2 as specified.
-    assert fitted_order(dts, errors) == pytest.approx(2.0, abs=0.2)
+    assert fit_order(dts, errors) == pytest.approx(2.0, abs=0.2)
     # Measured 1.0e-6 U0 at dt = 6.25e-4.
     assert errors[-1] < 2e-6
 
@@ -196,19 +193,15 @@ def test_p2_space_error_against_series_is_third_order():
     # P2 in L2: order 3.  The unstructured meshes are not exact refinements
     # and "h" is a choice (fit against the mean edge: measured 3.17; against
     # the nominal mesh_size: 2.95), hence a +-0.4 band.
-    assert 2.6 < fitted_order(h, errors) < 3.4
+    assert 2.6 < fit_order(h, errors) < 3.4
     # Measured 2.3e-6 U0 at mesh_size 0.05.
     assert errors[-1] < 4e-6
 
 
-def test_project_accuracy_target_at_t_0_1_is_met_quickly():
+def test_project_accuracy_target_at_t_0_1_is_met():
     # The project's acceptance target: L2 error / U0 <= 1e-5 at t = 0.1.
-    # mesh_size 0.06, dt 1e-3 measured 4.3e-6 (space ~3.9e-6, time ~0.4e-6)
-    # in 0.45 s; the 5 s wall-time target includes meshing.
-    start = time.perf_counter()
+    # mesh_size 0.06, dt 1e-3 measured 4.3e-6 (space ~3.9e-6, time ~0.4e-6).
+    # Its wall time is a benchmark, not asserted here.
     f = solve_expansion(disk_mesh(R, 0.06), xi=XI, relaxation_time=LAM, shear_modulus=G,
                         u0=U0, t_out=np.array([0.1]), dt=1e-3)
-    error = radial_error_l2(f, 0, series(0.1)) / U0
-    wall = time.perf_counter() - start
-    assert error <= 1e-5
-    assert wall < 5.0
+    assert radial_error_l2(f, 0, series(0.1)) / U0 <= 1e-5
