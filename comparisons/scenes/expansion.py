@@ -40,9 +40,10 @@ import numpy as np
 
 from comparisons import meshing
 from comparisons.params import InputError, param, require_below
+from comparisons.frames import particle_frame
 from comparisons.registry import Frame, RunResult, Scene, register
 from lagrangian.diagnostics import check_mesh
-from lagrangian.elasticity import ForceKernel, JScaledNeoHookean, deformation_gradient, jacobians
+from lagrangian.elasticity import ForceKernel, JScaledNeoHookean
 from lagrangian.integrators import INTEGRATORS, integrate, output_times
 from lagrangian.relaxation import reference_rate
 from pvfem.analytic import ExpansionSolution
@@ -143,20 +144,7 @@ def run_lagrangian(p: ExpansionParams, *, frames: bool = False, progress=None) -
         U = velocity(X, s, force) if t > 0 else np.zeros_like(X)
         radial.append(_radial_velocity(X0, U)[1])
         if frames:
-            A = deformation_gradient(X, s, mesh.triangles)
-            out_frames.append(
-                Frame(
-                    t=t, points=X, triangles=mesh.triangles,
-                    point_data={
-                        "displacement": X - X0, "velocity": U, "reference_position": s,
-                        "elastic_force_density": force, "drag_velocity": force / p.xi,
-                    },
-                    cell_data={
-                        "deformation_gradient": A, "cauchy_stress": law.cauchy(A), "J": jacobians(A),
-                        "strain_energy_density": law.energy_density(A),
-                    },
-                )
-            )
+            out_frames.append(particle_frame(t, X, X0, s, U, kernel, law, p.xi))
         if progress is not None:
             progress(t)
 

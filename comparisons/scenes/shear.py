@@ -52,6 +52,7 @@ import skfem
 
 from comparisons import meshing
 from comparisons.params import param, require_below
+from comparisons.frames import particle_frame
 from comparisons.registry import Frame, RunResult, Scene, register
 from lagrangian.diagnostics import check_mesh, signed_areas
 from lagrangian.elasticity import ForceKernel, IncompressibleNeoHookean, deformation_gradient, jacobians
@@ -160,7 +161,6 @@ def run_lagrangian(p: ShearParams, *, frames: bool = False, progress=None) -> Ru
         X = position(t)
         A = deformation_gradient(X, s, mesh.triangles)
         sigma = law.cauchy(A)
-        J = jacobians(A)
         current_area = signed_areas(X, mesh.triangles)
         weights = current_area / current_area.sum()
         A_mean.append(np.einsum("t,tij->ij", weights, A))
@@ -168,20 +168,7 @@ def run_lagrangian(p: ShearParams, *, frames: bool = False, progress=None) -> Ru
         if frames:
             U = np.zeros_like(X)
             U[:, 0] = p.gamma * X0[:, 1] * math.cos(w * t)
-            force = kernel.force_density(X, s, law)
-            out_frames.append(
-                Frame(
-                    t=t, points=X, triangles=mesh.triangles,
-                    point_data={
-                        "displacement": X - X0, "velocity": U, "reference_position": s,
-                        "elastic_force_density": force, "drag_velocity": force / p.xi,
-                    },
-                    cell_data={
-                        "deformation_gradient": A, "cauchy_stress": sigma, "J": J,
-                        "strain_energy_density": law.energy_density(A),
-                    },
-                )
-            )
+            out_frames.append(particle_frame(t, X, X0, s, U, kernel, law, p.xi))
         if progress is not None:
             progress(t)
 
