@@ -52,6 +52,7 @@ __all__ = [
     "JScaledNeoHookean",
     "LAWS",
     "deformation_gradient",
+    "inverse",
     "jacobians",
     "reference_gradients",
 ]
@@ -83,6 +84,11 @@ def _cofactor(A: np.ndarray) -> np.ndarray:
         ],
         axis=-2,
     )
+
+
+def inverse(A: np.ndarray) -> np.ndarray:
+    """Inverse of 2x2 matrices, ``A^{-1} = cof(A)^T / det A``, shape ``(..., 2, 2)``."""
+    return np.swapaxes(_cofactor(A), -1, -2) / jacobians(A)[..., None, None]
 
 
 def _finger(A: np.ndarray) -> np.ndarray:
@@ -353,7 +359,11 @@ class ForceKernel:
         ndarray, shape (n_triangles, 3, 2)
             ``F_T^(k) = -dA0(T) P(A_T) grad_N_k``.
         """
-        grad_N, area0 = reference_gradients(s, self.triangles)
+        return self._triangle_forces(X, *reference_gradients(s, self.triangles), law)
+
+    def _triangle_forces(
+        self, X: np.ndarray, grad_N: np.ndarray, area0: np.ndarray, law: ConstitutiveLaw
+    ) -> np.ndarray:
         P = law.first_piola(_gradient_from(X, self.triangles, grad_N))
         return -area0[:, None, None] * (grad_N @ np.swapaxes(P, 1, 2))
 
@@ -368,7 +378,11 @@ class ForceKernel:
 
     def force_density(self, X: np.ndarray, s: np.ndarray, law: ConstitutiveLaw) -> np.ndarray:
         """Lagrangian elastic force density, Eq. 13, shape ``(n_nodes, 2)``."""
-        return self.node_forces(X, s, law) / self.node_areas(s)[:, None]
+        # One reference-geometry evaluation serves both the forces and the node areas:
+        # this is the hot path of every particle time step.
+        grad_N, area0 = reference_gradients(s, self.triangles)
+        forces = self.incidence @ self._triangle_forces(X, grad_N, area0, law).reshape(-1, 2)
+        return forces / (self.incidence @ np.repeat(area0 / 3.0, 3))[:, None]
 
     def node_average(self, values: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """Weighted mean, at each node, of per-triangle ``values`` over the triangles at the node.

@@ -40,19 +40,9 @@ import math
 
 import numpy as np
 
-from lagrangian.elasticity import ForceKernel, deformation_gradient, reference_gradients
+from lagrangian.elasticity import ForceKernel, deformation_gradient, inverse, reference_gradients
 
 AVERAGES = ("inverse", "direct")
-
-
-def _inverse(matrices: np.ndarray) -> np.ndarray:
-    a, b = matrices[..., 0, 0], matrices[..., 0, 1]
-    c, d = matrices[..., 1, 0], matrices[..., 1, 1]
-    det = a * d - b * c
-    out = np.empty_like(matrices)
-    out[..., 0, 0], out[..., 0, 1] = d / det, -b / det
-    out[..., 1, 0], out[..., 1, 1] = -c / det, a / det
-    return out
 
 
 def reference_rate(
@@ -84,9 +74,9 @@ def reference_rate(
     grad_N, area0 = reference_gradients(s, kernel.triangles)
     A = deformation_gradient(X, s, kernel.triangles, grad_N)
     if average == "inverse":
-        B = kernel.node_average(_inverse(A), area0)
+        B = kernel.node_average(inverse(A), area0)
     elif average == "direct":
-        B = _inverse(kernel.node_average(A, area0))
+        B = inverse(kernel.node_average(A, area0))
     else:
         raise ValueError(f"unknown average '{average}'; expected one of {', '.join(AVERAGES)}")
     return np.einsum("nij,nj->ni", B, X - s) / relaxation_time
