@@ -12,12 +12,12 @@ handles): ``points`` of shape ``(n_nodes, 2)`` and ``triangles`` of shape
 
 from __future__ import annotations
 
-from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Iterator
 
 import gmsh
 import numpy as np
+
+from pvfem.mesh import gmsh_model
 
 
 @dataclass(frozen=True)
@@ -48,18 +48,6 @@ class TriangleMesh:
         edges = np.sort(self.triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
         edges = np.unique(edges, axis=0)
         return float(np.linalg.norm(np.diff(self.points[edges], axis=1), axis=-1).mean())
-
-
-@contextmanager
-def _gmsh_session(name: str) -> Iterator[None]:
-    # gmsh keeps global state: always finalize, even when meshing fails.
-    gmsh.initialize(interruptible=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.model.add(name)
-        yield
-    finally:
-        gmsh.finalize()
 
 
 def _extract(mesh_size: float) -> TriangleMesh:
@@ -96,7 +84,7 @@ def square(length: float, mesh_size: float) -> TriangleMesh:
     The square is centred on the origin so that a shear ``x += g(t) y`` moves
     its top and bottom edges by equal and opposite amounts.
     """
-    with _gmsh_session("square"):
+    with gmsh_model("square"):
         gmsh.model.occ.addRectangle(-length / 2, -length / 2, 0.0, length, length)
         gmsh.model.occ.synchronize()
         return _extract(mesh_size)
@@ -104,7 +92,7 @@ def square(length: float, mesh_size: float) -> TriangleMesh:
 
 def disk(radius: float, mesh_size: float) -> TriangleMesh:
     """Mesh the disk of ``radius`` centred on the origin, target edge ``mesh_size``."""
-    with _gmsh_session("disk"):
+    with gmsh_model("disk"):
         gmsh.model.occ.addDisk(0.0, 0.0, 0.0, radius, radius)
         gmsh.model.occ.synchronize()
         return _extract(mesh_size)

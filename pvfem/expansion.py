@@ -98,9 +98,7 @@ BDF2, 4 BE substeps    3.5e-4   6.7e-5   1.6e-5   3.7e-6   9.0e-7
 from __future__ import annotations
 
 from collections.abc import Callable
-from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Iterator
 
 import gmsh
 import numpy as np
@@ -108,6 +106,7 @@ import scipy.sparse
 from scipy.sparse.linalg import splu
 from skfem import Basis, ElementTriP2, ElementVector, MeshTri2
 
+from pvfem.mesh import gmsh_model
 from pvfem.forms import laplace_grad_div, mass, radial_misfit, unit
 
 START_SUBSTEPS = 1  # backward-Euler substeps covering [0, dt] before BDF2 (module doc)
@@ -115,25 +114,6 @@ START_SUBSTEPS = 1  # backward-Euler substeps covering [0, dt] before BDF2 (modu
 
 # ---------------------------------------------------------------------------
 # Curved mesh
-
-
-@contextmanager
-def _gmsh_model(name: str) -> Iterator[None]:
-    # gmsh keeps global state: initialise only if nobody else has, and always
-    # clean up what was created here, even when meshing fails.
-    owner = not gmsh.isInitialized()
-    if owner:
-        gmsh.initialize(interruptible=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.model.add(name)
-        try:
-            yield
-        finally:
-            gmsh.model.remove()
-    finally:
-        if owner:
-            gmsh.finalize()
 
 
 def disk_mesh(radius: float, mesh_size: float) -> MeshTri2:
@@ -146,7 +126,7 @@ def disk_mesh(radius: float, mesh_size: float) -> MeshTri2:
     """
     if radius <= 0.0 or mesh_size <= 0.0:
         raise ValueError("radius and mesh_size must be positive")
-    with _gmsh_model("pvfem-disk"):
+    with gmsh_model("pvfem-disk"):
         gmsh.model.occ.addDisk(0.0, 0.0, 0.0, radius, radius)
         gmsh.model.occ.synchronize()
         gmsh.option.setNumber("Mesh.MeshSizeMin", mesh_size)
