@@ -10,17 +10,19 @@ from lagrangian.elasticity import ConstitutiveLaw, ForceKernel, deformation_grad
 
 def particle_frame(
     t: float, X: np.ndarray, X0: np.ndarray, s: np.ndarray, U: np.ndarray,
-    kernel: ForceKernel, law: ConstitutiveLaw, xi: float,
+    kernel: ForceKernel, law: ConstitutiveLaw, xi: float, force: np.ndarray | None = None,
 ) -> Frame:
     """The frame of a particle state: positions ``X`` (initial ``X0``), reference ``s``, velocity ``U``.
 
     Point data: displacement, velocity, reference position, elastic force
     density (Eq. 13) and the drag velocity ``F_elastic/ξ``; cell data:
     deformation gradient (Eq. 10), Cauchy stress, ``J`` and the law's strain
-    energy density.
+    energy density.  ``force`` is the elastic force density when the caller
+    already has it.
     """
     A = deformation_gradient(X, s, kernel.triangles)
-    force = kernel.force_density(X, s, law)
+    if force is None:
+        force = kernel.force_density(X, s, law)
     return Frame(
         t=t, points=X, triangles=kernel.triangles,
         point_data={

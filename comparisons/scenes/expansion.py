@@ -92,11 +92,11 @@ class ExpansionParams:
         )
 
 
-def _radial_velocity(points: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Initial radius of each point and the radial component of ``U`` there (0 at the centre)."""
+def _polar(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Radius of each point and its radial unit vector (zero at the centre)."""
     r0 = np.linalg.norm(points, axis=1)
     e_r = np.divide(points, r0[:, None], out=np.zeros_like(points), where=r0[:, None] > 0)
-    return r0, np.einsum("ni,ni->n", U, e_r)
+    return r0, e_r
 
 
 def _snapshots(t_out, r0, U_r) -> list[dict]:
@@ -135,16 +135,16 @@ def run_lagrangian(p: ExpansionParams, *, frames: bool = False, progress=None) -
 
     t_out = output_times(p.t_end, p.output_dt)
     radial, out_frames = [], []
-    r0 = np.linalg.norm(X0, axis=1)
+    r0, e_r = _polar(X0)
 
     def record(t: float, y: np.ndarray) -> None:
         X, s = y
         force = kernel.force_density(X, s, law)
         # The state at t = 0 has the boundary already moving (U0 for t > 0, Eq. 55).
         U = velocity(X, s, force) if t > 0 else np.zeros_like(X)
-        radial.append(_radial_velocity(X0, U)[1])
+        radial.append(np.einsum("ni,ni->n", U, e_r))
         if frames:
-            out_frames.append(particle_frame(t, X, X0, s, U, kernel, law, p.xi))
+            out_frames.append(particle_frame(t, X, X0, s, U, kernel, law, p.xi, force=force))
         if progress is not None:
             progress(t)
 
@@ -172,8 +172,8 @@ def run_fem(p: ExpansionParams, *, frames: bool = False, progress=None) -> RunRe
         mesh, xi=p.xi, relaxation_time=p.relaxation_time, shear_modulus=p.shear_modulus,
         u0=p.u0, t_out=t_out, dt=p.fem_dt,
     )
-    r0 = np.linalg.norm(fields.nodes, axis=1)
-    radial = np.array([_radial_velocity(fields.nodes, U)[1] for U in fields.U])
+    r0, e_r = _polar(fields.nodes)
+    radial = np.einsum("tni,ni->tn", fields.U, e_r)
     solution = p.exact()
     t_end = float(t_out[-1])
     errors = {
