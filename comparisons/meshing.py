@@ -43,11 +43,21 @@ class TriangleMesh:
         return len(self.points)
 
     @property
-    def mean_edge(self) -> float:
-        """Mean length of the mesh's distinct edges."""
+    def edge_lengths(self) -> np.ndarray:
+        """Length of each distinct edge."""
         edges = np.sort(self.triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
         edges = np.unique(edges, axis=0)
-        return float(np.linalg.norm(np.diff(self.points[edges], axis=1), axis=-1).mean())
+        return np.linalg.norm(np.diff(self.points[edges], axis=1), axis=-1)[:, 0]
+
+    @property
+    def mean_edge(self) -> float:
+        """Mean length of the mesh's distinct edges (the paper's ``Δs``)."""
+        return float(self.edge_lengths.mean())
+
+    @property
+    def min_edge(self) -> float:
+        """Shortest edge: the length that sets an explicit scheme's step limit."""
+        return float(self.edge_lengths.min())
 
 
 def _extract(mesh_size: float) -> TriangleMesh:

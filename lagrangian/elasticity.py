@@ -55,6 +55,7 @@ __all__ = [
     "inverse",
     "jacobians",
     "reference_gradients",
+    "tangent_at_identity",
 ]
 
 
@@ -256,6 +257,19 @@ LAWS: dict[str, type] = {
 """Law classes by their ``name``, for picking a law from the command line."""
 
 
+def tangent_at_identity(law: ConstitutiveLaw) -> np.ndarray:
+    """Tangent ``C[i, j, k, l] = dP_ij/dA_kl`` of a law at ``A = I``, shape ``(2, 2, 2, 2)``.
+
+    Central differences of ``law.first_piola`` with step 1e-5: exact up to
+    round-off for the polynomial laws (``P(I + tE)`` is quadratic in ``t`` for
+    a single entry ``E``), relative error ~1e-10 for Eq. 9.
+    """
+    eps = 1e-5
+    E = np.eye(4).reshape(4, 2, 2)
+    C = (law.first_piola(np.eye(2) + eps * E) - law.first_piola(np.eye(2) - eps * E)) / (2 * eps)
+    return np.transpose(C.reshape(2, 2, 2, 2), (2, 3, 0, 1))  # [k, l, i, j] -> [i, j, k, l]
+
+
 def reference_gradients(s: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Shape-function gradients and areas of the triangles in the reference configuration.
 
@@ -399,6 +413,35 @@ class ForceKernel:
         flat = (weights[:, None] * values.reshape(len(values), -1)).repeat(3, axis=0)
         total = self.incidence @ np.repeat(weights, 3)
         return ((self.incidence @ flat) / total[:, None]).reshape((self.n_nodes, *values.shape[1:]))
+
+    def stiffness(self, s: np.ndarray, law: ConstitutiveLaw) -> sp.csr_matrix:
+        r"""Jacobian of :meth:`node_forces` with respect to ``X`` at rest, ``X = s``.
+
+        Differentiating Eq. 11 with ``A`` linear in ``X`` (Eq. 10),
+
+        .. math:: \frac{\partial F_{m i}}{\partial X_{n k}} = -\sum_T dA_0(T)
+                  \sum_{jl} \mathbb C_{ijkl}\, \partial_j N_m\, \partial_l N_n,
+                  \qquad \mathbb C_{ijkl} = \frac{\partial \mathcal P_{ij}}{\partial \mathcal A_{kl}}(I),
+
+        the P1 stiffness of the law's tangent at the identity (for ``P = J G A``,
+        :math:`\mathbb C : H = G(H + \operatorname{tr}H\, I)`, whose divergence is
+        :math:`G(\Delta u + \nabla\nabla\cdot u)`, the operator of Eq. A.8).
+        The tangent is :func:`tangent_at_identity`.
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix, shape (2 n_nodes, 2 n_nodes)
+            Rows and columns ordered as ``X.reshape(-1)``: ``2 node + component``.
+        """
+        C = tangent_at_identity(law)
+        grad_N, area0 = reference_gradients(s, self.triangles)
+        # local[T, m, i, n, k] for vertices m, n of T and components i, k.
+        local = -np.einsum("t,ijkl,tmj,tnl->tmink", area0, C, grad_N, grad_N)
+        dof = 2 * self.triangles[:, :, None] + np.arange(2)  # (T, vertex, component)
+        rows = np.broadcast_to(dof[:, :, :, None, None], local.shape)
+        cols = np.broadcast_to(dof[:, None, None, :, :], local.shape)
+        n = 2 * self.n_nodes
+        return sp.csr_matrix((local.ravel(), (rows.ravel(), cols.ravel())), shape=(n, n))
 
     def energy(self, X: np.ndarray, s: np.ndarray, law: ConstitutiveLaw) -> float:
         """Discrete energy ``E = sum_T W(A_T) dA0(T)`` (Eq. 8).

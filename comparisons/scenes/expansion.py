@@ -27,6 +27,14 @@ Methods
     State ``(X, s)`` on a gmsh mesh; boundary nodes move at ``U0 X0/|X0|``
     (the initial normal), interior nodes at ``F_elastic/ξ``; every node's
     reference position relaxes by Eq. 35 (:mod:`lagrangian.relaxation`).
+    The rates come from the compiled kernel (``backend=numba``) or the numpy
+    reference (``backend=numpy``), :mod:`lagrangian.rates`.  Explicit
+    integrators must keep ``dt`` below ``C ξ h²/G`` (``h`` the shortest edge,
+    ``C`` derived in :mod:`lagrangian.stability`); the linearly implicit ones
+    (``rosenbrock-euler``, ``ros2``) use the network's Jacobian at rest and
+    have no such limit.  A triangle that inverts (``J <= 0``) or a state that
+    stops being finite ends the run with the time, the triangle and, when
+    ``dt`` is beyond the predicted limit, that limit.
 ``fem``
     The vector form of the linearised problem on P2 elements over a curved
     gmsh mesh, second-order implicit in time (:mod:`pvfem.expansion`).
@@ -42,10 +50,11 @@ from comparisons import meshing
 from comparisons.params import InputError, param, require_below
 from comparisons.frames import particle_frame
 from comparisons.registry import Frame, RunResult, Scene, register
-from lagrangian.diagnostics import check_mesh
+from lagrangian.diagnostics import NumericalFailure, check_mesh
 from lagrangian.elasticity import ForceKernel, JScaledNeoHookean
 from lagrangian.integrators import INTEGRATORS, integrate, output_times
-from lagrangian.relaxation import reference_rate
+from lagrangian.rates import BACKENDS, NetworkRates
+from lagrangian.stability import predicted_dt_limit
 from pvfem.analytic import ExpansionSolution
 from pvfem.expansion import disk_mesh, radial_error_l2, solve_expansion, time_grid
 
@@ -69,7 +78,14 @@ class ExpansionParams:
         methods=("lagrangian",),
     )
     dt: float = param(1e-5, unit="arb. time", doc="time step (the paper's)", positive=True, methods=("lagrangian",))
-    integrator: str = param("euler", doc="time integrator", choices=tuple(INTEGRATORS), methods=("lagrangian",))
+    integrator: str = param(
+        "euler", doc="time integrator (rosenbrock-euler and ros2 are linearly implicit)",
+        choices=tuple(INTEGRATORS), methods=("lagrangian",),
+    )
+    backend: str = param(
+        "numba", doc="network-rate kernel: compiled, or the vectorised numpy reference",
+        choices=BACKENDS, methods=("lagrangian",),
+    )
     fem_mesh_size: float = param(
         0.07, unit="arb. length", positive=True, methods=("fem",),
         doc="gmsh target edge length of the curved P2 mesh (0.07 reaches U_r_L2_rel 6e-6 at t = 0.1)",
@@ -108,47 +124,46 @@ def run_lagrangian(p: ExpansionParams, *, frames: bool = False, progress=None) -
     mesh = meshing.disk(p.radius, p.mesh_size)
     kernel = ForceKernel(mesh.triangles, mesh.n_nodes)
     law = JScaledNeoHookean(p.shear_modulus)
+    rates = NetworkRates(kernel, law, p.relaxation_time, p.backend)
     X0 = mesh.points
     boundary = np.zeros(mesh.n_nodes, dtype=bool)
     boundary[mesh.boundary] = True
     boundary_velocity = p.u0 * X0[boundary] / np.linalg.norm(X0[boundary], axis=1)[:, None]
     scheme = INTEGRATORS[p.integrator]
+    cause = _likely_cause(p, scheme, law, mesh)
 
-    def velocity(X: np.ndarray, s: np.ndarray, force: np.ndarray | None = None) -> np.ndarray:
-        U = (kernel.force_density(X, s, law) if force is None else force) / p.xi
+    def evaluate(t: float, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Velocity, reference rate and force density; stops on an unsound mesh."""
+        force, rate, bad = rates(X, s)
+        if bad >= 0:
+            check_mesh(t, X, s, mesh.triangles, cause)  # raises, naming the node or triangle
+            raise NumericalFailure(f"triangle {bad} degenerate at t = {t:.6g}; likely cause: {cause}")
+        U = force / p.xi
         U[boundary] = boundary_velocity
-        return U
+        return U, rate, force
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        X, s = y
-        return np.stack([velocity(X, s), reference_rate(X, s, kernel, p.relaxation_time)])
+        U, rate, _ = evaluate(t, y[0], y[1])
+        return np.stack([U, rate])
 
-    h = mesh.mean_edge
-    # Explicit elastic diffusion: dt must stay below C ξ h² / G (see the stability study).
-    cause = (
-        f"time step dt = {p.dt:g} too large for explicit '{p.integrator}' "
-        f"(ξ h²/G = {p.xi * h * h / p.shear_modulus:.3g} with mean edge h = {h:.3g}); reduce dt"
-    )
-
-    def check(t: float, y: np.ndarray) -> None:
-        check_mesh(t, y[0], y[1], mesh.triangles, cause)
-
+    jacobian = rates.jacobian_at_rest(X0, p.xi, boundary) if scheme.needs_jacobian else None
     t_out = output_times(p.t_end, p.output_dt)
     radial, out_frames = [], []
     r0, e_r = _polar(X0)
 
     def record(t: float, y: np.ndarray) -> None:
         X, s = y
-        force = kernel.force_density(X, s, law)
-        # The state at t = 0 has the boundary already moving (U0 for t > 0, Eq. 55).
-        U = velocity(X, s, force) if t > 0 else np.zeros_like(X)
+        U, _, force = evaluate(t, X, s)
+        if t == 0:  # U0 holds for t > 0 (Eq. 55); at rest nothing moves yet.
+            U = np.zeros_like(X)
         radial.append(np.einsum("ni,ni->n", U, e_r))
         if frames:
             out_frames.append(particle_frame(t, X, X0, s, U, kernel, law, p.xi, force=force))
         if progress is not None:
             progress(t)
 
-    n_steps = integrate(rhs, np.stack([X0, X0]), t_out, p.dt, scheme, on_output=record, check=check)
+    # Every stage's rate evaluation checks the mesh it is given (``evaluate``): no separate check.
+    n_steps = integrate(rhs, np.stack([X0, X0]), t_out, p.dt, scheme, jacobian=jacobian, on_output=record)
     radial = np.array(radial)
     exact = p.exact().velocity(r0, float(t_out[-1]))
     weights = kernel.node_areas(X0)
@@ -159,8 +174,25 @@ def run_lagrangian(p: ExpansionParams, *, frames: bool = False, progress=None) -
     }
     return RunResult(
         series={"t": t_out, "U_r_boundary_mean": radial[:, boundary].mean(axis=1)},
-        errors=errors, n_steps=n_steps, size={"n_nodes": mesh.n_nodes}, frames=out_frames,
-        extra={"snapshots": _snapshots(t_out, r0, radial)},
+        errors=errors, n_steps=n_steps,
+        size={"n_nodes": mesh.n_nodes, "mean_edge": mesh.mean_edge, "min_edge": mesh.min_edge},
+        frames=out_frames, extra={"snapshots": _snapshots(t_out, r0, radial)},
+    )
+
+
+def _likely_cause(p: ExpansionParams, scheme, law, mesh: meshing.TriangleMesh) -> str:
+    """What to blame if the particle run fails: the step, when it is past the explicit limit."""
+    limit = predicted_dt_limit(scheme, law, p.xi, mesh.min_edge, p.relaxation_time)
+    if p.dt > limit:
+        return (
+            f"time step dt = {p.dt:g} exceeds the explicit stability limit {limit:.3g} of "
+            f"'{p.integrator}' (C ξ h²/G with shortest edge h = {mesh.min_edge:.3g}, "
+            f"lagrangian.stability); reduce dt or use integrator=ros2"
+        )
+    return (
+        f"dt = {p.dt:g} is within the predicted explicit limit {limit:.3g}, so the deformation "
+        f"itself is too large for the mesh (u0 * t_end = {p.u0 * p.t_end:g} against edge "
+        f"{mesh.min_edge:.3g})"
     )
 
 

@@ -56,7 +56,7 @@ from comparisons.frames import particle_frame
 from comparisons.registry import Frame, RunResult, Scene, register
 from lagrangian.diagnostics import check_mesh, signed_areas
 from lagrangian.elasticity import ForceKernel, IncompressibleNeoHookean, deformation_gradient, jacobians
-from lagrangian.integrators import INTEGRATORS, integrate, output_times
+from lagrangian.integrators import EXPLICIT, integrate, output_times
 from lagrangian.relaxation import reference_rate
 from pvfem.shear import MODELS, solve_shear
 
@@ -81,7 +81,7 @@ class ShearParams:
     output_dt: float = param(0.01, unit="arb. time", doc="interval between outputs", positive=True)
     mesh_size: float = param(0.2, unit="arb. length", doc="target edge length of the gmsh mesh", positive=True)
     integrator: str = param(
-        "rk4", doc="time integrator of Eq. 35", choices=tuple(INTEGRATORS), methods=("lagrangian",)
+        "rk4", doc="time integrator of Eq. 35", choices=tuple(EXPLICIT), methods=("lagrangian",)
     )
     model: str = param(
         "relaxation", doc="constitutive model: Eq. 22, Eq. 50 or Eq. 18", choices=MODELS, methods=("fem",)
@@ -136,7 +136,7 @@ def run_lagrangian(p: ShearParams, *, frames: bool = False, progress=None) -> Ru
     law = IncompressibleNeoHookean(p.shear_modulus)  # σ = G A Aᵀ, Eqs. 14 and 20
     X0 = mesh.points
     w = 2 * math.pi * p.omega
-    scheme = INTEGRATORS[p.integrator]
+    scheme = EXPLICIT[p.integrator]
 
     def position(t: float) -> np.ndarray:
         X = X0.copy()

@@ -15,7 +15,7 @@ import numpy as np
 from comparisons.convergence import fit_order
 from comparisons.report import publish, save_table, section
 from comparisons.scenes.shear import ShearParams, exact_A12, run_fem, run_lagrangian
-from lagrangian.integrators import INTEGRATORS
+from lagrangian.integrators import EXPLICIT
 
 #: Time of the paper's Fig. 3b, near a peak of A12.
 T_CHECK = 2.2
@@ -86,7 +86,7 @@ def _step_convergence(out: Path, quick: bool) -> str:
     fig, ax = plt.subplots(figsize=(6, 4.5))
     columns: dict[str, list] = {"integrator": [], "dt": [], "error_at_2.2": []}
     rows = []
-    for name in INTEGRATORS:
+    for name in EXPLICIT:
         dts = np.array(steps[name])
         errors = np.array([step_error(p, name, dt) for dt in dts])
         order = fit_order(dts, errors)
@@ -94,7 +94,7 @@ def _step_convergence(out: Path, quick: bool) -> str:
         columns["integrator"] += [name] * len(dts)
         columns["dt"] += dts.tolist()
         columns["error_at_2.2"] += errors.tolist()
-        rows.append([name, INTEGRATORS[name].order, f"{order:.3f}", float(errors.min())])
+        rows.append([name, EXPLICIT[name].order, f"{order:.3f}", float(errors.min())])
     ax.set_xlabel("dt (arb. time)")
     ax.set_ylabel("|A12(2.2) - exact| / max|exact|")
     ax.legend()

@@ -58,5 +58,7 @@ def test_fem_reference_is_accurate_to_1e5():
 
 def test_explicit_step_beyond_the_stability_bound_stops_with_a_clear_message():
     p = replace(P, dt=2e-3, t_end=0.1)
-    with np.errstate(all="ignore"), pytest.raises(NumericalFailure, match=r"at t = .*likely cause: time step dt = 0.002 too large"):
+    with np.errstate(all="ignore"), pytest.raises(
+        NumericalFailure, match=r"at t = .*triangle \d+ near .*likely cause: time step dt = 0.002 exceeds the explicit stability limit"
+    ):
         run_lagrangian(p)

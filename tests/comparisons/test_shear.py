@@ -10,7 +10,7 @@ from comparisons.convergence import fit_order
 from comparisons.scenes.shear import ShearParams, exact_A12, run_fem, run_lagrangian
 from comparisons.studies.shear import QUICK_STEPS, step_error
 from lagrangian.diagnostics import NumericalFailure
-from lagrangian.integrators import INTEGRATORS
+from lagrangian.integrators import EXPLICIT
 
 P = ShearParams()
 
@@ -45,14 +45,14 @@ def test_rk4_at_dt_1e2_is_accurate_to_1e8():
     assert run.errors["A12_max_rel"] <= 1e-8
 
 
-@pytest.mark.parametrize("name", list(INTEGRATORS))
+@pytest.mark.parametrize("name", list(EXPLICIT))
 def test_particle_method_converges_at_each_integrators_design_order(name):
     dts = np.array(QUICK_STEPS[name])
     errors = np.array([step_error(P, name, dt) for dt in dts])
     # ±0.15 around the design order; the step ranges are chosen inside the asymptotic regime.
-    assert abs(fit_order(dts, errors) - INTEGRATORS[name].order) < 0.15
+    assert abs(fit_order(dts, errors) - EXPLICIT[name].order) < 0.15
     # Ceiling on the constant C = error/dt^order (measured 0.86, 0.58, 0.087 for euler, midpoint, rk4).
-    assert errors[-1] < 2.0 * dts[-1] ** INTEGRATORS[name].order
+    assert errors[-1] < 2.0 * dts[-1] ** EXPLICIT[name].order
 
 
 def test_series_are_homogeneous_and_match_eq49():

@@ -7,11 +7,14 @@ from comparisons.convergence import fit_order
 from lagrangian.integrators import INTEGRATORS, integrate, output_times, steps_per_interval
 
 
-def _solve(scheme, dt: float) -> float:
-    """y' = -y + cos t, y(0) = 1, to t = 2: y = (cos t + sin t)/2 + e^{-t}/2."""
+def _solve(scheme, dt: float, jacobian: float = -1.0) -> float:
+    """y' = -y + cos t, y(0) = 1, to t = 2: y = (cos t + sin t)/2 + e^{-t}/2.
+
+    ``jacobian`` is the W of the linearly implicit schemes (exact: -1).
+    """
     final = {}
     integrate(lambda t, y: -y + np.cos(t), np.array([1.0]), np.array([0.0, 2.0]), dt, scheme,
-              on_output=lambda t, y: final.update(y=y[0]))
+              jacobian=np.array([[jacobian]]), on_output=lambda t, y: final.update(y=y[0]))
     return abs(final["y"] - ((np.cos(2.0) + np.sin(2.0)) / 2 + np.exp(-2.0) / 2))
 
 
@@ -32,9 +35,37 @@ def test_linear_system_is_integrated_componentwise(name):
     y0 = np.arange(6.0).reshape(3, 2)
     final = {}
     integrate(lambda t, y: -2.0 * y, y0, np.array([0.0, 0.5]), 1e-3, INTEGRATORS[name],
-              on_output=lambda t, y: final.update(y=y))
+              jacobian=-2.0 * np.eye(6), on_output=lambda t, y: final.update(y=y))
     # Tolerance: forward Euler's relative error is about t λ² dt / 2 = 1e-3 here; the others are far below.
     np.testing.assert_allclose(final["y"], y0 * np.exp(-1.0), rtol=2e-3)
+
+
+@pytest.mark.parametrize("name", [n for n, s in INTEGRATORS.items() if s.needs_jacobian])
+@pytest.mark.parametrize("jacobian", [0.0, -0.5, -3.0])
+def test_linearly_implicit_schemes_keep_their_order_with_a_wrong_jacobian(name, jacobian):
+    """The W-method property the particle method relies on: W is frozen at rest."""
+    scheme = INTEGRATORS[name]
+    # Steps 5x finer than above: a W that is 3x too stiff delays the asymptotic regime
+    # until γ dt |W| << 1 (0.5 at dt = 0.1 for ros2, whose ratios there are 2.9, 3.3, 3.6).
+    dts = np.array([0.02, 0.01, 0.005, 0.0025])
+    errors = np.array([_solve(scheme, dt, jacobian) for dt in dts])
+    # ±0.2: what is left of the pre-asymptotic drift on these steps.
+    assert abs(fit_order(dts, errors) - scheme.order) < 0.2
+
+
+@pytest.mark.parametrize("name", [n for n, s in INTEGRATORS.items() if s.needs_jacobian])
+def test_linearly_implicit_schemes_are_stable_far_beyond_the_explicit_limit(name):
+    """y' = -1e4 y with dt = 0.1: |1 + z| = 999 for Euler; an L-stable scheme damps it."""
+    final = {}
+    integrate(lambda t, y: -1e4 * y, np.array([1.0]), np.array([0.0, 1.0]), 0.1, INTEGRATORS[name],
+              jacobian=np.array([[-1e4]]), on_output=lambda t, y: final.update(y=y[0]))
+    # Bound: |R(-1000)| < 1e-2 for both schemes, so ten steps leave < 1e-20.
+    assert abs(final["y"]) < 1e-20
+
+
+def test_a_linearly_implicit_scheme_without_a_jacobian_is_refused():
+    with pytest.raises(ValueError, match="needs a Jacobian"):
+        integrate(lambda t, y: -y, np.array([1.0]), np.array([0.0, 1.0]), 0.1, INTEGRATORS["ros2"])
 
 
 def test_steps_are_shortened_to_hit_every_output_time():

@@ -1,0 +1,123 @@
+r"""Compiled (numba) kernel of the network rates: Eqs. 10-13 and 35 in one pass.
+
+The vectorised kernel (:class:`lagrangian.elasticity.ForceKernel` with
+:func:`lagrangian.relaxation.reference_rate`) is the readable reference: it
+builds a dozen small ``(n_triangles, ...)`` temporaries per call, and on the
+paper's 255-node disk numpy's per-call overhead, not arithmetic, is the cost
+(about 0.4 ms per step).  This kernel walks the triangles once and computes,
+for each, the reference shape-function gradients, ``A`` (Eq. 10), the law's
+``P`` (Eq. 12), its vertex forces (Eq. 11), its node-area share (Eq. 13) and
+its reference-area-weighted ``A^{-1}`` for the node-level Eq. 35 (the average
+documented in :mod:`lagrangian.relaxation`), and also flags the first
+triangle whose reference or current orientation is not positive.  The
+arithmetic is the reference kernel's, term for term; the tests hold the two to
+round-off.  ``pvcell bench`` measures the speed-up.
+
+Laws are selected by an integer code (:data:`LAW_CODES`) rather than passed
+as compiled functions so that the kernel can be cached on disk
+(``cache=True``): a first-class function argument would force a recompile in
+every process.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from lagrangian.elasticity import CompressibleNeoHookean, IncompressibleNeoHookean, JScaledNeoHookean
+
+#: Integer code of each law class understood by :func:`network_rates`.
+LAW_CODES = {JScaledNeoHookean: 0, IncompressibleNeoHookean: 1, CompressibleNeoHookean: 2}
+
+
+@njit(cache=True, inline="always")
+def _first_piola(code, a11, a12, a21, a22, G, K):
+    """``P(A)`` of the law with ``code``; the formulas of lagrangian.elasticity."""
+    if code == 0:  # P = J G A
+        J = a11 * a22 - a12 * a21
+        return G * J * a11, G * J * a12, G * J * a21, G * J * a22
+    if code == 1:  # P = G A
+        return G * a11, G * a12, G * a21, G * a22
+    # Eq. 9: P = G/J^2 A + (K (J - 1) - G tr(A A^T)/J^3) cof(A)
+    J = a11 * a22 - a12 * a21
+    tr = a11 * a11 + a12 * a12 + a21 * a21 + a22 * a22
+    c = K * (J - 1.0) - G * tr / J**3
+    g = G / J**2
+    return g * a11 + c * a22, g * a12 - c * a21, g * a21 - c * a12, g * a22 + c * a11
+
+
+@njit(cache=True)
+def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate):
+    """Elastic force density (Eq. 13) and reference rate (Eq. 35) at every node.
+
+    Parameters
+    ----------
+    X, s : ndarray, shape (n_nodes, 2)
+        Current and reference positions.
+    triangles : ndarray of intp, shape (n_triangles, 3)
+        Counter-clockwise node indices.
+    code : int
+        :data:`LAW_CODES` of the law.
+    G, K : float
+        Shear and bulk moduli (``K`` unused by the laws that have none).
+    inv_relaxation_time : float
+        ``1/λ_T``; 0 leaves ``rate`` zero (poroelastic network).
+    force, rate : ndarray, shape (n_nodes, 2)
+        Output: force density and ``ds/dt``, overwritten.
+
+    Returns
+    -------
+    int
+        Index of the first triangle with a non-positive (or non-finite)
+        reference or current area, or -1 when there is none.
+    """
+    n_nodes = X.shape[0]
+    area = np.zeros(n_nodes)
+    binv = np.zeros((n_nodes, 4))
+    force[:, :] = 0.0
+    bad = -1
+    for T in range(triangles.shape[0]):
+        i, j, k = triangles[T, 0], triangles[T, 1], triangles[T, 2]
+        e1x, e1y = s[j, 0] - s[i, 0], s[j, 1] - s[i, 1]
+        e2x, e2y = s[k, 0] - s[i, 0], s[k, 1] - s[i, 1]
+        det = e1x * e2y - e1y * e2x
+        g1x, g1y = e2y / det, -e2x / det
+        g2x, g2y = -e1y / det, e1x / det
+        g0x, g0y = -g1x - g2x, -g1y - g2y
+        a11 = X[i, 0] * g0x + X[j, 0] * g1x + X[k, 0] * g2x
+        a12 = X[i, 0] * g0y + X[j, 0] * g1y + X[k, 0] * g2y
+        a21 = X[i, 1] * g0x + X[j, 1] * g1x + X[k, 1] * g2x
+        a22 = X[i, 1] * g0y + X[j, 1] * g1y + X[k, 1] * g2y
+        J = a11 * a22 - a12 * a21
+        # J det is twice the current signed area; written so NaN also flags.
+        if bad < 0 and not (det > 0.0 and J * det > 0.0):
+            bad = T
+        p11, p12, p21, p22 = _first_piola(code, a11, a12, a21, a22, G, K)
+        a0 = 0.5 * det
+        # Eq. 11: F_T^(m) = -dA0 P grad N_m.
+        force[i, 0] -= a0 * (p11 * g0x + p12 * g0y)
+        force[i, 1] -= a0 * (p21 * g0x + p22 * g0y)
+        force[j, 0] -= a0 * (p11 * g1x + p12 * g1y)
+        force[j, 1] -= a0 * (p21 * g1x + p22 * g1y)
+        force[k, 0] -= a0 * (p11 * g2x + p12 * g2y)
+        force[k, 1] -= a0 * (p21 * g2x + p22 * g2y)
+        third = a0 / 3.0
+        area[i] += third
+        area[j] += third
+        area[k] += third
+        if inv_relaxation_time > 0.0:
+            w = a0 / J  # dA0 A^{-1} = dA0 cof(A)^T / J
+            for m in (i, j, k):
+                binv[m, 0] += w * a22
+                binv[m, 1] -= w * a12
+                binv[m, 2] -= w * a21
+                binv[m, 3] += w * a11
+    for m in range(n_nodes):
+        force[m, 0] /= area[m]
+        force[m, 1] /= area[m]
+        # The weights of the A^{-1} average sum to 3 dA_m.
+        c = inv_relaxation_time / (3.0 * area[m])
+        dx, dy = X[m, 0] - s[m, 0], X[m, 1] - s[m, 1]
+        rate[m, 0] = c * (binv[m, 0] * dx + binv[m, 1] * dy)
+        rate[m, 1] = c * (binv[m, 2] * dx + binv[m, 3] * dy)
+    return bad
