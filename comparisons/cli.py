@@ -2,7 +2,8 @@
 
 ``pvcell scenes`` lists the registered scenes and their parameters,
 ``pvcell run`` runs one scene with one method and writes the result contract
-(README, "Result contract"), ``pvcell report`` writes the verification report.
+(README, "Result contract"), ``pvcell report`` writes the verification report,
+``pvcell bench`` times the benchmark settings (:mod:`comparisons.bench`).
 
 Exit codes: 0 success, 1 numerical failure during a run, 2 bad input (always
 detected before any work starts).
@@ -46,6 +47,11 @@ def _parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="write the verification report")
     report.add_argument("--out", default="report", help="report folder (default: report)")
     report.add_argument("--quick", action="store_true", help="coarse settings, for the test suite")
+
+    bench = commands.add_parser("bench", help="time the benchmark settings against their targets")
+    bench.add_argument("--only", action="append", metavar="NAME", help="run only this benchmark (repeatable)")
+    bench.add_argument("--repeat", type=int, default=5, help="timed runs per benchmark (default 5)")
+    bench.add_argument("--json", help="also write the measurements to this JSON file")
     return parser
 
 
@@ -110,6 +116,23 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from comparisons.bench import format_rows, run_benchmarks
+
+    if args.json:
+        _check_writable(Path(args.json).absolute().parent)
+    rows, ratios = run_benchmarks(args.only, args.repeat)
+    print(format_rows(rows, ratios))
+    if args.json:
+        import json
+
+        from comparisons.output import to_json, version
+
+        document = to_json({"version": version(), "benchmarks": rows, "ratios": ratios})
+        Path(args.json).write_text(json.dumps(document, indent=2) + "\n")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pvcell`` console script."""
     import comparisons.scenes  # noqa: F401  (registers the scenes)
@@ -121,6 +144,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         if args.command == "run":
             return _run(args)
+        if args.command == "bench":
+            return _bench(args)
         if args.command == "report":
             from comparisons.report import write_report
 

@@ -43,6 +43,10 @@ def _in_tmp(tmp_path, monkeypatch):
         (["run", "shear", "--set", "model=ucm"], "parameter 'model' applies only to method fem"),
         (["run", "shear", "--set", "dt"], "--set expects key=value"),
         (["run", "shear", "--config", "missing.toml"], "cannot read config file 'missing.toml'"),
+        (["run", "expansion", "--set", "integrator=ros3"], "parameter 'integrator' must be one of euler, midpoint, rk4, rosenbrock-euler, ros2"),
+        (["run", "expansion", "--set", "backend=cuda"], "parameter 'backend' must be one of numba, numpy"),
+        (["bench", "--only", "expansion-papr"], "unknown benchmark 'expansion-papr'"),
+        (["bench", "--repeat", "0"], "--repeat must be at least 1, got 0"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(argv, message, capsys, tmp_path):

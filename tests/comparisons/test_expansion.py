@@ -21,8 +21,7 @@ def paper_run():
 
 def test_particle_method_at_the_papers_setting_meets_the_error_targets(paper_run):
     assert paper_run.size["n_nodes"] == pytest.approx(256, abs=10)
-    # Targets of issue 3 at t = 0.1; the floor is the O(1e-3) relative nonlinearity of the
-    # particle method against the linearised series, so these bound discretisation too.
+    # Targets of issue 3 at t = 0.1.
     assert paper_run.errors["U_r_L2_rel"] <= 1e-3
     assert paper_run.errors["U_r_Linf_rel"] <= 3e-3
 
@@ -62,3 +61,31 @@ def test_explicit_step_beyond_the_stability_bound_stops_with_a_clear_message():
         NumericalFailure, match=r"at t = .*triangle \d+ near .*likely cause: time step dt = 0.002 exceeds the explicit stability limit"
     ):
         run_lagrangian(p)
+
+
+def test_ros2_reaches_the_papers_accuracy_with_a_hundred_times_larger_step(paper_run):
+    run = run_lagrangian(replace(P, integrator="ros2", dt=1e-3))
+    assert run.n_steps == 100
+    # At dt = 1e-3 the time error of ROS2 is ~1e-5 U0 (the paper's Euler at 1e-5 is
+    # itself space-limited), so both norms stay within 3 % of the paper run's.
+    for key in ("U_r_L2_rel", "U_r_Linf_rel"):
+        assert run.errors[key] == pytest.approx(paper_run.errors[key], rel=3e-2)
+
+
+def test_linearly_implicit_run_is_stable_far_beyond_the_explicit_bound():
+    # dt = 1e-2 is 11x the forward-Euler limit on this mesh (8.8e-4); 10 steps.
+    run = run_lagrangian(replace(P, integrator="rosenbrock-euler", dt=1e-2))
+    # First order at dt = 1e-2 against a solution that relaxes on λ_T = 0.05: a few
+    # per cent of U0, not a blow-up (which would be >> 1).
+    assert run.errors["U_r_Linf_rel"] < 5e-2
+
+
+def test_numpy_and_compiled_backends_give_the_same_run():
+    short = replace(P, t_end=0.01, output_dt=0.01, dt=1e-4, mesh_size=0.26)
+    a, b = run_lagrangian(short), run_lagrangian(replace(short, backend="numpy"))
+    # The velocity is the small remainder of the prestress forces G h / (ξ dA) ~ 1/h ≈ 4,
+    # which cancel at interior nodes: summed in another order their round-off is ~1e-15 of
+    # that per evaluation (5e-14 seen after 100 steps); 1e-9 U0 = 1e-11 bounds it with margin
+    # and still catches any real difference between the kernels.
+    np.testing.assert_allclose(a.extra["snapshots"][-1]["U_r"], b.extra["snapshots"][-1]["U_r"],
+                               rtol=0, atol=1e-9 * P.u0)

@@ -358,3 +358,42 @@ def test_laws_are_registered_by_name():
     assert set(LAWS) == {"neo-hookean", "incompressible", "j-scaled"}
     assert all(cls.name == name for name, cls in LAWS.items())
     assert [LAWS[n].has_energy for n in ("neo-hookean", "incompressible", "j-scaled")] == [True, True, False]
+
+
+# ---------------------------------------------------------------- 6. stiffness at rest
+
+
+@pytest.mark.parametrize("name", list(LAWS))
+def test_stiffness_is_the_jacobian_of_the_node_forces_at_rest(name):
+    rng = np.random.default_rng(3)
+    s, triangles = grid_mesh(3, 3, jitter=0.15, rng=rng)
+    law = make_law(name)
+    kernel = ForceKernel(triangles, len(s))
+    K = kernel.stiffness(s, law).toarray()
+    fd = np.column_stack([
+        central_gradient(lambda Y: kernel.node_forces(Y, s, law).ravel()[row], s, h=1e-6).ravel()
+        for row in range(2 * len(s))
+    ]).T
+    # Central differences of a smooth force: truncation ~h² |F'''| and round-off
+    # ~eps |F| / h ~ 1e-10 on a unit mesh with moduli ~2; 1e-7 of the scale bounds both.
+    np.testing.assert_allclose(K, fd, rtol=0, atol=1e-7 * np.abs(K).max())
+
+
+def test_j_scaled_stiffness_is_the_p1_form_of_laplace_plus_grad_div():
+    """At rest P = J G A linearises to G(H + tr H I), whose weak form is
+    G[(grad u, grad v) + (div u, div v)] (the operator of Eq. A.8)."""
+    rng = np.random.default_rng(4)
+    s, triangles = grid_mesh(2, 2, jitter=0.1, rng=rng)
+    kernel = ForceKernel(triangles, len(s))
+    G = 1.7
+    grad_N, area0 = reference_gradients(s, triangles)
+    expected = np.zeros((2 * len(s), 2 * len(s)))
+    for T, tri in enumerate(triangles):
+        for m in range(3):
+            for n in range(3):
+                for i in range(2):
+                    for k in range(2):
+                        lap = (i == k) * grad_N[T, m] @ grad_N[T, n]
+                        grad_div = grad_N[T, m, i] * grad_N[T, n, k]
+                        expected[2 * tri[m] + i, 2 * tri[n] + k] -= G * area0[T] * (lap + grad_div)
+    np.testing.assert_allclose(kernel.stiffness(s, JScaledNeoHookean(G)).toarray(), expected, atol=1e-9)

@@ -1,0 +1,136 @@
+"""Benchmarks: wall time and error of named scene settings (``pvcell bench``).
+
+Speed targets live here, never in the tests.  Each benchmark is one scene,
+method and parameter overrides, with the target the issues set.  A time is
+the median of ``repeat`` runs in one process after one untimed warm-up run
+(which also loads or compiles the numba kernel and lets the OS cache gmsh);
+a speed-up is the ratio of two medians measured in the same invocation.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import comparisons.scenes  # noqa: F401  (registers the scenes)
+from comparisons.params import InputError, resolve
+from comparisons.registry import SCENES
+
+
+@dataclass(frozen=True)
+class Benchmark:
+    """One timed setting.
+
+    Attributes
+    ----------
+    name : str
+        Name on the command line (``pvcell bench --only NAME``).
+    scene, method : str
+        What to run.
+    overrides : dict
+        Parameter values on top of the scene's defaults.
+    error : str
+        The ``errors`` key reported beside the time.
+    max_seconds, max_error : float or None
+        Targets; ``None`` when the benchmark is a baseline.
+    doc : str
+        What the setting is.
+    """
+
+    name: str
+    scene: str
+    method: str
+    overrides: dict[str, Any] = field(default_factory=dict)
+    error: str = "U_r_L2_rel"
+    max_seconds: float | None = None
+    max_error: float | None = None
+    doc: str = ""
+
+
+BENCHMARKS: dict[str, Benchmark] = {
+    b.name: b
+    for b in (
+        Benchmark("expansion-paper", "expansion", "lagrangian", {}, max_seconds=1.0, max_error=1e-3,
+                  doc="paper setting: 255 nodes, forward Euler, dt = 1e-5 (10^4 steps), compiled kernel"),
+        Benchmark("expansion-paper-numpy", "expansion", "lagrangian", {"backend": "numpy"},
+                  doc="the same with the vectorised numpy kernel (baseline of the speed-up)"),
+        Benchmark("expansion-ros2", "expansion", "lagrangian", {"integrator": "ros2", "dt": 1e-3},
+                  max_error=1e-3, doc="paper mesh, linearly implicit ROS2, dt = 1e-3 (100 steps)"),
+        Benchmark("expansion-fem", "expansion", "fem", {}, max_seconds=5.0, max_error=1e-5,
+                  doc="curved P2, BDF2, fem_mesh_size 0.07, fem_dt = 1e-3"),
+    )
+}
+
+#: Speed-ups reported as the ratio of two benchmarks' medians: (name, slow, fast).
+RATIOS = (("compiled kernel speed-up", "expansion-paper-numpy", "expansion-paper"),)
+
+
+def _runner(benchmark: Benchmark):
+    scene = SCENES[benchmark.scene]
+    params = resolve(scene.params, benchmark.method, benchmark.overrides, scene=scene.name)
+    return lambda: scene.methods[benchmark.method](params)
+
+
+def run_benchmarks(names: list[str] | None = None, repeat: int = 5) -> tuple[list[dict], list[dict]]:
+    """Time the named benchmarks (all when ``names`` is None).
+
+    Returns
+    -------
+    rows : list of dict
+        Per benchmark: name, doc, median/min/max seconds, the error, and
+        whether each target is met (``None`` when there is none).
+    ratios : list of dict
+        The :data:`RATIOS` whose two benchmarks both ran.
+    """
+    names = list(BENCHMARKS) if names is None else names
+    unknown = [n for n in names if n not in BENCHMARKS]
+    if unknown:
+        raise InputError(f"unknown benchmark '{unknown[0]}'; available: {', '.join(BENCHMARKS)}")
+    if repeat < 1:
+        raise InputError(f"--repeat must be at least 1, got {repeat}")
+    runners = {n: _runner(BENCHMARKS[n]) for n in names}  # all input checked before any run
+    rows, medians = [], {}
+    for name, run in runners.items():
+        b = BENCHMARKS[name]
+        result = run()  # warm-up (numba cache load, gmsh), not timed
+        times = []
+        for _ in range(repeat):
+            start = time.perf_counter()
+            result = run()
+            times.append(time.perf_counter() - start)
+        medians[name] = statistics.median(times)
+        error = float(result.errors[b.error])
+        rows.append({
+            "name": name, "doc": b.doc, "repeat": repeat,
+            "median_s": medians[name], "min_s": min(times), "max_s": max(times),
+            "error": b.error, "value": error, "n_steps": result.n_steps,
+            "time_ok": None if b.max_seconds is None else medians[name] <= b.max_seconds,
+            "error_ok": None if b.max_error is None else error <= b.max_error,
+            "max_seconds": b.max_seconds, "max_error": b.max_error,
+        })
+    ratios = [
+        {"name": label, "slow": slow, "fast": fast, "ratio": medians[slow] / medians[fast]}
+        for label, slow, fast in RATIOS if slow in medians and fast in medians
+    ]
+    return rows, ratios
+
+
+def format_rows(rows: list[dict], ratios: list[dict]) -> str:
+    """A plain-text table of :func:`run_benchmarks`' output."""
+
+    def mark(ok):
+        return "" if ok is None else (" ok" if ok else " MISSED")
+
+    lines = [f"{'benchmark':24s} {'median s':>9s} {'(min-max)':>17s} {'steps':>6s}  error"]
+    for r in rows:
+        target_t = f" (target <= {r['max_seconds']:g} s{mark(r['time_ok'])})" if r["max_seconds"] else ""
+        target_e = f" (target <= {r['max_error']:g}{mark(r['error_ok'])})" if r["max_error"] else ""
+        lines.append(
+            f"{r['name']:24s} {r['median_s']:9.3f} {r['min_s']:8.3f}-{r['max_s']:<8.3f} {r['n_steps']:6d}  "
+            f"{r['error']} = {r['value']:.3e}{target_e}{target_t}"
+        )
+    for q in ratios:
+        lines.append(f"{q['name']}: {q['ratio']:.1f}x ({q['slow']} / {q['fast']}, medians of this run)")
+    return "\n".join(lines)

@@ -1,0 +1,29 @@
+"""The benchmark runner's bookkeeping (its times are measurements, never asserted)."""
+
+import json
+
+from comparisons.bench import BENCHMARKS, RATIOS, run_benchmarks
+from comparisons.cli import main
+
+
+def test_every_ratio_names_two_registered_benchmarks():
+    for _, slow, fast in RATIOS:
+        assert slow in BENCHMARKS and fast in BENCHMARKS
+
+
+def test_bench_reports_the_error_and_checks_it_against_the_target():
+    rows, ratios = run_benchmarks(["expansion-ros2"], repeat=1)
+    (row,) = rows
+    assert row["name"] == "expansion-ros2" and row["n_steps"] == 100
+    # ros2 at dt = 1e-3 on the paper mesh: the same 6e-4 as the paper's Euler (space error).
+    assert 5e-4 < row["value"] < 7e-4 and row["error_ok"] is True
+    assert row["min_s"] <= row["median_s"] <= row["max_s"]
+    assert ratios == []  # only one side of the speed-up ran
+
+
+def test_bench_command_writes_json(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--only", "expansion-ros2", "--repeat", "1", "--json", str(out)]) == 0
+    document = json.loads(out.read_text())
+    assert document["benchmarks"][0]["name"] == "expansion-ros2"
+    assert "expansion-ros2" in capsys.readouterr().out
