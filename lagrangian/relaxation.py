@@ -28,7 +28,10 @@ is kept for measuring how much the choice matters.  Both are exact for a
 homogeneous deformation, where every triangle has the same ``A``: then the
 reference map stays affine, ``s = S(t) α``, and with ``A = F S^{-1}`` Eq. 35
 gives ``λ_T (dA/dt - ∇U A) = I - A`` — Eq. 22 with ``U·∇A = 0`` — which the
-tests check.
+tests check.  On the non-uniform expansion (paper mesh, ros2, dt = 1e-3,
+numpy backend) the two averages change U_r at t = 0.1 by at most 5.5e-9 U0
+for λ_T = 0.05 and 4e-10 U0 for λ_T = 2, against errors of 6e-4 U0: the
+averages differ at second order in the strain, here 1e-3.
 
 ``relaxation_time = inf`` is the poroelastic (purely elastic) network: the
 reference configuration does not move at all, and no rate is computed.
