@@ -60,6 +60,8 @@ BENCHMARKS: dict[str, Benchmark] = {
                   max_error=1e-3, doc="paper mesh, linearly implicit ROS2, dt = 1e-3 (100 steps)"),
         Benchmark("expansion-fem", "expansion", "fem", {}, max_seconds=5.0, max_error=1e-5,
                   doc="curved P2, BDF2, fem_mesh_size 0.07, fem_dt = 1e-3"),
+        Benchmark("expansion-fem-coupled", "expansion", "fem", {"model": "coupled"}, max_error=1e-5,
+                  doc="the same with the Darcy-Stokes fluid (Taylor-Hood, grad-div), plus the uncoupled run"),
     )
 }
 

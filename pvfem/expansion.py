@@ -163,7 +163,9 @@ def _component_dofs(basis: Basis) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True)
-class _System:
+class NetworkSystem:
+    """The assembled network-velocity problem on one mesh (shared with :mod:`pvfem.coupled`)."""
+
     basis: Basis
     M: scipy.sparse.csr_matrix      # mass
     K: scipy.sparse.csr_matrix      # laplace_grad_div
@@ -173,7 +175,8 @@ class _System:
     components: tuple[np.ndarray, np.ndarray]
 
 
-def _assemble(mesh: MeshTri2, u0: float) -> _System:
+def assemble_network(mesh: MeshTri2, u0: float) -> NetworkSystem:
+    """Mass, ``laplace_grad_div``, the interior/boundary DOF split and the boundary values ``U0 n``."""
     basis = Basis(mesh, ElementVector(ElementTriP2()))
     M = mass.assemble(basis).tocsr()
     K = laplace_grad_div.assemble(basis).tocsr()
@@ -186,7 +189,7 @@ def _assemble(mesh: MeshTri2, u0: float) -> _System:
         dofs = components[c][on_circle]
         x = basis.doflocs[:, dofs]
         g[dofs] = u0 * x[c] / np.linalg.norm(x, axis=0)   # U0 n, n = x / |x|
-    return _System(basis, M, K, interior, boundary, g, components)
+    return NetworkSystem(basis, M, K, interior, boundary, g, components)
 
 
 class _Stepper:
@@ -196,7 +199,7 @@ class _Stepper:
     ``a = 1/lambda_T``, ``b = G/xi``.  The condensed matrix is factorised once.
     """
 
-    def __init__(self, system: _System, c: float, a: float, b: float):
+    def __init__(self, system: NetworkSystem, c: float, a: float, b: float):
         A = ((c + a) * system.M + b * system.K).tocsr()
         I, B = system.interior, system.boundary
         self._lu = splu(A[I][:, I].tocsc(), permc_spec="MMD_AT_PLUS_A",
@@ -211,7 +214,7 @@ class _Stepper:
         return u
 
 
-def _march(system: _System, a: float, b: float, dt: float, n_steps: int,
+def _march(system: NetworkSystem, a: float, b: float, dt: float, n_steps: int,
            out_steps: np.ndarray) -> np.ndarray:
     """BDF2 from u(0) = 0 with a backward-Euler start; DOF vectors at out_steps."""
     out = np.zeros((len(out_steps), system.basis.N))
@@ -303,7 +306,7 @@ def solve_expansion(mesh: MeshTri2, *, xi: float, relaxation_time: float,
         raise ValueError("xi, shear_modulus and relaxation_time must be positive")
     t_out = np.asarray(t_out, dtype=np.float64)
     n_steps, out_steps = time_grid(t_out, dt)
-    system = _assemble(mesh, u0)
+    system = assemble_network(mesh, u0)
     x = _march(system, 1.0 / relaxation_time, shear_modulus / xi,
                t_out.max() / n_steps if n_steps else dt, n_steps, out_steps)
     U = np.stack([x[:, dofs] for dofs in system.components], axis=-1)

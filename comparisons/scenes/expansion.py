@@ -48,8 +48,16 @@ Methods
     stops being finite ends the run with the time, the triangle and, when
     ``dt`` is beyond the predicted limit, that limit.
 ``fem``
-    The vector form of the linearised problem on P2 elements over a curved
-    gmsh mesh, second-order implicit in time (:mod:`pvfem.expansion`).
+    ``model=linear-maxwell``: the vector form of the linearised problem on P2
+    elements over a curved gmsh mesh, second-order implicit in time
+    (:mod:`pvfem.expansion`).  ``model=coupled``: the full linearised
+    Darcy–Stokes–Maxwell system, fluid ``u, p`` on Taylor–Hood elements with
+    grad-div stabilisation and drag ``ξ(U − u)`` both ways
+    (:mod:`pvfem.coupled`); its exact fluid velocity is zero and its network
+    velocity the uncoupled one, so the run also reports ``fluid_speed_max_rel``
+    (``max |u| / U0`` over all outputs) and ``U_vs_uncoupled_rel`` (``max |U −
+    U_linear-maxwell| / max |U|`` against the uncoupled solver on the same mesh
+    and step).
 """
 
 from __future__ import annotations
@@ -68,6 +76,7 @@ from lagrangian.integrators import INTEGRATORS, integrate, output_times
 from lagrangian.rates import BACKENDS, NetworkRates
 from lagrangian.stability import predicted_dt_limit
 from pvfem.analytic import ExpansionSolution
+from pvfem.coupled import GRAD_DIV_RATIO, VISCOSITY, solve_coupled_expansion
 from pvfem.expansion import disk_mesh, radial_error_l2, solve_expansion, time_grid
 
 
@@ -103,6 +112,18 @@ class ExpansionParams:
         doc="gmsh target edge length of the curved P2 mesh (0.07 reaches U_r_L2_rel 6e-6 at t = 0.1)",
     )
     fem_dt: float = param(1e-3, unit="arb. time", doc="time step of the BDF2 scheme", positive=True, methods=("fem",))
+    model: str = param(
+        "linear-maxwell", choices=("linear-maxwell", "coupled"), methods=("fem",),
+        doc="network alone (Eq. A.8), or coupled to the Darcy–Stokes fluid (Eqs. 32–37 linearised)",
+    )
+    mu: float = param(
+        VISCOSITY, unit="arb. viscosity", positive=True, methods=("fem",),
+        doc="fluid viscosity μ (model=coupled; the paper gives none for this test)",
+    )
+    grad_div_ratio: float = param(
+        GRAD_DIV_RATIO, positive=True, methods=("fem",),
+        doc="grad-div stabilisation γ/μ of the fluid (model=coupled; pvfem.coupled)",
+    )
 
     def validate(self, method: str) -> None:
         require_below(self, method, ("dt", "fem_dt", "output_dt"), "t_end")
@@ -209,13 +230,16 @@ def _likely_cause(p: ExpansionParams, scheme, law, mesh: meshing.TriangleMesh) -
 
 
 def run_fem(p: ExpansionParams, *, frames: bool = False, progress=None) -> RunResult:
-    """Linearised Maxwell problem on curved P2 elements, BDF2 in time."""
+    """Linearised Maxwell problem on curved P2 elements, BDF2 in time; optionally with the fluid."""
     t_out = output_times(p.t_end, p.output_dt)
     mesh = disk_mesh(p.radius, p.fem_mesh_size)
-    fields = solve_expansion(
-        mesh, xi=p.xi, relaxation_time=p.relaxation_time, shear_modulus=p.shear_modulus,
-        u0=p.u0, t_out=t_out, dt=p.fem_dt,
-    )
+    physics = dict(xi=p.xi, relaxation_time=p.relaxation_time, shear_modulus=p.shear_modulus, u0=p.u0,
+                   t_out=t_out, dt=p.fem_dt)
+    fields = solve_expansion(mesh, **physics)
+    coupled = None
+    if p.model == "coupled":
+        coupled = solve_coupled_expansion(mesh, mu=p.mu, grad_div_ratio=p.grad_div_ratio, **physics)
+        uncoupled, fields = fields, coupled.network
     r0, e_r = _polar(fields.nodes)
     radial = np.einsum("tni,ni->tn", fields.U, e_r)
     solution = p.exact()
@@ -224,19 +248,33 @@ def run_fem(p: ExpansionParams, *, frames: bool = False, progress=None) -> RunRe
         "U_r_L2_rel": radial_error_l2(fields, len(t_out) - 1, lambda r: solution.velocity(r, t_end)) / p.u0,
         "U_r_Linf_rel": float(np.max(np.abs(radial[-1] - solution.velocity(r0, t_end))) / p.u0),
     }
+    series = {"t": t_out}
+    point_data = [{"velocity": U} for U in fields.U]
+    if coupled is not None:
+        speed = np.linalg.norm(coupled.u, axis=-1).max(axis=1)
+        series["fluid_speed_max"] = speed
+        errors["fluid_speed_max_rel"] = float(speed.max() / p.u0)
+        errors["U_vs_uncoupled_rel"] = float(
+            np.abs(fields.U - uncoupled.U).max() / np.abs(uncoupled.U).max()
+        )
+        # P1 pressure at the P2 nodes: the vertices, then each edge midpoint (skfem facet order).
+        pressure = np.concatenate([coupled.p, 0.5 * coupled.p[:, mesh.facets].sum(axis=1)], axis=1)
+        for data, u, pk in zip(point_data, coupled.u, pressure):
+            data.update(fluid_velocity=u, pressure=pk)
     out_frames = []
     if frames:
         # Linear triangles on the vertices; the midside P2 nodes ride along as extra points.
-        for k, t in enumerate(t_out):
-            out_frames.append(
-                Frame(t=float(t), points=fields.nodes, triangles=mesh.t.T, point_data={"velocity": fields.U[k]})
-            )
+        out_frames = [
+            Frame(t=float(t), points=fields.nodes, triangles=mesh.t.T, point_data=data)
+            for t, data in zip(t_out, point_data)
+        ]
     if progress is not None:
         progress(t_end)
     boundary = np.abs(r0 - p.radius) < 1e-9 * p.radius
+    series["U_r_boundary_mean"] = radial[:, boundary].mean(axis=1)
+    n_dofs = fields.n_dofs if coupled is None else coupled.n_dofs
     return RunResult(
-        series={"t": t_out, "U_r_boundary_mean": radial[:, boundary].mean(axis=1)},
-        errors=errors, n_steps=fields.n_steps, size={"n_dofs": fields.n_dofs}, frames=out_frames,
+        series=series, errors=errors, n_steps=fields.n_steps, size={"n_dofs": n_dofs}, frames=out_frames,
         extra={"snapshots": _snapshots(t_out, r0, radial)},
     )
 

@@ -45,6 +45,8 @@ def _in_tmp(tmp_path, monkeypatch):
         (["run", "shear", "--config", "missing.toml"], "cannot read config file 'missing.toml'"),
         (["run", "expansion", "--set", "integrator=ros3"], "parameter 'integrator' must be one of euler, midpoint, rk4, rosenbrock-euler, ros2"),
         (["run", "expansion", "--set", "backend=cuda"], "parameter 'backend' must be one of numba, numpy"),
+        (["run", "expansion", "--set", "model=coupled"], "parameter 'model' applies only to method fem"),
+        (["run", "expansion", "--method", "fem", "--set", "mu=0"], "parameter 'mu' must be positive"),
         (["bench", "--only", "expansion-papr"], "unknown benchmark 'expansion-papr'"),
         (["bench", "--repeat", "0"], "--repeat must be at least 1, got 0"),
     ],

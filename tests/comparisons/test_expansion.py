@@ -89,3 +89,12 @@ def test_numpy_and_compiled_backends_give_the_same_run():
     # and still catches any real difference between the kernels.
     np.testing.assert_allclose(a.extra["snapshots"][-1]["U_r"], b.extra["snapshots"][-1]["U_r"],
                                rtol=0, atol=1e-9 * P.u0)
+
+
+def test_coupled_model_keeps_the_fluid_at_rest_and_the_network_velocity_unchanged():
+    run = run_fem(replace(P, model="coupled"))
+    # Targets of issue 3: the exact fluid velocity is 0 and the exact network velocity the
+    # uncoupled one; Taylor-Hood with grad-div gamma = 1e4 mu gives 1e-8 and 1.2e-9 here.
+    assert run.errors["fluid_speed_max_rel"] < 1e-6
+    assert run.errors["U_vs_uncoupled_rel"] < 1e-6
+    assert run.errors["U_r_L2_rel"] <= 1e-5
