@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import gmsh
 import numpy as np
 
-from pvfem.mesh import gmsh_model
+from pvfem.mesh import elements, gmsh_model
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,7 @@ class TriangleMesh:
     triangles : ndarray, shape (n_triangles, 3)
         Node indices of each triangle, counter-clockwise.
     boundary : ndarray, shape (n_boundary,)
-        Indices of the nodes on the domain boundary, in gmsh's order.
+        Indices of the nodes on the domain boundary, increasing.
     """
 
     points: np.ndarray
@@ -64,21 +64,10 @@ def _extract(mesh_size: float) -> TriangleMesh:
     gmsh.option.setNumber("Mesh.MeshSizeMin", mesh_size)
     gmsh.option.setNumber("Mesh.MeshSizeMax", mesh_size)
     gmsh.model.mesh.generate(2)
-    tags, coords, _ = gmsh.model.mesh.getNodes()
-    points = coords.reshape(-1, 3)[:, :2]
-    _, _, node_tags = gmsh.model.mesh.getElements(2)
+    points, triangles, index = elements(2, 3)
     boundary_tags, _, _ = gmsh.model.mesh.getNodes(1, -1, includeBoundary=True)
-
-    index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
-    index[tags.astype(np.int64)] = np.arange(len(tags))
-    triangles = index[np.asarray(node_tags[0], dtype=np.int64)].reshape(-1, 3)
-    used = np.unique(triangles)
-    renumber = np.full(len(tags), -1, dtype=np.int64)
-    renumber[used] = np.arange(len(used))
-    triangles = renumber[triangles]
-    points = points[used]
-    boundary = renumber[index[np.unique(boundary_tags.astype(np.int64))]]
-    boundary = boundary[boundary >= 0]
+    boundary = np.array(sorted({index[t] for t in boundary_tags.astype(np.int64).tolist() if t in index}),
+                        dtype=np.int64)
 
     # Orient every triangle counter-clockwise so that det(A) > 0 means "not inverted".
     e1 = points[triangles[:, 1]] - points[triangles[:, 0]]

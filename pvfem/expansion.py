@@ -106,7 +106,7 @@ import scipy.sparse
 from scipy.sparse.linalg import splu
 from skfem import Basis, ElementTriP2, ElementVector, MeshTri2
 
-from pvfem.mesh import gmsh_model
+from pvfem.mesh import elements, gmsh_model
 from pvfem.forms import laplace_grad_div, mass, radial_misfit, unit
 
 START_SUBSTEPS = 1  # backward-Euler substeps covering [0, dt] before BDF2 (module doc)
@@ -133,19 +133,10 @@ def disk_mesh(radius: float, mesh_size: float) -> MeshTri2:
         gmsh.option.setNumber("Mesh.MeshSizeMax", mesh_size)
         gmsh.option.setNumber("Mesh.ElementOrder", 2)
         gmsh.model.mesh.generate(2)
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        _, node_tags = gmsh.model.mesh.getElementsByType(9)  # 6-node triangle
-    index = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
-    index[tags.astype(np.int64)] = np.arange(len(tags))
-    # gmsh's triangle6 order (vertices, then midsides of edges 01, 12, 20) is
-    # the one MeshTri2 accepts as extra rows of t; it renumbers to DOF order.
-    t = index[node_tags.astype(np.int64)].reshape(-1, 6)
-    points = coords.reshape(-1, 3)[:, :2]
-    used = np.unique(t)
-    renumber = np.full(len(tags), -1, dtype=np.int64)
-    renumber[used] = np.arange(len(used))
-    return MeshTri2(np.ascontiguousarray(points[used].T),
-                    np.ascontiguousarray(renumber[t].T))
+        # gmsh's triangle6 order (vertices, then midsides of edges 01, 12, 20) is
+        # the one MeshTri2 accepts as extra rows of t; it renumbers to DOF order.
+        points, t, _ = elements(9, 6)
+    return MeshTri2(np.ascontiguousarray(points.T), np.ascontiguousarray(t.T))
 
 
 # ---------------------------------------------------------------------------
