@@ -55,6 +55,7 @@ The stability study of the report measures the limit by bisection.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -73,6 +74,7 @@ def stability_function(scheme: ExplicitRungeKutta, z: complex) -> complex:
     return 1.0 + z * np.asarray(scheme.b) @ np.linalg.solve(np.eye(n) - z * A, np.ones(n))
 
 
+@functools.cache
 def real_stability_limit(scheme) -> float:
     """Largest ``β`` with ``|R(-x)| <= 1`` on ``[0, β]``; ``inf`` for linearly implicit schemes.
 
@@ -89,6 +91,7 @@ def real_stability_limit(scheme) -> float:
     return float(brentq(lambda v: abs(stability_function(scheme, -v)) - 1.0, x[first - 1], x[first]))
 
 
+@functools.cache
 def lattice_kappa(law: ConstitutiveLaw, n_k: int = 96) -> float:
     """``κ = h² ρ_h / G``: the largest eigenvalue of the law's P1 stiffness over the
     node area on the equilateral lattice of edge ``h`` (module doc), in units of ``G``.

@@ -163,12 +163,13 @@ def run_lagrangian(p: ExpansionParams, *, frames: bool = False, progress=None) -
     boundary[mesh.boundary] = True
     boundary_velocity = p.u0 * X0[boundary] / np.linalg.norm(X0[boundary], axis=1)[:, None]
     scheme = INTEGRATORS[p.integrator]
-    cause = _likely_cause(p, scheme, law, mesh)
 
     def evaluate(t: float, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Velocity, reference rate and force density; stops on an unsound mesh."""
         force, rate, bad = rates(X, s)
         if bad >= 0:
+            # The cause is worked out only now: the limit takes a stability-interval search.
+            cause = _likely_cause(p, scheme, law, mesh)
             check_mesh(t, X, s, mesh.triangles, cause)  # raises, naming the node or triangle
             raise NumericalFailure(f"triangle {bad} degenerate at t = {t:.6g}; likely cause: {cause}")
         U = force / p.xi
