@@ -1,0 +1,154 @@
+r"""The stepped microfluidic channel (paper Section 4, Fig. 8) as plain arrays.
+
+The paper gives the wide sections' height ``2R = 44 µm`` and the narrow
+section's width ``w = 12.6 µm`` (Table 1) and, in Section 4.4, the narrow
+section's length ``51 µm``; it gives neither the lengths of the wide
+sections nor where the inlet and outlet are.  The project's defaults (issue
+4): a narrow section from ``x = 0`` to ``x = 51 µm``, wide sections of
+``44 µm`` on either side (inlet at ``x = -44``, outlet at ``x = 95``), sharp
+corners, the channel symmetric about ``y = 0``.  Lengths are in µm.
+
+Both channel solvers mesh or discretise the same :class:`ChannelGeometry`:
+the finite-element reference through :meth:`ChannelGeometry.outline` (a
+counter-clockwise polygon with the kind of every edge), the regularized
+Stokeslets through :meth:`ChannelGeometry.wall_segments` and the inlet and
+outlet lines.  Setting ``narrow_width = height`` gives a straight channel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+WALL, INLET, OUTLET = "wall", "inlet", "outlet"
+
+
+@dataclass(frozen=True)
+class ChannelGeometry:
+    """A channel of ``height`` with a centred narrow section of ``narrow_width``.
+
+    Attributes
+    ----------
+    height : float
+        Height ``2R`` of the wide sections (µm).
+    narrow_width : float
+        Width ``w`` of the narrow section (µm), at most ``height``.
+    narrow_length : float
+        Length of the narrow section, which starts at ``x = 0`` (µm).
+    inlet_length, outlet_length : float
+        Lengths of the wide sections upstream and downstream (µm).
+    """
+
+    height: float = 44.0
+    narrow_width: float = 12.6
+    narrow_length: float = 51.0
+    inlet_length: float = 44.0
+    outlet_length: float = 44.0
+
+    def __post_init__(self) -> None:
+        for name in ("height", "narrow_width", "narrow_length", "inlet_length", "outlet_length"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.narrow_width > self.height:
+            raise ValueError(
+                f"narrow_width = {self.narrow_width} is wider than the channel height = {self.height}"
+            )
+
+    @property
+    def half_height(self) -> float:
+        """``R``, half the height of the wide sections (µm)."""
+        return 0.5 * self.height
+
+    @property
+    def x_inlet(self) -> float:
+        return -self.inlet_length
+
+    @property
+    def x_outlet(self) -> float:
+        return self.narrow_length + self.outlet_length
+
+    @property
+    def length(self) -> float:
+        """Inlet to outlet (µm)."""
+        return self.x_outlet - self.x_inlet
+
+    @property
+    def straight(self) -> bool:
+        return self.narrow_width == self.height
+
+    def outline(self) -> tuple[np.ndarray, list[str]]:
+        """Counter-clockwise polygon of the channel and the kind of each edge.
+
+        Returns
+        -------
+        vertices : ndarray, shape (n, 2)
+            Corners, starting at the inlet's bottom end; edge ``i`` runs from
+            vertex ``i`` to vertex ``i + 1`` (cyclically).
+        kinds : list of str
+            ``"wall"``, ``"inlet"`` or ``"outlet"`` for each edge.
+        """
+        R, h, L = self.half_height, 0.5 * self.narrow_width, self.narrow_length
+        x0, x1 = self.x_inlet, self.x_outlet
+        if self.straight:
+            vertices = [(x0, -R), (x1, -R), (x1, R), (x0, R)]
+            kinds = [WALL, OUTLET, WALL, INLET]
+        else:
+            vertices = [(x0, -R), (0.0, -R), (0.0, -h), (L, -h), (L, -R), (x1, -R),
+                        (x1, R), (L, R), (L, h), (0.0, h), (0.0, R), (x0, R)]
+            kinds = [WALL] * 5 + [OUTLET] + [WALL] * 5 + [INLET]
+        return np.array(vertices, dtype=float), kinds
+
+    def wall_segments(self) -> np.ndarray:
+        """The solid walls (top, bottom and the step faces) as segments, shape ``(n, 2, 2)``."""
+        vertices, kinds = self.outline()
+        ends = np.roll(vertices, -1, axis=0)
+        return np.array([(a, b) for a, b, k in zip(vertices, ends, kinds) if k == WALL])
+
+    def reentrant_corners(self) -> np.ndarray:
+        """The four corners where the narrow section meets the steps (the flow's singular points)."""
+        if self.straight:
+            return np.zeros((0, 2))
+        h, L = 0.5 * self.narrow_width, self.narrow_length
+        return np.array([(0.0, -h), (L, -h), (L, h), (0.0, h)])
+
+    def half_width_at(self, x: np.ndarray) -> np.ndarray:
+        """Half the channel's width at abscissa ``x`` (the narrow one on ``[0, narrow_length]``)."""
+        x = np.asarray(x, dtype=float)
+        narrow = (x >= 0.0) & (x <= self.narrow_length)
+        return np.where(narrow, 0.5 * self.narrow_width, self.half_height)
+
+    def contains(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """Whether each point lies inside the channel, at least ``margin`` from every wall
+        and strictly between the inlet and outlet lines."""
+        points = np.atleast_2d(np.asarray(points, dtype=float))
+        x, y = points[:, 0], points[:, 1]
+        inside = (x > self.x_inlet) & (x < self.x_outlet) & (np.abs(y) < self.half_width_at(x))
+        if margin > 0.0:
+            inside &= self.wall_distance(points)[0] >= margin
+        return inside
+
+    def wall_distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distance from each point to the nearest solid wall, and the unit vector from
+        that wall point toward the point (the direction a repulsion pushes).
+
+        Returns
+        -------
+        distance : ndarray, shape (n,)
+        direction : ndarray, shape (n, 2)
+        """
+        points = np.atleast_2d(np.asarray(points, dtype=float))
+        segments = self.wall_segments()
+        a, b = segments[:, 0], segments[:, 1]
+        ab = b - a
+        # Projection parameter of every point on every segment, clamped to the segment.
+        t = np.einsum("psk,sk->ps", points[:, None, :] - a[None], ab) / np.einsum("sk,sk->s", ab, ab)
+        nearest = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
+        offset = points[:, None, :] - nearest
+        dist = np.linalg.norm(offset, axis=-1)
+        k = np.argmin(dist, axis=1)
+        rows = np.arange(len(points))
+        distance = dist[rows, k]
+        direction = np.divide(offset[rows, k], distance[:, None], out=np.zeros((len(points), 2)),
+                              where=distance[:, None] > 0)
+        return distance, direction

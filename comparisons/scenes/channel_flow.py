@@ -1,0 +1,226 @@
+r"""Stokes flow in the stepped microfluidic channel (paper Section 4.2, Eqs. 64-67).
+
+The fluid alone, before any cell goes through it: no-slip top and bottom
+walls and step faces, a Poiseuille profile :math:`\mathbf u = u_{max}(1 -
+y^2/R^2, 0)` of unknown amplitude at the inlet and outlet (Eq. 64), and the
+mean pressure drop :math:`\Delta P = \bar p_{inlet} - \bar p_{outlet}` over
+those lines (Eq. 67, read with the sign that drives the flow toward the
+outlet), in
+
+.. math:: \mu\Delta\mathbf u - \nabla p + \mathbf f = 0, \qquad \nabla\cdot\mathbf u = 0,
+
+where :math:`\mathbf f = \sum_k \mathbf f_k\phi_\varepsilon(\mathbf x - \mathbf x_k)` is
+either zero (``load=none``) or a ring of regularized forces standing in for
+a cell (``load=ring``).  The geometry is :class:`comparisons.geometry.ChannelGeometry`.
+
+Exact solution: with ``narrow_width = height`` the channel is straight and
+the flow is plane Poiseuille, :math:`u_{max} = \Delta P R^2/(2\mu L)` with
+``L`` the inlet-to-outlet length; then ``errors`` holds ``u_max_rel``.
+
+Units: lengths in µm, pressure in Pa (= pN/µm²), viscosity in Pa·s, time in
+s (so velocities in µm/s); the model is two-dimensional, so the regularized
+forces are per unit depth, in pN/µm.
+
+Methods
+-------
+``lagrangian``
+    Regularized Stokeslets (:mod:`lagrangian.stokeslets`): wall points every
+    ``wall_spacing``, blob size ``ε = epsilon_ratio × wall_spacing``, the wall
+    points moved ``wall_offset_ratio × ε`` outward, the mean pressures on
+    Gauss lines ``pressure_inset`` inside the inlet and outlet.  Choices and
+    their measurements:
+
+    * ``epsilon_ratio = 1``: between points a regularized wall leaks, the
+      more the smaller ``ε/h``.  In the stepped channel at ``h = 0.4`` the
+      flux lost through the upstream walls is 6.2 %, 0.42 % and < 0.01 % for
+      ``ε/h`` = 0.5, 1 and 2; at ``h = 0.2``, 3.2 %, 0.22 %, < 0.01 %.
+    * ``wall_offset_ratio = 0.3``: a regularized wall acts a fraction of ``ε``
+      inside its points, which narrows the channel (flow ~ width³ in the
+      narrow section): in the straight channel (``ε = h``) ``u_max`` is
+      2.4 %, 1.2 %, 0.69 % low at ``h`` = 0.8, 0.4, 0.2 with the points on the
+      wall, and +0.06 %, +0.02 %, -0.03 % with them 0.3 ε outside it (0.35 ε:
+      +0.49 %, +0.23 %, +0.08 %).
+    * ``pressure_inset = R/2``: on the inlet line itself the pressure is the
+      mean of the two sides of the force layer that imposes the profile
+      (outside the channel it is not the inlet pressure), which more than
+      doubles ``u_max`` (+130 % in the straight channel).  Inside, the
+      pressure is that of fully developed Poiseuille flow, whose gradient
+      ``-2 μ u_max / R²`` carries it back to the line
+      (:class:`lagrangian.stokeslets.PressureLine`).
+``fem``
+    Taylor–Hood P2/P1 on a gmsh mesh graded toward the four re-entrant
+    corners, ``u_max`` from the pressure-drop condition (:mod:`pvfem.channel`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from comparisons.geometry import ChannelGeometry
+from comparisons.params import InputError, param
+from comparisons.registry import RunResult, Scene, register
+from lagrangian.stokeslets import ChannelStokeslets
+
+LOADS = ("none", "ring")
+
+
+@dataclass(frozen=True)
+class ChannelFlowParams:
+    """Parameters of the channel-flow scene: the paper's Table 1 where it gives them (issue 4 otherwise)."""
+
+    height: float = param(44.0, unit="µm", doc="height 2R of the wide sections (Table 1)", positive=True)
+    narrow_width: float = param(12.6, unit="µm", doc="width w of the narrow section (Table 1)", positive=True)
+    narrow_length: float = param(51.0, unit="µm", doc="length of the narrow section (Section 4.4)", positive=True)
+    inlet_length: float = param(44.0, unit="µm", doc="length of the upstream wide section", positive=True)
+    outlet_length: float = param(44.0, unit="µm", doc="length of the downstream wide section", positive=True)
+    mu: float = param(0.5, unit="Pa·s", doc="fluid viscosity μ (Table 1)", positive=True)
+    pressure_drop: float = param(190.0, unit="Pa", doc="mean pressure drop p_inlet - p_outlet (Table 1)")
+    load: str = param("none", doc="regularized forces in the channel: none, or a ring standing in for a cell",
+                      choices=LOADS)
+    ring_x: float = param(-22.0, unit="µm", doc="ring centre x (default: middle of the upstream section)")
+    ring_y: float = param(0.0, unit="µm", doc="ring centre y")
+    ring_radius: float = param(8.0, unit="µm", doc="ring radius (the cell's R0, Table 1)", positive=True)
+    ring_points: int = param(32, doc="number of forces on the ring", positive=True)
+    ring_tension: float = param(
+        400.0, unit="pN/µm", doc="inward force per unit length γ/R0 · ds of a membrane at tension γ (Table 1)"
+    )
+    ring_net_force: float = param(-200.0, unit="pN/µm", doc="net force along x, shared equally by the ring points")
+    epsilon_ratio: float = param(
+        1.0, doc="blob size ε over the wall spacing (module doc: wall leak against ε/h)", positive=True
+    )
+    wall_spacing: float = param(0.4, unit="µm", doc="largest distance between wall points (~1,000 points)",
+                                positive=True, methods=("lagrangian",))
+    wall_offset_ratio: float = param(0.3, doc="wall points moved this many ε outside the wall (module doc)",
+                                     methods=("lagrangian",))
+    pressure_inset: float = param(11.0, unit="µm", doc="mean pressures evaluated this far inside the inlet/outlet",
+                                  positive=True, methods=("lagrangian",))
+    fem_mesh_size: float = param(1.0, unit="µm", doc="element size away from the corners", positive=True,
+                                 methods=("fem",))
+    fem_corner_size: float = param(0.1, unit="µm", doc="element size at the re-entrant corners", positive=True,
+                                   methods=("fem",))
+
+    @property
+    def geometry(self) -> ChannelGeometry:
+        return ChannelGeometry(self.height, self.narrow_width, self.narrow_length,
+                               self.inlet_length, self.outlet_length)
+
+    @property
+    def epsilon(self) -> float:
+        """Blob size ε of every regularized force (µm)."""
+        return self.epsilon_ratio * self.wall_spacing
+
+    def validate(self, method: str) -> None:
+        try:
+            geometry = self.geometry
+        except ValueError as error:
+            raise InputError(str(error)) from None
+        if method == "lagrangian" and self.wall_spacing >= self.narrow_width:
+            raise InputError(
+                f"wall_spacing = {self.wall_spacing} µm must be smaller than narrow_width = {self.narrow_width} µm"
+            )
+        if method == "fem" and self.fem_corner_size > self.fem_mesh_size:
+            raise InputError(f"fem_corner_size = {self.fem_corner_size} is larger than fem_mesh_size = "
+                             f"{self.fem_mesh_size}")
+        if self.load == "ring":
+            points, _ = self.ring()
+            # The blob must sit well inside: a few ε from every wall and from the inlet and outlet.
+            outside = ~geometry.contains(points, margin=3.0 * self.epsilon)
+            if outside.any() or points[:, 0].min() < geometry.x_inlet + 3 * self.epsilon or \
+                    points[:, 0].max() > geometry.x_outlet - 3 * self.epsilon:
+                k = int(np.flatnonzero(outside)[0]) if outside.any() else 0
+                raise InputError(
+                    f"ring force {k} at ({points[k, 0]:.3g}, {points[k, 1]:.3g}) µm is outside the channel or "
+                    f"within 3 ε = {3 * self.epsilon:.3g} µm of a wall; move or shrink the ring"
+                )
+
+    def ring(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and forces (pN/µm) of the ring load."""
+        theta = 2.0 * math.pi * np.arange(self.ring_points) / self.ring_points
+        radial = np.column_stack([np.cos(theta), np.sin(theta)])
+        points = np.array([self.ring_x, self.ring_y]) + self.ring_radius * radial
+        ds = 2.0 * math.pi * self.ring_radius / self.ring_points
+        forces = -self.ring_tension * ds / self.ring_radius * radial
+        forces[:, 0] += self.ring_net_force / self.ring_points
+        return points, forces
+
+    def load_forces(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.ring() if self.load == "ring" else (np.zeros((0, 2)), np.zeros((0, 2)))
+
+    def probes(self) -> np.ndarray:
+        """The centreline (inlet to outlet) and a cross-section at the middle of the narrow section."""
+        g = self.geometry
+        x = np.linspace(g.x_inlet, g.x_outlet, 141)[1:-1]
+        centre = np.column_stack([x, np.zeros_like(x)])
+        half = 0.5 * self.narrow_width
+        y = np.linspace(-half, half, 23)[1:-1]
+        section = np.column_stack([np.full_like(y, 0.5 * self.narrow_length), y])
+        return np.concatenate([centre, section])
+
+    def poiseuille_u_max(self) -> float:
+        """Plane Poiseuille amplitude ``ΔP R² / (2 μ L)`` (exact for the straight channel)."""
+        g = self.geometry
+        return self.pressure_drop * g.half_height**2 / (2.0 * self.mu * g.length)
+
+
+def _flow_rate(evaluate, x: float, half_width: float, n: int = 64) -> float:
+    """``∫ u_x dy`` across the channel at ``x`` by Gauss-Legendre quadrature."""
+    nodes, weights = np.polynomial.legendre.leggauss(n)
+    y = half_width * nodes
+    u = evaluate(np.column_stack([np.full(n, x), y]))[0]
+    return float(half_width * weights @ u[:, 0])
+
+
+def _result(p: ChannelFlowParams, evaluate, u_max: float, size: dict, extra: dict) -> RunResult:
+    probes = p.probes()
+    u, pressure = evaluate(probes)
+    errors = {}
+    if p.geometry.straight:
+        errors["u_max_rel"] = abs(u_max / p.poiseuille_u_max() - 1.0)
+    extra = {
+        "u_max": u_max,
+        "flow_rate": _flow_rate(evaluate, 0.5 * p.narrow_length, 0.5 * p.narrow_width),
+        "probes": {"x": probes[:, 0], "y": probes[:, 1], "u": u[:, 0], "v": u[:, 1], "p": pressure},
+        **extra,
+    }
+    return RunResult(series={}, errors=errors, n_steps=0, size=size, extra=extra)
+
+
+def run_lagrangian(p: ChannelFlowParams, *, frames: bool = False, progress=None) -> RunResult:
+    """Regularized Stokeslets in the channel (Eqs. 64-67)."""
+    g = p.geometry
+    system = ChannelStokeslets.from_walls(
+        g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, wall_spacing=p.wall_spacing,
+        epsilon=p.epsilon, mu=p.mu, pressure_inset=p.pressure_inset,
+        wall_offset=p.wall_offset_ratio * p.epsilon,
+    )
+    force_points, forces = p.load_forces()
+    solution = system.solve(p.pressure_drop, force_points, forces)
+
+    def evaluate(points):
+        return system.velocity(solution, points), system.pressure(solution, points)
+
+    wall = system.points[: system.n_wall]
+    gaps = np.linalg.norm(np.diff(wall, axis=0), axis=1)
+    midpoints = 0.5 * (wall[1:] + wall[:-1])[gaps <= 1.000001 * p.wall_spacing]
+    slip = float(np.linalg.norm(evaluate(midpoints)[0], axis=1).max() / abs(solution.u_max))
+    if progress is not None:
+        progress(0.0)
+    return _result(
+        p, evaluate, solution.u_max, {"n_points": len(system.points), "n_unknowns": system.n_unknowns},
+        {"wall_slip_max": slip, "pressure_drop_check": system.mean_pressure_drop(solution),
+         "timings_s": {"assembly": system.assembly_s, "factorisation": system.factorisation_s,
+                       "solve": solution.solve_s}},
+    )
+
+
+SCENE = register(
+    Scene(
+        name="channel-flow",
+        summary="Stokes flow in the stepped channel: regularized Stokeslets against Taylor-Hood (Section 4.2)",
+        params=ChannelFlowParams,
+        methods={"lagrangian": run_lagrangian},
+    )
+)

@@ -1,0 +1,314 @@
+r"""Regularized Stokeslets (Cortez 2001) and the channel system of Eqs. 64-67.
+
+Kernels
+-------
+A force ``f`` spread by the blob
+
+.. math:: \phi_\varepsilon(r) = \frac{3\varepsilon^3}{2\pi (r^2 + \varepsilon^2)^{5/2}},
+          \qquad \int_{\mathbb R^2}\phi_\varepsilon = 1,
+
+drives the Stokes flow :math:`\mu\Delta\mathbf u - \nabla p + \mathbf f\phi_\varepsilon
+= 0`, :math:`\nabla\cdot\mathbf u = 0` in the plane, whose exact solution is,
+with :math:`\mathbf x` the offset from the blob's centre, :math:`r = |\mathbf x|`
+and :math:`\rho = \sqrt{r^2 + \varepsilon^2}`,
+
+.. math:: 4\pi\mu\,\mathbf u = -\mathbf f\Big[\ln(\rho + \varepsilon)
+          - \frac{\varepsilon(\rho + 2\varepsilon)}{\rho(\rho + \varepsilon)}\Big]
+          + (\mathbf f\cdot\mathbf x)\,\mathbf x\,\frac{\rho + 2\varepsilon}{\rho(\rho + \varepsilon)^2},
+
+.. math:: p = \frac{\mathbf f\cdot\mathbf x}{2\pi}\,
+          \frac{r^2 + 2\varepsilon^2 + \varepsilon\rho}{\rho^3(\rho + \varepsilon)}.
+
+(Derivation: :math:`p = \mathbf f\cdot\nabla G_\varepsilon` and :math:`\mu\mathbf u =
+(\mathbf f\cdot\nabla)\nabla B_\varepsilon - \mathbf f G_\varepsilon` with
+:math:`\Delta G_\varepsilon = \phi_\varepsilon`, :math:`\Delta B_\varepsilon = G_\varepsilon`;
+here :math:`G_\varepsilon = \frac1{2\pi}[\ln(\rho + \varepsilon) - \varepsilon/\rho]`.)
+Far from the blob they tend to the singular Stokeslet
+:math:`4\pi\mu\mathbf u = -\mathbf f\ln r + (\mathbf f\cdot\mathbf x)\mathbf x/r^2`,
+:math:`p = \mathbf f\cdot\mathbf x/(2\pi r^2)`.  The tests check both formulas
+against the PDE itself (finite differences) and against that far field.  The
+velocity is defined up to a constant in 2D (the ``ln``); every system here
+imposes velocities, so a constant cancels only where forces sum to zero —
+the channel system below does not rely on it.
+
+The kernels are vectorised numpy: a matrix of ``n_targets x n_sources`` 2x2
+blocks is built in a handful of array operations.
+
+The channel system (Eqs. 65-67)
+-------------------------------
+Unknowns: the forces at the wall points, at the inlet and outlet points, and
+the Poiseuille amplitude ``u_max``.  Rows: zero velocity at the wall points,
+``u = u_max v(y)`` with ``v = (1 - y²/R², 0)`` (Eq. 64) at the inlet and outlet
+points, and the mean-pressure condition
+
+.. math:: \frac{1}{2R}\int_{-R}^{R} p_{\text{inlet}}\,dy
+          - \frac{1}{2R}\int_{-R}^{R} p_{\text{outlet}}\,dy = \Delta P,
+
+the physical pressure drop that pushes fluid toward the outlet.  (Eq. 67 writes
+``S p`` as outlet minus inlet and sets it to ``ΔP``; with the paper's positive
+ΔP that would drive the flow backwards, so the sign is read as the text means
+it.)  Velocities induced by any other regularized forces (the cell) go to the
+right-hand side, as does their pressure.  The geometry-only matrix is
+factorised once (LU) and every new force set costs one pair of triangular
+solves.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+
+def blob(r2: np.ndarray, epsilon: float) -> np.ndarray:
+    """``φ_ε`` at squared distances ``r2``."""
+    return 3.0 * epsilon**3 / (2.0 * math.pi * (r2 + epsilon**2) ** 2.5)
+
+
+def _offsets(targets: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    return np.asarray(targets, dtype=float)[:, None, :] - np.asarray(sources, dtype=float)[None, :, :]
+
+
+def velocity_matrix(targets: np.ndarray, sources: np.ndarray, epsilon: float, mu: float) -> np.ndarray:
+    """Matrix ``M`` with ``u(targets).ravel() = M @ forces.ravel()``, shape ``(2 n_t, 2 n_s)``.
+
+    Parameters
+    ----------
+    targets : ndarray, shape (n_t, 2)
+    sources : ndarray, shape (n_s, 2)
+        Blob centres.
+    epsilon : float
+        Blob size ``ε``.
+    mu : float
+        Viscosity ``μ``.
+    """
+    x = _offsets(targets, sources)
+    r2 = np.einsum("tsk,tsk->ts", x, x)
+    rho = np.sqrt(r2 + epsilon**2)
+    iso = -(np.log(rho + epsilon) - epsilon * (rho + 2 * epsilon) / (rho * (rho + epsilon)))
+    dyad = (rho + 2 * epsilon) / (rho * (rho + epsilon) ** 2)
+    blocks = dyad[..., None, None] * x[..., :, None] * x[..., None, :]
+    blocks[..., 0, 0] += iso
+    blocks[..., 1, 1] += iso
+    blocks /= 4.0 * math.pi * mu
+    n_t, n_s = r2.shape
+    return blocks.transpose(0, 2, 1, 3).reshape(2 * n_t, 2 * n_s)
+
+
+def pressure_matrix(targets: np.ndarray, sources: np.ndarray, epsilon: float) -> np.ndarray:
+    """Matrix ``Π`` with ``p(targets) = Π @ forces.ravel()``, shape ``(n_t, 2 n_s)``."""
+    x = _offsets(targets, sources)
+    r2 = np.einsum("tsk,tsk->ts", x, x)
+    rho = np.sqrt(r2 + epsilon**2)
+    g = (r2 + 2 * epsilon**2 + epsilon * rho) / (2.0 * math.pi * rho**3 * (rho + epsilon))
+    return (g[..., None] * x).reshape(len(r2), -1)
+
+
+def velocity(targets: np.ndarray, sources: np.ndarray, forces: np.ndarray, epsilon: float,
+             mu: float) -> np.ndarray:
+    """Velocity at ``targets`` of the regularized ``forces`` at ``sources``, shape ``(n_t, 2)``."""
+    if len(sources) == 0:
+        return np.zeros((len(targets), 2))
+    return (velocity_matrix(targets, sources, epsilon, mu) @ np.ravel(forces)).reshape(-1, 2)
+
+
+def pressure(targets: np.ndarray, sources: np.ndarray, forces: np.ndarray, epsilon: float) -> np.ndarray:
+    """Pressure at ``targets`` of the regularized ``forces`` at ``sources``, shape ``(n_t,)``."""
+    if len(sources) == 0:
+        return np.zeros(len(targets))
+    return pressure_matrix(targets, sources, epsilon) @ np.ravel(forces)
+
+
+@dataclass(frozen=True)
+class PressureLine:
+    """Where and how the mean pressure over an inlet or outlet line is evaluated.
+
+    ``mean p = weights @ p(points) + (2 μ / R²) inset u_max``, the weights summing
+    to one: the points lie on a line ``inset`` inside the channel from the
+    inlet (or outlet) line, and the fully developed Poiseuille gradient
+    ``dp/dx = -2 μ u_max / R²`` of Eq. 64 carries the mean back to the line
+    itself (module doc: why not on the line).
+    """
+
+    points: np.ndarray
+    weights: np.ndarray
+    inset: float = 0.0
+
+
+def gauss_line(x: float, half_height: float, inset: float, n: int = 16) -> PressureLine:
+    """Gauss-Legendre points across ``y ∈ [-R, R]`` at ``x`` moved ``inset`` into the channel
+    (``inset`` signed: positive moves toward +x)."""
+    nodes, weights = np.polynomial.legendre.leggauss(n)
+    points = np.column_stack([np.full(n, x + inset), half_height * nodes])
+    return PressureLine(points, weights / 2.0, abs(inset))
+
+
+def offset_segments(segments: np.ndarray, distance: float) -> np.ndarray:
+    """Wall segments moved ``distance`` along their outward normal, corners kept joined.
+
+    The segments run counter-clockwise around the fluid (as
+    :meth:`comparisons.geometry.ChannelGeometry.wall_segments` gives them), so
+    the outward normal of ``a -> b`` is the tangent turned clockwise.  Where
+    one segment ends at the next one's start, both move to the intersection of
+    their offset lines; free ends (at the inlet and outlet) move along their
+    own normal.
+    """
+    segments = np.array(segments, dtype=float)
+    tangent = segments[:, 1] - segments[:, 0]
+    tangent /= np.linalg.norm(tangent, axis=1)[:, None]
+    normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
+    moved = segments + distance * normal[:, None, :]
+    for i in range(len(segments)):
+        j = (i + 1) % len(segments)
+        if np.allclose(segments[i, 1], segments[j, 0]):
+            n1, n2 = normal[i], normal[j]
+            corner = segments[i, 1] + distance * (n1 + n2) / (1.0 + n1 @ n2)
+            moved[i, 1] = moved[j, 0] = corner
+    return moved
+
+
+def points_on_segments(segments: np.ndarray, spacing: float) -> np.ndarray:
+    """Points along polyline segments, both ends included, none further apart than
+    ``spacing``; a point shared by two segments appears once."""
+    pieces = []
+    for a, b in np.asarray(segments, dtype=float):
+        n = max(1, math.ceil(np.linalg.norm(b - a) / spacing * (1.0 - 1e-12)))
+        pieces.append(a + (np.arange(n + 1) / n)[:, None] * (b - a))
+    points = np.concatenate(pieces)
+    # Drop repeated corners (exact copies: both segments compute the same end point).
+    _, first = np.unique(np.round(points / spacing, 9), axis=0, return_index=True)
+    return points[np.sort(first)]
+
+
+@dataclass(frozen=True)
+class ChannelSolution:
+    """Forces and amplitude solving Eq. 65 for one pressure drop and one external force set.
+
+    Attributes
+    ----------
+    u_max : float
+        Poiseuille amplitude at the inlet and outlet (µm/s).
+    forces : ndarray, shape (n_points, 2)
+        Forces at the system's points (walls, then inlet, then outlet), pN.
+    force_points, external_forces : ndarray
+        The external regularized forces that were given (empty when none).
+    solve_s : float
+        Wall time of this solve (right-hand side and triangular solves).
+    """
+
+    u_max: float
+    forces: np.ndarray
+    force_points: np.ndarray
+    external_forces: np.ndarray
+    solve_s: float
+
+
+class ChannelStokeslets:
+    """The regularized-Stokeslet channel of Eq. 65, assembled and factorised once.
+
+    Parameters
+    ----------
+    wall_points : ndarray, shape (n_w, 2)
+        Points on the solid walls, where the velocity is zero.
+    inlet_points, outlet_points : ndarray, shape (n_i, 2), (n_o, 2)
+        Points on the inlet and outlet lines, where ``u = u_max v(y)``.
+    half_height : float
+        ``R`` of Eq. 64 (the inlet and outlet are in the wide sections).
+    epsilon : float
+        Blob size of every regularized force (walls and external alike).
+    mu : float
+        Viscosity.
+    inlet_line, outlet_line : PressureLine
+        Evaluation of the mean pressures of the constraint.
+    """
+
+    @classmethod
+    def from_walls(cls, wall_segments: np.ndarray, x_inlet: float, x_outlet: float, half_height: float, *,
+                   wall_spacing: float, epsilon: float, mu: float, pressure_inset: float,
+                   wall_offset: float = 0.0) -> "ChannelStokeslets":
+        """The channel with points every ``wall_spacing`` (at most) on each wall segment,
+        moved ``wall_offset`` outward (:func:`offset_segments`), and across the inlet and
+        outlet lines strictly inside ``|y| < R``; the mean pressures on Gauss lines
+        ``pressure_inset`` inside the inlet and outlet."""
+        wall = points_on_segments(offset_segments(wall_segments, wall_offset), wall_spacing)
+        R = half_height
+        n = max(2, math.ceil(2.0 * R / wall_spacing * (1.0 - 1e-12)))
+        y = -R + np.arange(1, n) * (2.0 * R / n)
+        inlet = np.column_stack([np.full_like(y, x_inlet), y])
+        outlet = np.column_stack([np.full_like(y, x_outlet), y])
+        return cls(wall, inlet, outlet, half_height=R, epsilon=epsilon, mu=mu,
+                   inlet_line=gauss_line(x_inlet, R, pressure_inset),
+                   outlet_line=gauss_line(x_outlet, R, -pressure_inset))
+
+    def __init__(self, wall_points: np.ndarray, inlet_points: np.ndarray, outlet_points: np.ndarray, *,
+                 half_height: float, epsilon: float, mu: float,
+                 inlet_line: PressureLine, outlet_line: PressureLine) -> None:
+        start = time.perf_counter()
+        self.points = np.concatenate([wall_points, inlet_points, outlet_points]).astype(float)
+        self.n_wall, self.n_inlet, self.n_outlet = len(wall_points), len(inlet_points), len(outlet_points)
+        self.half_height, self.epsilon, self.mu = float(half_height), float(epsilon), float(mu)
+        self.inlet_line, self.outlet_line = inlet_line, outlet_line
+        n = 2 * len(self.points)
+        A = np.zeros((n + 1, n + 1))
+        A[:n, :n] = velocity_matrix(self.points, self.points, epsilon, mu)
+        # u = u_max v(y) at the inlet and outlet points: -v in the u_max column (Eq. 66).
+        self._profile = np.zeros(n)
+        io = np.arange(self.n_wall, len(self.points))
+        self._profile[2 * io] = 1.0 - (self.points[io, 1] / half_height) ** 2
+        A[:n, n] = -self._profile
+        A[n, :n] = self._pressure_row(self.points)
+        # Carry the inset lines' means back to the inlet and outlet (PressureLine).
+        A[n, n] = 2.0 * mu / half_height**2 * (inlet_line.inset + outlet_line.inset)
+        self.assembly_s = time.perf_counter() - start
+        start = time.perf_counter()
+        self._lu = scipy.linalg.lu_factor(A, overwrite_a=True, check_finite=False)
+        self.factorisation_s = time.perf_counter() - start
+
+    @property
+    def n_unknowns(self) -> int:
+        return 2 * len(self.points) + 1
+
+    def _pressure_row(self, sources: np.ndarray) -> np.ndarray:
+        """``S Π``: the mean-pressure difference (inlet - outlet) per unit force at ``sources``."""
+        inlet = self.inlet_line.weights @ pressure_matrix(self.inlet_line.points, sources, self.epsilon)
+        outlet = self.outlet_line.weights @ pressure_matrix(self.outlet_line.points, sources, self.epsilon)
+        return inlet - outlet
+
+    def solve(self, pressure_drop: float, force_points: np.ndarray | None = None,
+              forces: np.ndarray | None = None) -> ChannelSolution:
+        """Forces and ``u_max`` for ``pressure_drop`` with external regularized forces."""
+        start = time.perf_counter()
+        force_points = np.zeros((0, 2)) if force_points is None else np.asarray(force_points, dtype=float)
+        forces = np.zeros((0, 2)) if forces is None else np.asarray(forces, dtype=float)
+        rhs = np.zeros(self.n_unknowns)
+        rhs[-1] = pressure_drop
+        if len(force_points):
+            rhs[:-1] = -velocity(self.points, force_points, forces, self.epsilon, self.mu).ravel()
+            rhs[-1] -= self._pressure_row(force_points) @ forces.ravel()
+        z = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)
+        return ChannelSolution(u_max=float(z[-1]), forces=z[:-1].reshape(-1, 2), force_points=force_points,
+                               external_forces=forces, solve_s=time.perf_counter() - start)
+
+    def _all_sources(self, solution: ChannelSolution) -> tuple[np.ndarray, np.ndarray]:
+        return (np.concatenate([self.points, solution.force_points]),
+                np.concatenate([solution.forces, solution.external_forces]))
+
+    def velocity(self, solution: ChannelSolution, targets: np.ndarray) -> np.ndarray:
+        """Fluid velocity at ``targets``, shape ``(n, 2)``."""
+        sources, forces = self._all_sources(solution)
+        return velocity(np.atleast_2d(targets), sources, forces, self.epsilon, self.mu)
+
+    def pressure(self, solution: ChannelSolution, targets: np.ndarray) -> np.ndarray:
+        """Pressure at ``targets``, shape ``(n,)``; the same gauge as the constraint uses."""
+        sources, forces = self._all_sources(solution)
+        return pressure(np.atleast_2d(targets), sources, forces, self.epsilon)
+
+    def mean_pressure_drop(self, solution: ChannelSolution) -> float:
+        """The constraint's left-hand side, evaluated from the solved forces."""
+        gradient = 2.0 * self.mu * solution.u_max / self.half_height**2
+        p_in = self.inlet_line.weights @ self.pressure(solution, self.inlet_line.points)
+        p_out = self.outlet_line.weights @ self.pressure(solution, self.outlet_line.points)
+        return float(p_in - p_out + gradient * (self.inlet_line.inset + self.outlet_line.inset))

@@ -1,0 +1,140 @@
+"""Regularized Stokeslets (Cortez 2001) and the channel system of Eqs. 64-67."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lagrangian.stokeslets import (
+    ChannelStokeslets,
+    blob,
+    pressure,
+    pressure_matrix,
+    points_on_segments,
+    velocity,
+    velocity_matrix,
+)
+
+MU, EPS = 0.7, 0.3
+F = np.array([[1.3, -0.4]])
+ORIGIN = np.zeros((1, 2))
+
+
+def _stencil(field, x, h):
+    """Central-difference Laplacian, gradient and (for vector fields) divergence at points x."""
+    lap, grad, div = 0.0, [], 0.0
+    for d in range(2):
+        e = np.zeros(2)
+        e[d] = h
+        plus, minus, centre = field(x + e), field(x - e), field(x)
+        lap = lap + (plus - 2 * centre + minus) / h**2
+        grad.append((plus - minus) / (2 * h))
+        if centre.ndim == 2:
+            div = div + grad[-1][:, d]
+    return lap, np.stack(grad, axis=-1), div
+
+
+def test_blob_integrates_to_one():
+    # ∫ φ 2πr dr on [0, ∞) in closed form is 1; the quadrature's tail beyond 1e4 ε is 1e-12.
+    r = np.geomspace(1e-6, 1e4, 200001) * EPS
+    assert np.trapezoid(blob(r**2, EPS) * 2 * math.pi * r, r) == pytest.approx(1.0, rel=1e-6)
+
+
+def test_regularized_stokeslet_solves_forced_stokes_equations():
+    """μΔu − ∇p + f φ_ε = 0 and ∇·u = 0, checked by finite differences at random points."""
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1.0, 1.0, (25, 2))
+    h = 1e-4
+    lap_u, _, div_u = _stencil(lambda y: velocity(y, ORIGIN, F, EPS, MU), x, h)
+    _, grad_p, _ = _stencil(lambda y: pressure(y, ORIGIN, F, EPS), x, h)
+    forcing = F * blob(np.sum(x**2, axis=1), EPS)[:, None]
+    residual = MU * lap_u - grad_p + forcing
+    # Second differences with h = 1e-4: truncation ~h² u'''' ~ 1e-8 and round-off
+    # ~1e-16 |u| / h² ~ 1e-8, against a forcing of order 1.
+    assert np.abs(residual).max() < 1e-6 * np.abs(forcing).max()
+    assert np.abs(div_u).max() < 1e-7
+
+
+def test_far_field_is_the_singular_stokeslet():
+    x = np.array([[30.0, 5.0], [-12.0, 40.0], [0.0, -25.0]])
+    r2 = np.sum(x**2, axis=1)
+    singular_u = (-F * 0.5 * np.log(r2)[:, None] + (x @ F[0])[:, None] * x / r2[:, None]) / (4 * math.pi * MU)
+    singular_p = (x @ F[0]) / (2 * math.pi * r2)
+    # The regularization error decays like (ε/r)²: ~1e-4 at r ≥ 25 with ε = 0.3.
+    np.testing.assert_allclose(velocity(x, ORIGIN, F, EPS, MU), singular_u, rtol=0, atol=1e-4 * np.abs(singular_u).max())
+    np.testing.assert_allclose(pressure(x, ORIGIN, F, EPS), singular_p, rtol=2e-4)
+
+
+def test_matrices_are_the_kernels_applied_to_each_force():
+    rng = np.random.default_rng(1)
+    targets, sources, forces = rng.normal(size=(7, 2)), rng.normal(size=(5, 2)), rng.normal(size=(5, 2))
+    M, P = velocity_matrix(targets, sources, EPS, MU), pressure_matrix(targets, sources, EPS)
+    expected_u = sum(velocity(targets, sources[k:k + 1], forces[k:k + 1], EPS, MU) for k in range(5))
+    expected_p = sum(pressure(targets, sources[k:k + 1], forces[k:k + 1], EPS) for k in range(5))
+    np.testing.assert_allclose((M @ forces.ravel()).reshape(-1, 2), expected_u, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(P @ forces.ravel(), expected_p, rtol=1e-12, atol=1e-14)
+
+
+def test_velocity_matrix_is_symmetric_on_one_point_set():
+    # The regularized Stokeslet tensor S(x - y) is symmetric and even: M is symmetric.
+    points = np.random.default_rng(2).normal(size=(9, 2))
+    M = velocity_matrix(points, points, EPS, MU)
+    np.testing.assert_allclose(M, M.T, rtol=0, atol=1e-13)
+
+
+def test_points_on_segments_respect_the_spacing_and_share_corners():
+    segments = np.array([[[0.0, 0.0], [1.0, 0.0]], [[1.0, 0.0], [1.0, 0.35]]])
+    points = points_on_segments(segments, 0.3)
+    assert len(points) == 5 + 2  # 4 gaps on the first, 2 on the second, shared corner once
+    gaps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    assert gaps.max() <= 0.3 + 1e-12
+
+
+@pytest.fixture(scope="module")
+def straight():
+    """A straight channel 2R = 10, length 30; coarse enough to build in a fraction of a second."""
+    R, x0, x1 = 5.0, 0.0, 30.0
+    walls = np.array([[[x0, -R], [x1, -R]], [[x1, R], [x0, R]]])
+    return ChannelStokeslets.from_walls(walls, x0, x1, R, wall_spacing=0.25, epsilon=0.125, mu=0.5,
+                                        pressure_inset=R / 2)
+
+
+def test_computed_mean_pressure_drop_equals_the_imposed_one(straight):
+    ring = np.array([[10.0, 1.0], [12.0, -1.0]])
+    solution = straight.solve(40.0, ring, np.array([[3.0, 1.0], [-1.0, 2.0]]))
+    # The constraint row evaluated afresh from the solved forces: round-off of the LU solve.
+    assert straight.mean_pressure_drop(solution) == pytest.approx(40.0, rel=1e-10)
+
+
+def test_straight_channel_gives_plane_poiseuille(straight):
+    solution = straight.solve(40.0)
+    exact = 40.0 * 5.0**2 / (2 * 0.5 * 30.0)
+    # Coarse walls (spacing R/20, ε = spacing/2): the regularized wall sits slightly off the
+    # line and leaks slightly between points; 1 % of u_max bounds both here.
+    assert solution.u_max == pytest.approx(exact, rel=1e-2)
+    y = np.linspace(-4.0, 4.0, 9)
+    u = straight.velocity(solution, np.column_stack([np.full(9, 15.0), y]))
+    np.testing.assert_allclose(u[:, 0], solution.u_max * (1 - (y / 5.0) ** 2), rtol=0, atol=2e-2 * exact)
+    np.testing.assert_allclose(u[:, 1], 0.0, atol=1e-3 * exact)
+
+
+def test_reused_factorisation_gives_the_same_answer_as_a_fresh_system(straight):
+    points, forces = np.array([[8.0, 0.5], [20.0, -2.0]]), np.array([[5.0, 0.0], [0.0, -3.0]])
+    reused = straight.solve(40.0, points, forces)
+    fresh = ChannelStokeslets(
+        straight.points[:straight.n_wall], straight.points[straight.n_wall:straight.n_wall + straight.n_inlet],
+        straight.points[straight.n_wall + straight.n_inlet:], half_height=5.0, epsilon=0.125, mu=0.5,
+        inlet_line=straight.inlet_line, outlet_line=straight.outlet_line,
+    ).solve(40.0, points, forces)
+    # Same matrix, same right-hand side: only LU round-off, relative to the largest force.
+    np.testing.assert_allclose(reused.forces, fresh.forces, rtol=0, atol=1e-9 * np.abs(fresh.forces).max())
+    assert reused.u_max == pytest.approx(fresh.u_max, rel=1e-12)
+
+
+def test_wall_velocity_vanishes_at_wall_points(straight):
+    solution = straight.solve(40.0, np.array([[10.0, 0.0]]), np.array([[2.0, 1.0]]))
+    wall = straight.points[:straight.n_wall]
+    # Imposed by the system's rows: LU round-off times the kernel's size.
+    assert np.abs(straight.velocity(solution, wall)).max() < 1e-9 * solution.u_max
