@@ -11,12 +11,18 @@ from __future__ import annotations
 
 import statistics
 import time
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
 
 import comparisons.scenes  # noqa: F401  (registers the scenes)
 from comparisons.params import InputError, resolve
 from comparisons.registry import SCENES
+
+
+Run = Callable[[], tuple[float, int]]
+"""One timed run: returns the measured value (an error) and the number of steps."""
 
 
 @dataclass(frozen=True)
@@ -27,12 +33,10 @@ class Benchmark:
     ----------
     name : str
         Name on the command line (``pvcell bench --only NAME``).
-    scene, method : str
-        What to run.
-    overrides : dict
-        Parameter values on top of the scene's defaults.
+    make : callable
+        Builds, untimed, the :data:`Run` to time.
     error : str
-        The ``errors`` key reported beside the time.
+        Name of the value the run returns.
     max_seconds, max_error : float or None
         Targets; ``None`` when the benchmark is a baseline.
     doc : str
@@ -40,39 +44,76 @@ class Benchmark:
     """
 
     name: str
-    scene: str
-    method: str
-    overrides: dict[str, Any] = field(default_factory=dict)
+    make: Callable[[], Run]
     error: str = "U_r_L2_rel"
     max_seconds: float | None = None
     max_error: float | None = None
     doc: str = ""
 
 
+def scene_run(scene: str, method: str, overrides: dict[str, Any] | None = None, error: str = "U_r_L2_rel"):
+    """A :attr:`Benchmark.make` that runs a whole scene (meshing and set-up included)."""
+
+    def make() -> Run:
+        spec = SCENES[scene]
+        params = resolve(spec.params, method, overrides or {}, scene=scene)
+
+        def run() -> tuple[float, int]:
+            result = spec.methods[method](params)
+            return float(result.errors[error]), result.n_steps
+
+        return run
+
+    return make
+
+
+def channel_solve() -> Run:
+    """A new set of regularized forces in the default channel (~1,000 wall points), after
+    the one-time assembly and factorisation: the per-step cost of a cell in the channel
+    (the timing includes the constraint check, one pressure evaluation on 32 points).
+    Each run moves the ring, so every right-hand side is new; the value is the relative
+    residual of the pressure-drop constraint."""
+    from comparisons.scenes.channel_flow import ChannelFlowParams
+    from lagrangian.stokeslets import ChannelStokeslets
+
+    p = ChannelFlowParams(load="ring")
+    g = p.geometry
+    system = ChannelStokeslets.from_walls(
+        g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, wall_spacing=p.wall_spacing,
+        epsilon=p.epsilon, mu=p.mu, pressure_inset=p.pressure_inset, wall_offset=p.wall_offset_ratio * p.epsilon,
+    )
+    points, forces = p.ring()
+    shifts = iter(np.linspace(0.0, 10.0, 10_000))
+
+    def run() -> tuple[float, int]:
+        shifted = points + np.array([next(shifts), 0.0])
+        solution = system.solve(p.pressure_drop, shifted, forces)
+        residual = abs(system.mean_pressure_drop(solution) / p.pressure_drop - 1.0)
+        return residual, 1
+
+    return run
+
+
 BENCHMARKS: dict[str, Benchmark] = {
     b.name: b
     for b in (
-        Benchmark("expansion-paper", "expansion", "lagrangian", {}, max_seconds=1.0, max_error=1e-3,
+        Benchmark("expansion-paper", scene_run("expansion", "lagrangian"), max_seconds=1.0, max_error=1e-3,
                   doc="paper setting: 255 nodes, forward Euler, dt = 1e-5 (10^4 steps), compiled kernel"),
-        Benchmark("expansion-paper-numpy", "expansion", "lagrangian", {"backend": "numpy"},
+        Benchmark("expansion-paper-numpy", scene_run("expansion", "lagrangian", {"backend": "numpy"}),
                   doc="the same with the vectorised numpy kernel (baseline of the speed-up)"),
-        Benchmark("expansion-ros2", "expansion", "lagrangian", {"integrator": "ros2", "dt": 1e-3},
+        Benchmark("expansion-ros2", scene_run("expansion", "lagrangian", {"integrator": "ros2", "dt": 1e-3}),
                   max_error=1e-3, doc="paper mesh, linearly implicit ROS2, dt = 1e-3 (100 steps)"),
-        Benchmark("expansion-fem", "expansion", "fem", {}, max_seconds=5.0, max_error=1e-5,
+        Benchmark("expansion-fem", scene_run("expansion", "fem"), max_seconds=5.0, max_error=1e-5,
                   doc="curved P2, BDF2, fem_mesh_size 0.07, fem_dt = 1e-3"),
-        Benchmark("expansion-fem-coupled", "expansion", "fem", {"model": "coupled"}, max_error=1e-5,
+        Benchmark("expansion-fem-coupled", scene_run("expansion", "fem", {"model": "coupled"}), max_error=1e-5,
                   doc="the same with the Darcy-Stokes fluid (Taylor-Hood, grad-div), plus the uncoupled run"),
+        Benchmark("channel-solve", channel_solve, error="pressure_drop_rel", max_seconds=5e-3, max_error=1e-9,
+                  doc="channel, ~1,000 wall points: one new force set after the one-time factorisation"),
     )
 }
 
 #: Speed-ups reported as the ratio of two benchmarks' medians: (name, slow, fast).
 RATIOS = (("compiled kernel speed-up", "expansion-paper-numpy", "expansion-paper"),)
-
-
-def _runner(benchmark: Benchmark):
-    scene = SCENES[benchmark.scene]
-    params = resolve(scene.params, benchmark.method, benchmark.overrides, scene=scene.name)
-    return lambda: scene.methods[benchmark.method](params)
 
 
 def run_benchmarks(names: list[str] | None = None, repeat: int = 5) -> tuple[list[dict], list[dict]]:
@@ -92,22 +133,22 @@ def run_benchmarks(names: list[str] | None = None, repeat: int = 5) -> tuple[lis
         raise InputError(f"unknown benchmark '{unknown[0]}'; available: {', '.join(BENCHMARKS)}")
     if repeat < 1:
         raise InputError(f"--repeat must be at least 1, got {repeat}")
-    runners = {n: _runner(BENCHMARKS[n]) for n in names}  # all input checked before any run
+    runs = {n: BENCHMARKS[n].make() for n in names}  # all input checked before any timing
     rows, medians = [], {}
-    for name, run in runners.items():
+    for name, run in runs.items():
         b = BENCHMARKS[name]
-        result = run()  # warm-up (numba cache load, gmsh), not timed
+        value, n_steps = run()  # warm-up (numba cache load, gmsh, BLAS), not timed
         times = []
         for _ in range(repeat):
             start = time.perf_counter()
-            result = run()
+            value, n_steps = run()
             times.append(time.perf_counter() - start)
         medians[name] = statistics.median(times)
-        error = float(result.errors[b.error])
+        error = float(value)
         rows.append({
             "name": name, "doc": b.doc, "repeat": repeat,
             "median_s": medians[name], "min_s": min(times), "max_s": max(times),
-            "error": b.error, "value": error, "n_steps": result.n_steps,
+            "error": b.error, "value": error, "n_steps": n_steps,
             "time_ok": None if b.max_seconds is None else medians[name] <= b.max_seconds,
             "error_ok": None if b.max_error is None else error <= b.max_error,
             "max_seconds": b.max_seconds, "max_error": b.max_error,
@@ -130,7 +171,7 @@ def format_rows(rows: list[dict], ratios: list[dict]) -> str:
         target_t = f" (target <= {r['max_seconds']:g} s{mark(r['time_ok'])})" if r["max_seconds"] else ""
         target_e = f" (target <= {r['max_error']:g}{mark(r['error_ok'])})" if r["max_error"] else ""
         lines.append(
-            f"{r['name']:24s} {r['median_s']:9.3f} {r['min_s']:8.3f}-{r['max_s']:<8.3f} {r['n_steps']:6d}  "
+            f"{r['name']:24s} {r['median_s']:9.4g} {r['min_s']:8.4g}-{r['max_s']:<8.4g} {r['n_steps']:6d}  "
             f"{r['error']} = {r['value']:.3e}{target_e}{target_t}"
         )
     for q in ratios:

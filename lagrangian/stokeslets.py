@@ -87,9 +87,7 @@ def velocity_matrix(targets: np.ndarray, sources: np.ndarray, epsilon: float, mu
     """
     x = _offsets(targets, sources)
     r2 = np.einsum("tsk,tsk->ts", x, x)
-    rho = np.sqrt(r2 + epsilon**2)
-    iso = -(np.log(rho + epsilon) - epsilon * (rho + 2 * epsilon) / (rho * (rho + epsilon)))
-    dyad = (rho + 2 * epsilon) / (rho * (rho + epsilon) ** 2)
+    iso, dyad = _coefficients(r2, epsilon)
     blocks = dyad[..., None, None] * x[..., :, None] * x[..., None, :]
     blocks[..., 0, 0] += iso
     blocks[..., 1, 1] += iso
@@ -107,12 +105,29 @@ def pressure_matrix(targets: np.ndarray, sources: np.ndarray, epsilon: float) ->
     return (g[..., None] * x).reshape(len(r2), -1)
 
 
+def _coefficients(r2: np.ndarray, epsilon: float) -> tuple[np.ndarray, np.ndarray]:
+    """The isotropic and dyadic coefficients of the velocity kernel (times 4πμ)."""
+    rho = np.sqrt(r2 + epsilon**2)
+    iso = -(np.log(rho + epsilon) - epsilon * (rho + 2 * epsilon) / (rho * (rho + epsilon)))
+    dyad = (rho + 2 * epsilon) / (rho * (rho + epsilon) ** 2)
+    return iso, dyad
+
+
 def velocity(targets: np.ndarray, sources: np.ndarray, forces: np.ndarray, epsilon: float,
              mu: float) -> np.ndarray:
-    """Velocity at ``targets`` of the regularized ``forces`` at ``sources``, shape ``(n_t, 2)``."""
+    """Velocity at ``targets`` of the regularized ``forces`` at ``sources``, shape ``(n_t, 2)``.
+
+    Matrix-free: ``Σ_k iso f_k + dyad (f_k·x) x``, without the 2x2 blocks of
+    :func:`velocity_matrix` (a new force set in the channel costs this once).
+    """
     if len(sources) == 0:
         return np.zeros((len(targets), 2))
-    return (velocity_matrix(targets, sources, epsilon, mu) @ np.ravel(forces)).reshape(-1, 2)
+    forces = np.asarray(forces, dtype=float).reshape(-1, 2)
+    x = _offsets(targets, sources)
+    iso, dyad = _coefficients(np.einsum("tsk,tsk->ts", x, x), epsilon)
+    along = dyad * np.einsum("tsk,sk->ts", x, forces)
+    u = iso @ forces + np.einsum("ts,tsk->tk", along, x)
+    return u / (4.0 * math.pi * mu)
 
 
 def pressure(targets: np.ndarray, sources: np.ndarray, forces: np.ndarray, epsilon: float) -> np.ndarray:
