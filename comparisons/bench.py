@@ -60,7 +60,8 @@ def scene_run(scene: str, method: str, overrides: dict[str, Any] | None = None, 
 
         def run() -> tuple[float, int]:
             result = spec.methods[method](params)
-            return float(result.errors[error]), result.n_steps
+            value = result.errors[error] if error in result.errors else result.extra[error]
+            return float(value), result.n_steps
 
         return run
 
@@ -107,6 +108,9 @@ BENCHMARKS: dict[str, Benchmark] = {
                   doc="curved P2, BDF2, fem_mesh_size 0.07, fem_dt = 1e-3"),
         Benchmark("expansion-fem-coupled", scene_run("expansion", "fem", {"model": "coupled"}), max_error=1e-5,
                   doc="the same with the Darcy-Stokes fluid (Taylor-Hood, grad-div), plus the uncoupled run"),
+        Benchmark("channel-fem", scene_run("channel-flow", "fem", error="u_max", overrides=None),
+                  error="u_max", max_seconds=10.0,
+                  doc="Taylor-Hood reference of the default stepped channel (~1e5 DOFs), build and solve"),
         Benchmark("channel-solve", channel_solve, error="pressure_drop_rel", max_seconds=5e-3, max_error=1e-9,
                   doc="channel, ~1,000 wall points: one new force set after the one-time factorisation"),
     )

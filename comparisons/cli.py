@@ -99,8 +99,10 @@ def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     t_end = getattr(params, "t_end", None)
+    # A steady scene (no t_end) has nothing to count: show the elapsed time only.
+    layout = "{l_bar}{bar}| t={n:.4g}/{total:.4g} [{elapsed}<{remaining}]" if t_end else "{desc}: {elapsed}"
     with tqdm(total=t_end, desc=f"{scene.name}/{method}", unit="t", delay=2.0, disable=args.quiet,
-              bar_format="{l_bar}{bar}| t={n:.4g}/{total:.4g} [{elapsed}<{remaining}]") as bar:
+              bar_format=layout) as bar:
 
         def progress(t: float) -> None:
             bar.update(t - bar.n)

@@ -321,6 +321,13 @@ class ChannelStokeslets:
         sources, forces = self._all_sources(solution)
         return pressure(np.atleast_2d(targets), sources, forces, self.epsilon)
 
+    def outlet_pressure(self, solution: ChannelSolution) -> float:
+        """Mean pressure on the outlet line (the inset line's mean carried downstream by the
+        Poiseuille gradient), to put pressures in the gauge ``p̄_outlet = 0``."""
+        gradient = 2.0 * self.mu * solution.u_max / self.half_height**2
+        mean = self.outlet_line.weights @ self.pressure(solution, self.outlet_line.points)
+        return float(mean - gradient * self.outlet_line.inset)
+
     def mean_pressure_drop(self, solution: ChannelSolution) -> float:
         """The constraint's left-hand side, evaluated from the solved forces."""
         gradient = 2.0 * self.mu * solution.u_max / self.half_height**2

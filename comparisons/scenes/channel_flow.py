@@ -49,7 +49,11 @@ Methods
       (:class:`lagrangian.stokeslets.PressureLine`).
 ``fem``
     Taylor–Hood P2/P1 on a gmsh mesh graded toward the four re-entrant
-    corners, ``u_max`` from the pressure-drop condition (:mod:`pvfem.channel`).
+    corners (size ``fem_corner_size`` there, growing to ``fem_mesh_size`` over
+    5 µm), ``u_max`` from the pressure-drop condition (:mod:`pvfem.channel`).
+    The corner singularity limits uniform meshes to order 1.09; with corner
+    size 1e-3 µm the u_max order is 3.5-4 and the default mesh (~1e5 DOFs) is
+    within 5e-7 relative of the converged u_max = 34.73372 µm/s.
 """
 
 from __future__ import annotations
@@ -61,10 +65,12 @@ import numpy as np
 
 from comparisons.geometry import ChannelGeometry
 from comparisons.params import InputError, param
-from comparisons.registry import RunResult, Scene, register
+from comparisons.registry import Frame, RunResult, Scene, register
 from lagrangian.stokeslets import ChannelStokeslets
 
 LOADS = ("none", "ring")
+#: Distance (µm) over which the FEM mesh grows from its corner (or blob) size to fem_mesh_size.
+FEM_GRADING_DISTANCE = 5.0
 
 
 @dataclass(frozen=True)
@@ -99,8 +105,10 @@ class ChannelFlowParams:
                                   positive=True, methods=("lagrangian",))
     fem_mesh_size: float = param(1.0, unit="µm", doc="element size away from the corners", positive=True,
                                  methods=("fem",))
-    fem_corner_size: float = param(0.1, unit="µm", doc="element size at the re-entrant corners", positive=True,
-                                   methods=("fem",))
+    fem_corner_size: float = param(
+        1e-3, unit="µm", positive=True, methods=("fem",),
+        doc="element size at the re-entrant corners (fixed, not a ratio: it sets the error floor, pvfem.channel)",
+    )
 
     @property
     def geometry(self) -> ChannelGeometry:
@@ -198,16 +206,15 @@ def run_lagrangian(p: ChannelFlowParams, *, frames: bool = False, progress=None)
     )
     force_points, forces = p.load_forces()
     solution = system.solve(p.pressure_drop, force_points, forces)
+    gauge = system.outlet_pressure(solution)  # both methods report p with zero outlet mean
 
     def evaluate(points):
-        return system.velocity(solution, points), system.pressure(solution, points)
+        return system.velocity(solution, points), system.pressure(solution, points) - gauge
 
     wall = system.points[: system.n_wall]
     gaps = np.linalg.norm(np.diff(wall, axis=0), axis=1)
     midpoints = 0.5 * (wall[1:] + wall[:-1])[gaps <= 1.000001 * p.wall_spacing]
     slip = float(np.linalg.norm(evaluate(midpoints)[0], axis=1).max() / abs(solution.u_max))
-    if progress is not None:
-        progress(0.0)
     return _result(
         p, evaluate, solution.u_max, {"n_points": len(system.points), "n_unknowns": system.n_unknowns},
         {"wall_slip_max": slip, "pressure_drop_check": system.mean_pressure_drop(solution),
@@ -216,11 +223,40 @@ def run_lagrangian(p: ChannelFlowParams, *, frames: bool = False, progress=None)
     )
 
 
+def run_fem(p: ChannelFlowParams, *, frames: bool = False, progress=None) -> RunResult:
+    """Taylor–Hood Stokes in the same channel with the same regularized forces (:mod:`pvfem.channel`)."""
+    from pvfem.channel import ChannelStokes, channel_mesh
+
+    g = p.geometry
+    vertices, kinds = g.outline()
+    force_points, forces = p.load_forces()
+    mesh = channel_mesh(
+        vertices, kinds, p.fem_mesh_size, corner_points=g.reentrant_corners(), corner_size=p.fem_corner_size,
+        corner_distance=FEM_GRADING_DISTANCE, refine_points=force_points,
+        refine_size=max(p.fem_corner_size, p.epsilon) if len(force_points) else None,
+        refine_distance=FEM_GRADING_DISTANCE if len(force_points) else None,
+    )
+    solver = ChannelStokes(mesh, p.mu)
+    flow = solver.solve(p.pressure_drop, *((force_points, forces, p.epsilon) if len(force_points) else ()))
+    result = _result(
+        p, flow.evaluate, flow.u_max, {"n_dofs": flow.n_dofs},
+        {"pressure_drop_check": flow.mean_pressure_inlet - flow.mean_pressure_outlet,
+         "timings_s": {"assembly": flow.assembly_s, "factorisation": flow.factorisation_s,
+                       "load": flow.load_s, "solve": flow.solve_s}},
+    )
+    if frames:
+        # Vertex values are DOFs already (P2 velocity, P1 pressure): no point location needed.
+        u = np.column_stack([flow.velocity[flow.basis.nodal_dofs[c]] for c in range(2)])
+        result.frames.append(Frame(t=0.0, points=mesh.p.T, triangles=mesh.t.T,
+                                   point_data={"velocity": u, "pressure": flow.pressure}))
+    return result
+
+
 SCENE = register(
     Scene(
         name="channel-flow",
         summary="Stokes flow in the stepped channel: regularized Stokeslets against Taylor-Hood (Section 4.2)",
         params=ChannelFlowParams,
-        methods={"lagrangian": run_lagrangian},
+        methods={"lagrangian": run_lagrangian, "fem": run_fem},
     )
 )

@@ -7,7 +7,7 @@ import pytest
 
 from comparisons.cli import main
 from comparisons.params import InputError, resolve
-from comparisons.scenes.channel_flow import ChannelFlowParams, run_lagrangian
+from comparisons.scenes.channel_flow import ChannelFlowParams, run_fem, run_lagrangian
 
 P = ChannelFlowParams()
 # A coarse straight channel: spacing 0.8 µm (~450 points), a fraction of a second.
@@ -59,3 +59,24 @@ def test_cli_reports_bad_geometry_in_one_line(capsys, tmp_path):
     err = capsys.readouterr().err
     assert "narrow_width = 50.0 is wider" in err and err.count("\n") == 1
     assert not (tmp_path / "x").exists()
+
+
+def test_straight_channel_fem_is_plane_poiseuille_to_round_off():
+    # P2 velocities contain the parabola and P1 pressures the linear profile: exact up to
+    # the sparse solver's round-off, on however coarse a mesh.
+    run = run_fem(replace(P, narrow_width=44.0, fem_mesh_size=4.0, fem_corner_size=4.0))
+    assert run.errors["u_max_rel"] < 1e-6
+
+
+@pytest.mark.parametrize("load", ["none", "ring"])
+def test_stokeslets_and_fem_agree_in_the_stepped_channel(load):
+    p = replace(P, load=load)
+    stokeslets = run_lagrangian(p).extra
+    fem = run_fem(replace(p, fem_mesh_size=2.0)).extra  # coarse bulk, graded corners: u_max within 1e-5 of fine
+    # Issue 4's bounds at the default wall spacing (measured: u_max -0.25 % / -0.17 %,
+    # flow rate -1.1 % / -1.0 %, centreline 3.7 % / 3.5 % of u_max for none / ring).
+    assert stokeslets["u_max"] == pytest.approx(fem["u_max"], rel=0.02)
+    assert stokeslets["flow_rate"] == pytest.approx(fem["flow_rate"], rel=0.02)
+    centre = np.asarray(stokeslets["probes"]["y"]) == 0.0
+    difference = np.abs(np.asarray(stokeslets["probes"]["u"]) - np.asarray(fem["probes"]["u"]))[centre]
+    assert difference.max() < 0.05 * fem["u_max"]
