@@ -46,7 +46,14 @@ Methods
       doubles ``u_max`` (+130 % in the straight channel).  Inside, the
       pressure is that of fully developed Poiseuille flow, whose gradient
       ``-2 μ u_max / R²`` carries it back to the line
-      (:class:`lagrangian.stokeslets.PressureLine`).
+      (:class:`lagrangian.stokeslets.PressureLine`).  In the stepped channel
+      ``u_max`` moves by 0.1 % over insets of R/8 to R (against the FEM:
+      -0.15 %, -0.20 %, -0.20 %, -0.25 % at 2.75, 5.5, 11, 22 µm); without
+      the gradient correction an inset of R/2 would add +8.4 % (the FEM's own
+      lines moved 11 µm inward).
+    * The kernels stay numpy: for a new force set the velocity sums at the
+      1,078 system points take 1.0 ms and the LU solve 1.4 ms (median of 50),
+      so a compiled kernel could save at most a third of a 2.7 ms solve.
 ``fem``
     Taylor–Hood P2/P1 on a gmsh mesh graded toward the four re-entrant
     corners (size ``fem_corner_size`` there, growing to ``fem_mesh_size`` over

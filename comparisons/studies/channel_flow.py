@@ -130,9 +130,9 @@ def _straight(out: Path, quick: bool) -> str:
 def _stepped(out: Path, quick: bool, reference: dict) -> str:
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    fig, axes = plt.subplots(3, 2, figsize=(11, 10))
     rows = []
-    columns = {"load": [], "method": [], "x": [], "u": [], "p": []}
+    columns = {"load": [], "method": [], "probe": [], "x": [], "y": [], "u": [], "p": []}
     for col, load in enumerate(("none", "ring")):
         p = replace(BASE, load=load)
         stokeslets = run_lagrangian(p).extra
@@ -141,11 +141,15 @@ def _stepped(out: Path, quick: bool, reference: dict) -> str:
             x, u, pressure = _centre(extra)
             axes[0, col].plot(x, u, style, label=name)
             axes[1, col].plot(x, pressure, style, label=name)
-            columns["load"] += [load] * len(x)
-            columns["method"] += [name] * len(x)
-            columns["x"] += x.tolist()
-            columns["u"] += u.tolist()
-            columns["p"] += pressure.tolist()
+            ys, us = _section_profile(extra, 0.5 * BASE.narrow_length)
+            axes[2, col].plot(ys, us, style + "o", ms=3, label=name)
+            probes = {k: np.asarray(v) for k, v in extra["probes"].items()}
+            n = len(probes["x"])
+            columns["load"] += [load] * n
+            columns["method"] += [name] * n
+            columns["probe"] += np.where(probes["y"] == 0.0, "centreline", "cross-section").tolist()
+            for key in ("x", "y", "u", "p"):
+                columns[key] += probes[key].tolist()
         _, u_s, p_s = _centre(stokeslets)
         _, u_f, p_f = _centre(fem)
         rows.append([load, stokeslets["u_max"], fem["u_max"], stokeslets["u_max"] / fem["u_max"] - 1,
@@ -155,13 +159,17 @@ def _stepped(out: Path, quick: bool, reference: dict) -> str:
         axes[0, col].set_ylabel("centreline u (µm/s)")
         axes[1, col].set_ylabel("centreline p (Pa, outlet mean 0)")
         axes[1, col].set_xlabel("x (µm)")
-        for ax in axes[:, col]:
+        for ax in axes[:2, col]:
             ax.axvspan(0, BASE.narrow_length, color="0.9", zorder=0)
+        axes[2, col].set_xlabel(f"y (µm) across the narrow section at x = {0.5 * BASE.narrow_length:g} µm")
+        axes[2, col].set_ylabel("u (µm/s)")
+        for ax in axes[:, col]:
             ax.legend(fontsize=8)
     settings = QUICK_FEM_REFERENCE if quick else FEM_REFERENCE
     caption = (
         f"Stepped channel at the defaults (narrow section shaded), empty and with the ring load (32 forces on a "
-        f"circle of radius {BASE.ring_radius:g} µm at x = {BASE.ring_x:g} µm): centreline velocity and pressure "
+        f"circle of radius {BASE.ring_radius:g} µm at x = {BASE.ring_x:g} µm): centreline velocity and pressure, "
+        f"and the profile across the middle of the narrow section, "
         f"from the regularized Stokeslets (wall_spacing {BASE.wall_spacing:g} µm, ε = {BASE.epsilon:g} µm) and "
         f"the Taylor-Hood reference (fem_mesh_size {settings['fem_mesh_size']:g}, corners "
         f"{settings['fem_corner_size']:g}). Issue 4 asks for 2 % on u_max and the flow rate and 5 % of u_max on "
