@@ -165,12 +165,13 @@ class ChannelFlowParams:
         return self.ring() if self.load == "ring" else (np.zeros((0, 2)), np.zeros((0, 2)))
 
     def probes(self) -> np.ndarray:
-        """The centreline (inlet to outlet) and a cross-section at the middle of the narrow section."""
+        """The centreline (inlet to outlet, 139 points) and a cross-section at the middle of the
+        narrow section (20 points off the axis; the centreline has the one on it)."""
         g = self.geometry
         x = np.linspace(g.x_inlet, g.x_outlet, 141)[1:-1]
         centre = np.column_stack([x, np.zeros_like(x)])
         half = 0.5 * self.narrow_width
-        y = np.linspace(-half, half, 23)[1:-1]
+        y = np.linspace(-half, half, 22)[1:-1]  # even count: y = 0 is the centreline's point
         section = np.column_stack([np.full_like(y, 0.5 * self.narrow_length), y])
         return np.concatenate([centre, section])
 

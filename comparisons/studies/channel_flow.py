@@ -50,7 +50,8 @@ def _centre(extra: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def _section_profile(extra: dict, x: float) -> tuple[np.ndarray, np.ndarray]:
     probes = {k: np.asarray(v) for k, v in extra["probes"].items()}
-    at = np.isclose(probes["x"], x)
+    at = np.flatnonzero(np.isclose(probes["x"], x))
+    at = at[np.argsort(probes["y"][at])]
     return probes["y"][at], probes["u"][at]
 
 
