@@ -78,15 +78,17 @@ def _fem_convergence(out: Path, quick: bool) -> tuple[str, dict]:
         ax.loglog(h[1:], change, "o-", label=key)
         orders[key] = fit_order(h[1:], change) if len(change) >= 2 else float("nan")
     for k in range(len(h)):
-        rows.append([f"{h[k]:g}", int(data["n_dofs"][k]), float(data["u_max"][k]), float(data["flow_rate"][k]),
-                     float(data["centre_u"][k])])
+        # Strings with 7 digits: the changes are in the 4th to 7th digit.
+        rows.append([f"{h[k]:g}", int(data["n_dofs"][k]), f"{data['u_max'][k]:.7g}",
+                     f"{data['flow_rate'][k]:.7g}", f"{data['centre_u'][k]:.7g}"])
     ax.set_xlabel("fem_mesh_size (µm; corners 1e-3 µm)")
     ax.set_ylabel("relative change from the next coarser mesh")
     ax.legend()
     caption = (
         "Self-convergence of the Taylor-Hood reference in the default stepped channel: relative change of u_max, "
         "the flow rate through the narrow section and its centre velocity between successive meshes (each halving "
-        "the element size, graded toward the four re-entrant corners). Fitted orders of the changes: "
+        "the bulk element size; 1e-3 µm at the four re-entrant corners, growing over 5 µm). Fitted orders of the "
+        "changes: "
         + ", ".join(f"{k} {v:.2f}" for k, v in orders.items())
         + f". The finest mesh ({int(data['n_dofs'][-1])} DOFs) gives u_max = {data['u_max'][-1]:.5g} µm/s; the "
         "changes bound its error, so it is the reference below."
