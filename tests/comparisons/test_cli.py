@@ -178,3 +178,17 @@ def test_scenes_lists_every_parameter_with_unit_and_meaning(capsys):
         for name, spec in fields(scene.params).items():
             assert f"  {name} = {spec.default!r}" in out
             assert spec.metadata["doc"] in out
+
+
+def test_a_steady_scene_shows_a_progress_line_without_a_total(monkeypatch, tmp_path):
+    """channel-flow has no t_end: the bar must not format a missing total (it crashed once)."""
+    import tqdm
+
+    class Immediate(tqdm.tqdm):
+        def __init__(self, *args, **kwargs):
+            kwargs["delay"] = 0  # draw at once, as a run longer than the real 2 s delay would
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(tqdm, "tqdm", Immediate)
+    assert main(["run", "channel-flow", "--set", "wall_spacing=1.6", "--no-vtk", "--out", str(tmp_path / "cf")]) == 0
+    assert (tmp_path / "cf" / "result.json").exists()
