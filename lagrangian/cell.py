@@ -1,0 +1,112 @@
+r"""The cell in the channel: the right-hand side of Eqs. 56-63 with Eq. 35 (paper Section 4.1).
+
+State: the cytoskeleton's node positions ``X`` and reference positions ``s``
+(one triangle mesh; its boundary loop is the membrane-cortex, Section 4.1).
+Forces on the fluid, all as regularized Stokeslets at the nodes (Eq. 56):
+
+* the network's drag on the fluid, equal to its elastic force (Eq. 37): the
+  force density of Eq. 13 times each node's reference area;
+* the membrane-cortex force, Eqs. 58-59 (:mod:`lagrangian.membrane`), at the
+  boundary nodes;
+* the wall repulsion, Eq. 60 (:mod:`lagrangian.walls`), at the boundary nodes.
+
+With the fluid velocity ``u`` at the nodes from one channel solve
+(:class:`lagrangian.stokeslets.ChannelStokeslets`), boundary nodes move with
+the fluid (Eq. 62), interior nodes with ``u + F_elastic/ξ`` (Eq. 63), and the
+reference positions relax by Eq. 35 at every node.  The membrane keeps its
+initial reference lengths.
+
+Units: µm, s, pN per µm of depth; ``ξ`` in pN·s/µm⁴ (= μ/κ), moduli in Pa.
+This module is a building block of the ``channel`` scene (issue 5), which
+is not built yet.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from lagrangian import membrane, walls
+from lagrangian.diagnostics import NumericalFailure, check_mesh
+from lagrangian.rates import NetworkRates
+from lagrangian.stokeslets import ChannelStokeslets
+
+
+def boundary_loop(points: np.ndarray, boundary: np.ndarray) -> np.ndarray:
+    """The boundary nodes of a star-shaped mesh (a disk) in counter-clockwise order."""
+    centre = points.mean(axis=0)
+    offset = points[boundary] - centre
+    return np.asarray(boundary)[np.argsort(np.arctan2(offset[:, 1], offset[:, 0]))]
+
+
+@dataclass
+class CellModel:
+    """Right-hand side ``d(X, s)/dt`` of the cell in the channel (module doc).
+
+    Parameters
+    ----------
+    rates : NetworkRates
+        The cytoskeleton's elastic force density and Eq. 35 rate (its kernel holds the mesh).
+    loop : ndarray of int
+        Boundary nodes in counter-clockwise order: the membrane.
+    membrane_lengths : ndarray
+        Reference length of each membrane segment ``loop[j] -> loop[j+1]`` (µm).
+    xi : float
+        Drag coefficient ``ξ = μ/κ`` (pN·s/µm⁴).
+    gamma, k : float
+        Membrane resting tension and stiffness (pN/µm, Eq. 59).
+    k_repulsive, delta_w : float
+        Wall repulsion (Eq. 60; pN/µm³ and µm, :mod:`lagrangian.walls`).
+    channel : ChannelStokeslets
+        The factorised channel.
+    pressure_drop : float
+        ``ΔP`` (Pa).
+    wall_distance : callable
+        ``points -> (distance, direction)`` to the nearest wall.
+    """
+
+    rates: NetworkRates
+    loop: np.ndarray
+    membrane_lengths: np.ndarray
+    xi: float
+    gamma: float
+    k: float
+    k_repulsive: float
+    delta_w: float
+    channel: ChannelStokeslets
+    pressure_drop: float
+    wall_distance: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    likely_cause: str = "time step or tolerance too large for the membrane and repulsion stiffness"
+
+    def fluid_forces(self, X: np.ndarray, s: np.ndarray, t: float = 0.0
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Forces on the fluid at every node (pN/µm), the network's elastic force density and
+        its Eq. 35 reference rate (one kernel pass gives both)."""
+        density, reference_rate, bad = self.rates(X, s)
+        if bad >= 0:
+            check_mesh(t, X, s, self.rates.kernel.triangles, self.likely_cause)
+            raise NumericalFailure(f"triangle {bad} degenerate at t = {t:.6g} s; likely cause: {self.likely_cause}")
+        forces = density * self.rates.kernel.node_areas(s)[:, None]
+        boundary = X[self.loop]
+        forces[self.loop] += membrane.forces(boundary, self.membrane_lengths, self.gamma, self.k)
+        distance, direction = self.wall_distance(boundary)
+        forces[self.loop] += walls.repulsion_forces(
+            distance, direction, membrane.node_lengths(self.membrane_lengths), self.k_repulsive, self.delta_w
+        )
+        return forces, density, reference_rate
+
+    def velocities(self, t: float, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Node velocities (Eqs. 62-63) and the reference rate (Eq. 35)."""
+        forces, density, reference_rate = self.fluid_forces(X, s, t)
+        solution = self.channel.solve(self.pressure_drop, X, forces)
+        U = self.channel.velocity(solution, X)
+        interior = np.ones(len(X), dtype=bool)
+        interior[self.loop] = False
+        U[interior] += density[interior] / self.xi
+        return U, reference_rate
+
+    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
+        U, reference_rate = self.velocities(t, y[0], y[1])
+        return np.stack([U, reference_rate])

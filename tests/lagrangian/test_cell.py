@@ -1,0 +1,64 @@
+"""The cell's right-hand side in a coarse channel: it moves downstream and stays inside."""
+
+import numpy as np
+import pytest
+
+from comparisons import meshing
+from comparisons.geometry import ChannelGeometry
+from lagrangian import membrane
+from lagrangian.adaptive import integrate_adaptive
+from lagrangian.cell import CellModel, boundary_loop
+from lagrangian.elasticity import CompressibleNeoHookean, ForceKernel
+from lagrangian.rates import NetworkRates
+from lagrangian.stokeslets import ChannelStokeslets
+
+
+@pytest.fixture(scope="module")
+def cell():
+    geometry = ChannelGeometry()
+    channel = ChannelStokeslets.from_walls(
+        geometry.wall_segments(), geometry.x_inlet, geometry.x_outlet, geometry.half_height,
+        wall_spacing=1.6, epsilon=1.6, mu=0.5, pressure_inset=11.0, wall_offset=0.48,
+    )
+    mesh = meshing.disk(8.0, 4.0)
+    points = mesh.points + np.array([-22.0, 0.0])
+    kernel = ForceKernel(mesh.triangles, mesh.n_nodes)
+    loop = boundary_loop(points, mesh.boundary)
+    model = CellModel(
+        rates=NetworkRates(kernel, CompressibleNeoHookean(142.5, 285.0), 120.0),
+        loop=loop, membrane_lengths=membrane.segment_lengths(points[loop]), xi=0.5 / 0.0067,
+        gamma=400.0, k=1600.0, k_repulsive=19e3, delta_w=0.05, channel=channel, pressure_drop=190.0,
+        wall_distance=geometry.wall_distance,
+    )
+    return model, points, geometry
+
+
+def test_boundary_loop_is_counter_clockwise(cell):
+    model, points, _ = cell
+    loop_points = points[model.loop]
+    x, y = loop_points.T
+    assert 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) > 0
+
+
+def test_fluid_forces_of_a_free_cell_cancel(cell):
+    """Away from the walls every force is internal: the network's, the membrane's."""
+    model, points, _ = cell
+    forces, _, _ = model.fluid_forces(points, points)
+    # Internal forces sum to zero (Eq. 9's prestress and the tension are internal);
+    # round-off of sums of ~1e3 pN/µm terms.
+    np.testing.assert_allclose(forces.sum(axis=0), 0.0, atol=1e-9 * np.abs(forces).max())
+
+
+def test_a_short_run_moves_the_cell_downstream_inside_the_channel(cell):
+    model, points, geometry = cell
+    final = {}
+    stats = integrate_adaptive(model, np.stack([points, points]), np.array([0.0, 0.2]), scheme="bdf",
+                               rtol=1e-3, atol=1e-3, dt_min=1e-9, on_output=lambda t, y: final.update(y=y))
+    X = final["y"][0]
+    # Measured 7.1 µm (about 35 µm/s, the mean flow speed of the upstream section, where
+    # the centreline runs at 1.5 u_max = 52 µm/s): the band excludes a cell at rest or
+    # one carried at a wrong order of magnitude.
+    shift = X[:, 0].mean() - points[:, 0].mean()
+    assert 1.0 < shift < 20.0
+    assert np.all(geometry.contains(X[model.loop]))
+    assert stats.n_accepted > 0
