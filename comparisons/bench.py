@@ -75,14 +75,9 @@ def channel_solve() -> Run:
     Each run moves the ring, so every right-hand side is new; the value is the relative
     residual of the pressure-drop constraint."""
     from comparisons.scenes.channel_flow import ChannelFlowParams
-    from lagrangian.stokeslets import ChannelStokeslets
 
     p = ChannelFlowParams(load="ring")
-    g = p.geometry
-    system = ChannelStokeslets.from_walls(
-        g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, wall_spacing=p.wall_spacing,
-        epsilon=p.epsilon, mu=p.mu, pressure_inset=p.pressure_inset, wall_offset=p.wall_offset_ratio * p.epsilon,
-    )
+    system = p.stokeslets()
     points, forces = p.ring()
     shifts = iter(np.linspace(0.0, 10.0, 10_000))
 

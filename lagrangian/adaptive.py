@@ -156,11 +156,10 @@ from typing import Callable, ClassVar
 
 import numpy as np
 import scipy.integrate
-import scipy.linalg as la
 import scipy.sparse as sp
-from scipy.sparse.linalg import splu
 
 from lagrangian.diagnostics import NumericalFailure
+from lagrangian.integrators import shifted_solver
 
 __all__ = [
     "ADAPTIVE",
@@ -280,15 +279,6 @@ class EmbeddedRungeKutta:
         return y_new, error, (stages[-1] if self.fsal else None), len(stages) - 1
 
 
-def _factorise(W: Matrix, shift: float) -> Callable[[np.ndarray], np.ndarray]:
-    # I - shift W, as a solver of flat vectors; sparse stays sparse.
-    if sp.issparse(W):
-        lu = splu(sp.csc_matrix(sp.identity(W.shape[0]) - shift * W))
-        return lu.solve
-    factors = la.lu_factor(np.eye(W.shape[0]) - shift * np.asarray(W, dtype=float), check_finite=False)
-    return lambda v: la.lu_solve(factors, v, check_finite=False)
-
-
 @dataclass(frozen=True)
 class EmbeddedRosenbrock:
     r"""An embedded Rosenbrock-W pair, in the form of :class:`lagrangian.integrators.RosenbrockW`.
@@ -361,7 +351,7 @@ class EmbeddedRosenbrock:
         """
         if W is None:
             raise ValueError(f"scheme '{self.name}' needs a Jacobian approximation")
-        solve = _factorise(W, self.gamma * dt)
+        solve = shifted_solver(W, self.gamma * dt)
         stages: list[np.ndarray] = []
         n_rhs = 0
         for i, (a_i, d_i, c_i) in enumerate(zip(self.a, self.d, self.c)):

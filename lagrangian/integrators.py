@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Callable, ClassVar
 
 import numpy as np
+import scipy.linalg
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
@@ -81,6 +82,14 @@ class ExplicitRungeKutta:
         return y + dt * increment
 
 
+def shifted_solver(W, shift: float) -> Callable[[np.ndarray], np.ndarray]:
+    """A solver of ``(I - shift W) x = b`` for flat ``b``, factorised once; sparse ``W`` stays sparse."""
+    if sp.issparse(W):
+        return splu(sp.csc_matrix(sp.identity(W.shape[0]) - shift * W)).solve
+    factors = scipy.linalg.lu_factor(np.eye(len(W)) - shift * np.asarray(W, dtype=float), check_finite=False)
+    return lambda b: scipy.linalg.lu_solve(factors, b, check_finite=False)
+
+
 @dataclass(frozen=True)
 class RosenbrockW:
     r"""A linearly implicit Rosenbrock-W scheme with approximate Jacobian ``W``.
@@ -119,8 +128,7 @@ class RosenbrockW:
         """
         if jacobian is None:
             raise ValueError(f"integrator '{self.name}' needs a Jacobian approximation")
-        W = sp.csc_matrix(jacobian)
-        lu = splu(sp.identity(W.shape[0], format="csc") - (self.gamma * dt) * W)
+        solve = shifted_solver(jacobian, self.gamma * dt)
 
         def step(t: float, y: np.ndarray) -> np.ndarray:
             stages: list[np.ndarray] = []
@@ -132,7 +140,7 @@ class RosenbrockW:
                     if d_ij:
                         extra = extra + d_ij * k_j
                 f = rhs(t + c_i * dt, y_i) + extra
-                stages.append(lu.solve(np.ravel(f)).reshape(y.shape))
+                stages.append(solve(np.ravel(f)).reshape(y.shape))
             return y + dt * sum(b_i * k_i for b_i, k_i in zip(self.b, stages))
 
         return step

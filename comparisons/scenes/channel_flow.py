@@ -175,6 +175,15 @@ class ChannelFlowParams:
         section = np.column_stack([np.full_like(y, 0.5 * self.narrow_length), y])
         return np.concatenate([centre, section])
 
+    def stokeslets(self) -> ChannelStokeslets:
+        """The factorised regularized-Stokeslet channel of these parameters (module doc)."""
+        g = self.geometry
+        return ChannelStokeslets.from_walls(
+            g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, wall_spacing=self.wall_spacing,
+            epsilon=self.epsilon, mu=self.mu, pressure_inset=self.pressure_inset,
+            wall_offset=self.wall_offset_ratio * self.epsilon,
+        )
+
     def poiseuille_u_max(self) -> float:
         """Plane Poiseuille amplitude ``ΔP R² / (2 μ L)`` (exact for the straight channel)."""
         g = self.geometry
@@ -206,12 +215,7 @@ def _result(p: ChannelFlowParams, evaluate, u_max: float, size: dict, extra: dic
 
 def run_lagrangian(p: ChannelFlowParams, *, frames: bool = False, progress=None) -> RunResult:
     """Regularized Stokeslets in the channel (Eqs. 64-67)."""
-    g = p.geometry
-    system = ChannelStokeslets.from_walls(
-        g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, wall_spacing=p.wall_spacing,
-        epsilon=p.epsilon, mu=p.mu, pressure_inset=p.pressure_inset,
-        wall_offset=p.wall_offset_ratio * p.epsilon,
-    )
+    system = p.stokeslets()
     force_points, forces = p.load_forces()
     solution = system.solve(p.pressure_drop, force_points, forces)
     gauge = system.outlet_pressure(solution)  # both methods report p with zero outlet mean
