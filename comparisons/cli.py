@@ -108,7 +108,16 @@ def _run(args: argparse.Namespace) -> int:
             bar.update(t - bar.n)
 
         start = time.perf_counter()
-        result = scene.methods[method](params, frames=not args.no_vtk, progress=progress)
+        try:
+            result = scene.methods[method](params, frames=not args.no_vtk, progress=progress)
+        except NumericalFailure as failure:
+            last = getattr(failure, "last_state", None)
+            if last is not None:
+                from comparisons.output import write_failure
+
+                saved = write_failure(out, str(failure), last)
+                raise NumericalFailure(f"{failure} (last accepted state saved in {saved})") from failure
+            raise
         wall = time.perf_counter() - start
     document = result_document(scene.name, method, params, result, wall)
     write_run(out, document, result, write_vtk=not args.no_vtk)

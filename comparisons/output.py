@@ -110,4 +110,19 @@ def write_run(out: Path, document: dict, result: RunResult, *, write_vtk: bool) 
     with atomic_folder(out) as staging:
         if write_vtk and result.frames:
             vtk.write_series(result.frames, staging / "vtk", document["scene"])
+        if write_vtk:
+            for name, segments in result.polylines.items():
+                vtk.write_segments(segments, staging / "vtk" / f"{name}.vtu")
         (staging / "result.json").write_text(json.dumps(document, indent=1, allow_nan=False) + "\n")
+
+
+def write_failure(out: Path, message: str, frame) -> Path:
+    """Save the last accepted state of a failed run as ``<out>.failed/`` (``failure.json`` and
+    ``last_state.vtu``), whole or not at all; ``out`` itself is left untouched."""
+    failed = out.with_name(out.name + ".failed")
+    with atomic_folder(failed) as staging:
+        vtk.write_series([frame], staging, "last_state")
+        (staging / "failure.json").write_text(
+            json.dumps(to_json({"message": message, "t": frame.t, "version": version()}), indent=1) + "\n"
+        )
+    return failed

@@ -47,6 +47,9 @@ class RunResult:
         The VTK series (empty when VTK output was not asked for).
     extra : dict
         Scene-specific contract fields (``snapshots``, ``u_max``, ...).
+    polylines : dict of str to array
+        Fixed line geometry written beside the VTK series (e.g. the channel
+        walls), each an array of segments of shape ``(n, 2, 2)``.
     """
 
     series: dict[str, np.ndarray]
@@ -55,6 +58,7 @@ class RunResult:
     size: dict[str, int]
     frames: list[Frame] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
+    polylines: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 class Method(Protocol):

@@ -55,3 +55,13 @@ def write_series(frames: list[Frame], directory: Path, name: str) -> Path:
         "  <Collection>\n" + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n"
     )
     return pvd
+
+
+def write_segments(segments: np.ndarray, path: Path) -> Path:
+    """Write line segments, shape ``(n, 2, 2)``, as a ``.vtu`` of VTK lines (e.g. the channel walls)."""
+    segments = np.asarray(segments, dtype=float)
+    points = segments.reshape(-1, 2)
+    lines = np.arange(len(points)).reshape(-1, 2)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meshio.write(path, meshio.Mesh(points=_pad(points, len(points)), cells=[("line", lines)]), binary=True)
+    return path

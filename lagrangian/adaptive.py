@@ -603,6 +603,7 @@ def integrate_adaptive(
     jacobian_every: int = 1,
     on_output: Callable[[float, np.ndarray], None] | None = None,
     check: Callable[[float, np.ndarray], None] | None = None,
+    stop: Callable[[float, np.ndarray], bool] | None = None,
     max_steps: int | None = None,
     likely_cause: str = DEFAULT_CAUSE,
 ) -> AdaptiveStats:
@@ -640,6 +641,9 @@ def integrate_adaptive(
         ``on_output(t, y)`` at every output time, including the first.
     check : callable, optional
         ``check(t, y)`` after every accepted step; raises to stop the run.
+    stop : callable, optional
+        ``stop(t, y)`` at every output time after ``on_output``: ``True`` ends
+        the run there, a success (the event a scene waits for has happened).
     max_steps : int, optional
         Most attempted steps (accepted or rejected; accepted only for ``bdf``)
         before stopping with :class:`NumericalFailure`.
@@ -694,7 +698,7 @@ def integrate_adaptive(
     if isinstance(scheme, ScipyBDF):
         n_jacobian = _run_scipy_bdf(
             f, y, t_out, rtol=rtol, atol=atol, dt=dt, dt_min=dt_min, dt_max=dt_max, jacobian=jacobian,
-            on_output=on_output, check=check, max_steps=max_steps, likely_cause=likely_cause,
+            on_output=on_output, check=check, stop=stop, max_steps=max_steps, likely_cause=likely_cause,
             steps=steps, times=times,
         )
         return AdaptiveStats(scheme=scheme.name, n_accepted=len(steps), n_rejected=-1, n_rhs=n_rhs,
@@ -770,6 +774,8 @@ def integrate_adaptive(
                 )
         if on_output is not None:
             on_output(t, y)
+        if stop is not None and stop(t, y):
+            break
 
     return AdaptiveStats(
         scheme=scheme.name, n_accepted=len(steps), n_rejected=n_rejected, n_rhs=n_rhs,
@@ -777,7 +783,7 @@ def integrate_adaptive(
     )
 
 
-def _run_scipy_bdf(f, y, t_out, *, rtol, atol, dt, dt_min, dt_max, jacobian, on_output, check,
+def _run_scipy_bdf(f, y, t_out, *, rtol, atol, dt, dt_min, dt_max, jacobian, on_output, check, stop,
                    max_steps, likely_cause, steps, times) -> int:
     # One scipy solver per output interval (t_bound = the next output, which
     # scipy lands on exactly), the last step size carried over.  Returns the
@@ -828,4 +834,6 @@ def _run_scipy_bdf(f, y, t_out, *, rtol, atol, dt, dt_min, dt_max, jacobian, on_
         n_jacobian += solver.njev
         if on_output is not None:
             on_output(t, y)
+        if stop is not None and stop(t, y):
+            break
     return n_jacobian

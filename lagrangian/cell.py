@@ -14,11 +14,11 @@ With the fluid velocity ``u`` at the nodes from one channel solve
 (:class:`lagrangian.stokeslets.ChannelStokeslets`), boundary nodes move with
 the fluid (Eq. 62), interior nodes with ``u + F_elastic/ξ`` (Eq. 63), and the
 reference positions relax by Eq. 35 at every node.  The membrane keeps its
-initial reference lengths.
+initial reference lengths, or, with ``membrane_relaxes``, takes those of its
+nodes' relaxing reference positions.
 
 Units: µm, s, pN per µm of depth; ``ξ`` in pN·s/µm⁴ (= μ/κ), moduli in Pa.
-This module is a building block of the ``channel`` scene (issue 5), which
-is not built yet.
+The ``channel`` scene (:mod:`comparisons.scenes.channel`) runs it.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lagrangian import membrane, walls
-from lagrangian.diagnostics import NumericalFailure, check_mesh
+from lagrangian.diagnostics import check_mesh
 from lagrangian.rates import NetworkRates
 from lagrangian.stokeslets import ChannelStokeslets
 
@@ -65,6 +65,11 @@ class CellModel:
         ``ΔP`` (Pa).
     wall_distance : callable
         ``points -> (distance, direction)`` to the nearest wall.
+    contains : callable
+        ``points -> inside`` (bool per point): whether each point is inside the channel.
+    membrane_relaxes : bool
+        Take the membrane's reference lengths from the reference positions ``s``
+        of its nodes (which relax by Eq. 35) instead of ``membrane_lengths``.
     """
 
     rates: NetworkRates
@@ -78,34 +83,58 @@ class CellModel:
     channel: ChannelStokeslets
     pressure_drop: float
     wall_distance: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    contains: Callable[[np.ndarray], np.ndarray]
+    membrane_relaxes: bool = False
     likely_cause: str = "time step or tolerance too large for the membrane and repulsion stiffness"
 
     def fluid_forces(self, X: np.ndarray, s: np.ndarray, t: float = 0.0
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Forces on the fluid at every node (pN/µm), the network's elastic force density and
         its Eq. 35 reference rate (one kernel pass gives both)."""
-        density, reference_rate, bad = self.rates(X, s)
-        if bad >= 0:
-            check_mesh(t, X, s, self.rates.kernel.triangles, self.likely_cause)
-            raise NumericalFailure(f"triangle {bad} degenerate at t = {t:.6g} s; likely cause: {self.likely_cause}")
+        # A trial state of an implicit step (a Newton iterate) may invert a triangle on its
+        # way to the solution: its forces are still defined (Eq. 9 divides by J², not log J),
+        # so they are returned, and only an accepted state is judged, by ``check``.
+        density, reference_rate, _ = self.rates(X, s)
         forces = density * self.rates.kernel.node_areas(s)[:, None]
         boundary = X[self.loop]
-        forces[self.loop] += membrane.forces(boundary, self.membrane_lengths, self.gamma, self.k)
+        lengths = membrane.segment_lengths(s[self.loop]) if self.membrane_relaxes else self.membrane_lengths
+        forces[self.loop] += membrane.forces(boundary, lengths, self.gamma, self.k)
         distance, direction = self.wall_distance(boundary)
         forces[self.loop] += walls.repulsion_forces(
-            distance, direction, membrane.node_lengths(self.membrane_lengths), self.k_repulsive, self.delta_w
+            distance, direction, membrane.node_lengths(lengths), self.k_repulsive, self.delta_w
         )
         return forces, density, reference_rate
 
-    def velocities(self, t: float, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Node velocities (Eqs. 62-63) and the reference rate (Eq. 35)."""
+    def evaluate(self, t: float, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Node velocities (Eqs. 62-63), the reference rate (Eq. 35) and the forces on the fluid."""
         forces, density, reference_rate = self.fluid_forces(X, s, t)
         solution = self.channel.solve(self.pressure_drop, X, forces)
         U = self.channel.velocity(solution, X)
         interior = np.ones(len(X), dtype=bool)
         interior[self.loop] = False
         U[interior] += density[interior] / self.xi
+        return U, reference_rate, forces
+
+    def velocities(self, t: float, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Node velocities (Eqs. 62-63) and the reference rate (Eq. 35)."""
+        U, reference_rate, _ = self.evaluate(t, X, s)
         return U, reference_rate
+
+    def check(self, t: float, y: np.ndarray) -> None:
+        """Stop at an accepted state that is not a cell in the channel.
+
+        Raises
+        ------
+        NumericalFailure
+            A non-finite or inverted triangle (J <= 0), or a membrane node
+            outside the channel, naming the time, the place and the likely cause.
+        """
+        X, s = y[0], y[1]
+        check_mesh(t, X, s, self.rates.kernel.triangles, self.likely_cause)
+        boundary = X[self.loop]
+        distance, _ = self.wall_distance(boundary)
+        walls.check_inside(t, boundary, self.contains(boundary), nodes=self.loop, distance=distance,
+                           likely_cause=self.likely_cause)
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         U, reference_rate = self.velocities(t, y[0], y[1])

@@ -233,17 +233,21 @@ class ChannelStokeslets:
     half_height : float
         ``R`` of Eq. 64 (the inlet and outlet are in the wide sections).
     epsilon : float
-        Blob size of every regularized force (walls and external alike).
+        Blob size of the channel's own forces (walls, inlet, outlet).
     mu : float
         Viscosity.
     inlet_line, outlet_line : PressureLine
         Evaluation of the mean pressures of the constraint.
+    force_epsilon : float, optional
+        Blob size of the external forces given to :meth:`solve` (``epsilon``
+        by default): an immersed structure resolved at its own spacing (the
+        cell's membrane) needs its own ``ε``, as the walls need theirs.
     """
 
     @classmethod
     def from_walls(cls, wall_segments: np.ndarray, x_inlet: float, x_outlet: float, half_height: float, *,
                    wall_spacing: float, epsilon: float, mu: float, pressure_inset: float,
-                   wall_offset: float = 0.0) -> "ChannelStokeslets":
+                   wall_offset: float = 0.0, force_epsilon: float | None = None) -> "ChannelStokeslets":
         """The channel with points every ``wall_spacing`` (at most) on each wall segment,
         moved ``wall_offset`` outward (:func:`offset_segments`), and across the inlet and
         outlet lines strictly inside ``|y| < R``; the mean pressures on Gauss lines
@@ -256,15 +260,16 @@ class ChannelStokeslets:
         outlet = np.column_stack([np.full_like(y, x_outlet), y])
         return cls(wall, inlet, outlet, half_height=R, epsilon=epsilon, mu=mu,
                    inlet_line=gauss_line(x_inlet, R, pressure_inset),
-                   outlet_line=gauss_line(x_outlet, R, -pressure_inset))
+                   outlet_line=gauss_line(x_outlet, R, -pressure_inset), force_epsilon=force_epsilon)
 
     def __init__(self, wall_points: np.ndarray, inlet_points: np.ndarray, outlet_points: np.ndarray, *,
                  half_height: float, epsilon: float, mu: float,
-                 inlet_line: PressureLine, outlet_line: PressureLine) -> None:
+                 inlet_line: PressureLine, outlet_line: PressureLine, force_epsilon: float | None = None) -> None:
         start = time.perf_counter()
         self.points = np.concatenate([wall_points, inlet_points, outlet_points]).astype(float)
         self.n_wall, self.n_inlet, self.n_outlet = len(wall_points), len(inlet_points), len(outlet_points)
         self.half_height, self.epsilon, self.mu = float(half_height), float(epsilon), float(mu)
+        self.force_epsilon = self.epsilon if force_epsilon is None else float(force_epsilon)
         self.inlet_line, self.outlet_line = inlet_line, outlet_line
         n = 2 * len(self.points)
         A = np.zeros((n + 1, n + 1))
@@ -274,7 +279,7 @@ class ChannelStokeslets:
         io = np.arange(self.n_wall, len(self.points))
         self._profile[2 * io] = 1.0 - (self.points[io, 1] / half_height) ** 2
         A[:n, n] = -self._profile
-        A[n, :n] = self._pressure_row(self.points)
+        A[n, :n] = self._pressure_row(self.points, self.epsilon)
         # Carry the inset lines' means back to the inlet and outlet (PressureLine).
         A[n, n] = 2.0 * mu / half_height**2 * (inlet_line.inset + outlet_line.inset)
         self.assembly_s = time.perf_counter() - start
@@ -286,10 +291,10 @@ class ChannelStokeslets:
     def n_unknowns(self) -> int:
         return 2 * len(self.points) + 1
 
-    def _pressure_row(self, sources: np.ndarray) -> np.ndarray:
+    def _pressure_row(self, sources: np.ndarray, epsilon: float) -> np.ndarray:
         """``S Π``: the mean-pressure difference (inlet - outlet) per unit force at ``sources``."""
-        inlet = self.inlet_line.weights @ pressure_matrix(self.inlet_line.points, sources, self.epsilon)
-        outlet = self.outlet_line.weights @ pressure_matrix(self.outlet_line.points, sources, self.epsilon)
+        inlet = self.inlet_line.weights @ pressure_matrix(self.inlet_line.points, sources, epsilon)
+        outlet = self.outlet_line.weights @ pressure_matrix(self.outlet_line.points, sources, epsilon)
         return inlet - outlet
 
     def solve(self, pressure_drop: float, force_points: np.ndarray | None = None,
@@ -301,25 +306,27 @@ class ChannelStokeslets:
         rhs = np.zeros(self.n_unknowns)
         rhs[-1] = pressure_drop
         if len(force_points):
-            rhs[:-1] = -velocity(self.points, force_points, forces, self.epsilon, self.mu).ravel()
-            rhs[-1] -= self._pressure_row(force_points) @ forces.ravel()
+            rhs[:-1] = -velocity(self.points, force_points, forces, self.force_epsilon, self.mu).ravel()
+            rhs[-1] -= self._pressure_row(force_points, self.force_epsilon) @ forces.ravel()
         z = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)
         return ChannelSolution(u_max=float(z[-1]), forces=z[:-1].reshape(-1, 2), force_points=force_points,
                                external_forces=forces, solve_s=time.perf_counter() - start)
 
-    def _all_sources(self, solution: ChannelSolution) -> tuple[np.ndarray, np.ndarray]:
-        return (np.concatenate([self.points, solution.force_points]),
-                np.concatenate([solution.forces, solution.external_forces]))
-
     def velocity(self, solution: ChannelSolution, targets: np.ndarray) -> np.ndarray:
         """Fluid velocity at ``targets``, shape ``(n, 2)``."""
-        sources, forces = self._all_sources(solution)
-        return velocity(np.atleast_2d(targets), sources, forces, self.epsilon, self.mu)
+        targets = np.atleast_2d(targets)
+        u = velocity(targets, self.points, solution.forces, self.epsilon, self.mu)
+        if len(solution.force_points):
+            u += velocity(targets, solution.force_points, solution.external_forces, self.force_epsilon, self.mu)
+        return u
 
     def pressure(self, solution: ChannelSolution, targets: np.ndarray) -> np.ndarray:
         """Pressure at ``targets``, shape ``(n,)``; the same gauge as the constraint uses."""
-        sources, forces = self._all_sources(solution)
-        return pressure(np.atleast_2d(targets), sources, forces, self.epsilon)
+        targets = np.atleast_2d(targets)
+        p = pressure(targets, self.points, solution.forces, self.epsilon)
+        if len(solution.force_points):
+            p += pressure(targets, solution.force_points, solution.external_forces, self.force_epsilon)
+        return p
 
     def outlet_pressure(self, solution: ChannelSolution) -> float:
         """Mean pressure on the outlet line (the inset line's mean carried downstream by the

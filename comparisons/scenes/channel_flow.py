@@ -81,8 +81,12 @@ FEM_GRADING_DISTANCE = 5.0
 
 
 @dataclass(frozen=True)
-class ChannelFlowParams:
-    """Parameters of the channel-flow scene: the paper's Table 1 where it gives them (issue 4 otherwise)."""
+class ChannelParams:
+    """The channel, its fluid and both methods' discretisations: shared by every scene in it.
+
+    The paper's Table 1 where it gives a value; the rest are the choices of
+    the module docstring.
+    """
 
     height: float = param(44.0, unit="µm", doc="height 2R of the wide sections (Table 1)", positive=True)
     narrow_width: float = param(12.6, unit="µm", doc="width w of the narrow section (Table 1)", positive=True)
@@ -91,16 +95,6 @@ class ChannelFlowParams:
     outlet_length: float = param(44.0, unit="µm", doc="length of the downstream wide section", positive=True)
     mu: float = param(0.5, unit="Pa·s", doc="fluid viscosity μ (Table 1)", positive=True)
     pressure_drop: float = param(190.0, unit="Pa", doc="mean pressure drop p_inlet - p_outlet (Table 1)")
-    load: str = param("none", doc="regularized forces in the channel: none, or a ring standing in for a cell",
-                      choices=LOADS)
-    ring_x: float = param(-22.0, unit="µm", doc="ring centre x (default: middle of the upstream section)")
-    ring_y: float = param(0.0, unit="µm", doc="ring centre y")
-    ring_radius: float = param(8.0, unit="µm", doc="ring radius (the cell's R0, Table 1)", positive=True)
-    ring_points: int = param(32, doc="number of forces on the ring", positive=True)
-    ring_tension: float = param(
-        400.0, unit="pN/µm", doc="inward force per unit length γ/R0 · ds of a membrane at tension γ (Table 1)"
-    )
-    ring_net_force: float = param(-200.0, unit="pN/µm", doc="net force along x, shared equally by the ring points")
     epsilon_ratio: float = param(
         1.0, doc="blob size ε over the wall spacing (module doc: wall leak against ε/h)", positive=True
     )
@@ -129,7 +123,7 @@ class ChannelFlowParams:
 
     def validate(self, method: str) -> None:
         try:
-            geometry = self.geometry
+            self.geometry
         except ValueError as error:
             raise InputError(str(error)) from None
         if method == "lagrangian" and self.wall_spacing >= self.narrow_width:
@@ -139,6 +133,36 @@ class ChannelFlowParams:
         if method == "fem" and self.fem_corner_size > self.fem_mesh_size:
             raise InputError(f"fem_corner_size = {self.fem_corner_size} is larger than fem_mesh_size = "
                              f"{self.fem_mesh_size}")
+
+    def stokeslets(self, force_epsilon: float | None = None) -> ChannelStokeslets:
+        """The factorised regularized-Stokeslet channel of these parameters (module doc);
+        external forces get ``force_epsilon`` (by default the walls' ``ε``)."""
+        g = self.geometry
+        return ChannelStokeslets.from_walls(
+            g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, wall_spacing=self.wall_spacing,
+            epsilon=self.epsilon, mu=self.mu, pressure_inset=self.pressure_inset,
+            wall_offset=self.wall_offset_ratio * self.epsilon, force_epsilon=force_epsilon,
+        )
+
+
+@dataclass(frozen=True)
+class ChannelFlowParams(ChannelParams):
+    """Parameters of the channel-flow scene: the channel and an optional ring load standing in for a cell."""
+
+    load: str = param("none", doc="regularized forces in the channel: none, or a ring standing in for a cell",
+                      choices=LOADS)
+    ring_x: float = param(-22.0, unit="µm", doc="ring centre x (default: middle of the upstream section)")
+    ring_y: float = param(0.0, unit="µm", doc="ring centre y")
+    ring_radius: float = param(8.0, unit="µm", doc="ring radius (the cell's R0, Table 1)", positive=True)
+    ring_points: int = param(32, doc="number of forces on the ring", positive=True)
+    ring_tension: float = param(
+        400.0, unit="pN/µm", doc="inward force per unit length γ/R0 · ds of a membrane at tension γ (Table 1)"
+    )
+    ring_net_force: float = param(-200.0, unit="pN/µm", doc="net force along x, shared equally by the ring points")
+
+    def validate(self, method: str) -> None:
+        super().validate(method)
+        geometry = self.geometry
         if self.load == "ring":
             points, _ = self.ring()
             # The blob must sit well inside: a few ε from every wall and from the inlet and outlet.
@@ -174,15 +198,6 @@ class ChannelFlowParams:
         y = np.linspace(-half, half, 22)[1:-1]  # even count: y = 0 is the centreline's point
         section = np.column_stack([np.full_like(y, 0.5 * self.narrow_length), y])
         return np.concatenate([centre, section])
-
-    def stokeslets(self) -> ChannelStokeslets:
-        """The factorised regularized-Stokeslet channel of these parameters (module doc)."""
-        g = self.geometry
-        return ChannelStokeslets.from_walls(
-            g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, wall_spacing=self.wall_spacing,
-            epsilon=self.epsilon, mu=self.mu, pressure_inset=self.pressure_inset,
-            wall_offset=self.wall_offset_ratio * self.epsilon,
-        )
 
     def poiseuille_u_max(self) -> float:
         """Plane Poiseuille amplitude ``ΔP R² / (2 μ L)`` (exact for the straight channel)."""

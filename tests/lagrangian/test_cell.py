@@ -28,7 +28,7 @@ def cell():
         rates=NetworkRates(kernel, CompressibleNeoHookean(142.5, 285.0), 120.0),
         loop=loop, membrane_lengths=membrane.segment_lengths(points[loop]), xi=0.5 / 0.0067,
         gamma=400.0, k=1600.0, k_repulsive=19e3, delta_w=0.05, channel=channel, pressure_drop=190.0,
-        wall_distance=geometry.wall_distance,
+        wall_distance=geometry.wall_distance, contains=geometry.contains,
     )
     return model, points, geometry
 

@@ -1,0 +1,344 @@
+r"""A cell pushed through the stepped channel by a pressure drop (paper Section 4, Fig. 9).
+
+The model (Section 4.1; defaults from Table 1):
+
+* cytoskeleton: a gmsh triangle mesh of the disk of radius ``R0``, the
+  compressible neo-Hookean law of Eq. 9 with forces from Eqs. 11-13, drag
+  :math:`\xi = \mu/\kappa`, reference positions relaxing by Eq. 35 with
+  ``relaxation_time`` :math:`\lambda_T` (``inf``: the poroelastic cell,
+  no relaxation);
+* membrane-cortex: the mesh's boundary nodes, tension
+  :math:`T = \gamma + k(|\partial_s X| - 1)` (Eq. 59) and force density
+  :math:`\partial_s(T\hat\tau)` (Eq. 58) by finite differences;
+* wall repulsion :math:`-k_{rep}(\delta_w - d)\hat n` within
+  :math:`\delta_w` of a wall (Eq. 60);
+* fluid: Eqs. 56-57 with all these forces as regularized Stokeslets in the
+  channel of the ``channel-flow`` scene (Eqs. 64-67), the network's drag on
+  the fluid equal to its elastic force (Eqs. 37, 61);
+* motion: membrane nodes with the fluid (Eq. 62), interior nodes with
+  :math:`\mathbf u + \mathbf F_{elastic}/\xi` (Eq. 63), references by Eq. 35.
+
+The right-hand side is :class:`lagrangian.cell.CellModel`; the time
+integration is adaptive (:mod:`lagrangian.adaptive`: ``rkf45`` is the
+paper's Fehlberg pair, ``bdf`` the stiff scheme chosen by measurement).
+
+There is no exact solution.  The transit time is the time at which the rear
+of the cell (smallest ``x`` on the membrane) passes the end of the narrow
+section, ``x = narrow_length``; the paper reports about 30 min for the
+poroelastic cell and about a tenth of it for :math:`\lambda_T` = 2 min.
+
+Choices the paper leaves open
+-----------------------------
+``mesh_size = 2.3`` µm
+    The paper's "62 points, average spacing 2.0 µm": gmsh gives 66 nodes and
+    a mean edge of 2.08 µm at 2.3 (60 nodes, 2.20 µm at 2.4).
+``k_repulsive``
+    Table 1's "19 kPa" is read as 19 000 pN/µm³: Eq. 60 is a force per unit
+    membrane length, so ``k_rep (δ_w - d)`` must be in pN/µm² and ``k_rep``
+    in pN/µm³ (19 kPa taken literally, 0.019 pN/µm², could not stop a
+    membrane moving at µm/s).
+``cell_epsilon_ratio = 1``
+    One blob size for every force, the walls' and the cell's.
+``membrane_relaxes = false``
+    The membrane keeps its initial segment lengths; with ``true`` its
+    reference lengths are those of the relaxing reference positions of its
+    nodes (Eq. 35 applied to the membrane's nodes as to every other node).
+``atol = 1e-4`` µm
+    The error control's absolute tolerance on positions: at ``1e-3`` (a
+    fiftieth of ``δ_w``) a BDF step carried a membrane node 0.058 µm through
+    the step face of the poroelastic cell at t = 0.2 s.
+
+Method ``fem``
+--------------
+A continuum model of the moving cell (a free boundary with a porous,
+relaxing solid inside, in contact with walls at 0.05 µm) is out of scope:
+it would be a second project.  The ``fem`` method checks the fluid solve
+instead: it runs the same particle transit and, at ``fem_snapshots``
+output times, solves the Taylor-Hood Stokes reference (:mod:`pvfem.channel`)
+with exactly the regularized forces of that instant and compares the fluid
+velocity at the cell's nodes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from comparisons import meshing
+from comparisons.params import InputError, param
+from comparisons.registry import Frame, NumericalFailure, RunResult, Scene, register
+from comparisons.scenes.channel_flow import FEM_GRADING_DISTANCE, ChannelParams
+from lagrangian import membrane
+from lagrangian.adaptive import integrate_adaptive
+from lagrangian.cell import CellModel, boundary_loop
+from lagrangian.elasticity import CompressibleNeoHookean, ForceKernel, deformation_gradient, jacobians
+from lagrangian.rates import NetworkRates
+
+INTEGRATORS = ("bdf", "rkf45", "dopri54", "ros34pw2")
+SECONDS_PER_MINUTE = 60.0
+
+
+@dataclass(frozen=True)
+class CellChannelParams(ChannelParams):
+    """Parameters of the cell-in-channel scene: Table 1 where the paper gives a value (module doc)."""
+
+    # The fem check reruns the Stokeslet transit, so these apply to both methods.
+    wall_spacing: float = param(0.4, unit="µm", doc="largest distance between wall points (~1,000 points)",
+                                positive=True)
+    wall_offset_ratio: float = param(0.3, doc="wall points moved this many ε outside the wall (channel-flow doc)")
+    pressure_inset: float = param(11.0, unit="µm", doc="mean pressures evaluated this far inside the inlet/outlet",
+                                  positive=True)
+    radius: float = param(8.0, unit="µm", doc="resting radius R0 (Table 1)", positive=True)
+    mesh_size: float = param(2.3, unit="µm", doc="gmsh target edge: 66 nodes, mean edge 2.08 (module doc)",
+                             positive=True)
+    x_start: float = param(-10.0, unit="µm", doc="initial x of the cell's centre (on the axis)")
+    shear_modulus: float = param(142.5, unit="Pa", doc="cytoskeletal shear modulus G (Table 1)", positive=True)
+    bulk_modulus: float = param(285.0, unit="Pa", doc="cytoskeletal bulk modulus K (Table 1)", positive=True)
+    relaxation_time: float = param(2.0, unit="min", doc="λ_T (Table 1: 2-17); inf: poroelastic, no relaxation",
+                                   positive=True, finite=False)
+    permeability: float = param(0.0067, unit="µm²", doc="cytoplasmic permeability κ; ξ = μ/κ (Table 1)",
+                                positive=True)
+    gamma: float = param(400.0, unit="pN/µm", doc="membrane resting tension γ (Table 1)")
+    membrane_stiffness: float = param(1600.0, unit="pN/µm", doc="membrane stiffness k (Table 1)")
+    membrane_relaxes: bool = param(False, doc="membrane reference lengths relax with their nodes (module doc)")
+    k_repulsive: float = param(19e3, unit="pN/µm³", doc="wall repulsion stiffness (Table 1, module doc)")
+    delta_w: float = param(0.05, unit="µm", doc="wall repulsion range δ_w (Table 1)", positive=True)
+    cell_epsilon_ratio: float = param(1.0, doc="blob size of the cell's forces over the walls' ε", positive=True)
+    t_end: float = param(60.0, unit="min", doc="longest simulated time (the run stops at the transit)",
+                         positive=True)
+    output_interval: float = param(0.25, unit="min", doc="time between trajectory samples and VTK frames",
+                                   positive=True)
+    integrator: str = param("bdf", doc="adaptive scheme (lagrangian.adaptive)", choices=INTEGRATORS)
+    rtol: float = param(1e-3, doc="relative tolerance of the error control (Section 4.3)", positive=True)
+    atol: float = param(1e-4, unit="µm", doc="absolute tolerance on positions (module doc)", positive=True)
+    dt_min: float = param(1e-7, unit="s", doc="step floor: a smaller step stops the run", positive=True)
+    fem_snapshots: int = param(3, doc="output times checked against the FEM (evenly spread)", positive=True,
+                               methods=("fem",))
+
+    @property
+    def xi(self) -> float:
+        """Drag coefficient ``ξ = μ/κ`` (pN·s/µm⁴)."""
+        return self.mu / self.permeability
+
+    @property
+    def cell_epsilon(self) -> float:
+        return self.cell_epsilon_ratio * self.epsilon
+
+    @property
+    def transit_x(self) -> float:
+        """End of the narrow section (µm): the rear passing it is the transit."""
+        return self.narrow_length
+
+    def validate(self, method: str) -> None:
+        super().validate("lagrangian")
+        super().validate(method)
+        g = self.geometry
+        if 2.0 * self.radius >= self.height:
+            raise InputError(f"the cell (radius {self.radius} µm) does not fit in the channel height {self.height}")
+        if self.x_start - self.radius <= g.x_inlet or self.x_start + self.radius > 0.0:
+            raise InputError(
+                f"the cell (x_start = {self.x_start} µm, radius {self.radius} µm) must start in the upstream "
+                f"wide section, between x = {g.x_inlet} and 0 µm"
+            )
+        if self.mesh_size > self.radius:
+            raise InputError(f"mesh_size = {self.mesh_size} µm is larger than the cell radius {self.radius} µm")
+        if self.output_interval > self.t_end:
+            raise InputError(f"output_interval = {self.output_interval} min is longer than t_end = {self.t_end}")
+
+
+@dataclass
+class CellSetup:
+    """The cell model of a parameter set, its initial state and its mesh."""
+
+    model: CellModel
+    y0: np.ndarray
+    triangles: np.ndarray
+    law: CompressibleNeoHookean
+
+
+def build(p: CellChannelParams) -> CellSetup:
+    """Mesh the cell, factorise the channel and wire the right-hand side (module doc)."""
+    mesh = meshing.disk(p.radius, p.mesh_size)
+    points = mesh.points + np.array([p.x_start, 0.0])
+    loop = boundary_loop(points, mesh.boundary)
+    law = CompressibleNeoHookean(p.shear_modulus, p.bulk_modulus)
+    relaxation = p.relaxation_time * SECONDS_PER_MINUTE  # inf stays inf
+    g = p.geometry
+    model = CellModel(
+        rates=NetworkRates(ForceKernel(mesh.triangles, mesh.n_nodes), law, relaxation),
+        loop=loop, membrane_lengths=membrane.segment_lengths(points[loop]), xi=p.xi,
+        gamma=p.gamma, k=p.membrane_stiffness, k_repulsive=p.k_repulsive, delta_w=p.delta_w,
+        channel=p.stokeslets(force_epsilon=p.cell_epsilon), pressure_drop=p.pressure_drop,
+        wall_distance=g.wall_distance, contains=g.contains, membrane_relaxes=p.membrane_relaxes,
+    )
+    return CellSetup(model, np.stack([points, points]), mesh.triangles, law)
+
+
+def aspect_ratios(X: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Aspect ratio of each triangle, ``L_max · perimeter / (4√3 · area)``: 1 when equilateral,
+    growing without bound as the triangle flattens."""
+    p0, p1, p2 = (X[triangles[:, k]] for k in range(3))
+    edges = np.stack([np.linalg.norm(p1 - p0, axis=1), np.linalg.norm(p2 - p1, axis=1),
+                      np.linalg.norm(p0 - p2, axis=1)])
+    e1, e2 = p1 - p0, p2 - p0
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    return edges.max(axis=0) * edges.sum(axis=0) / (4.0 * math.sqrt(3.0) * area)
+
+
+def _crossing_time(t: list[float], rear: list[float], x: float) -> float:
+    """First time the sampled rear position reaches ``x``, linearly interpolated between samples."""
+    k = next(i for i, r in enumerate(rear) if r >= x)
+    if k == 0:
+        return t[0]
+    return t[k - 1] + (x - rear[k - 1]) * (t[k] - t[k - 1]) / (rear[k] - rear[k - 1])
+
+
+def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapshot_every: int = 0):
+    """Run the cell until its rear passes ``transit_x`` or ``t_end``.
+
+    Returns the trajectory (dict of lists), the frames, the adaptive
+    statistics, the wall time and, every ``snapshot_every`` outputs (0: none),
+    the states ``(t, X, s)`` for the FEM check.
+    """
+    setup = build(p)
+    model, triangles, law = setup.model, setup.triangles, setup.law
+    loop = model.loop
+    t_out = np.arange(0.0, p.t_end + 0.5 * p.output_interval, p.output_interval) * SECONDS_PER_MINUTE
+    keys = ("t_min", "rear_x", "front_x", "min_gap", "max_strain_energy", "min_J", "max_aspect_ratio")
+    trajectory: dict[str, list[float]] = {key: [] for key in keys}
+    out_frames: list[Frame] = []
+    snapshots: list[tuple[float, np.ndarray, np.ndarray]] = []
+    last = {}
+
+    def record(t: float, y: np.ndarray) -> None:
+        X, s = y[0], y[1]
+        last.update(t=t, y=y.copy())
+        A = deformation_gradient(X, s, triangles)
+        W, J = law.energy_density(A), jacobians(A)
+        gap, _ = model.wall_distance(X[loop])
+        row = (t / SECONDS_PER_MINUTE, X[loop, 0].min(), X[loop, 0].max(), gap.min(), W.max(), J.min(),
+               aspect_ratios(X, triangles).max())
+        for key, value in zip(keys, row):
+            trajectory[key].append(float(value))
+        if frames:
+            U, _, forces = model.evaluate(t, X, s)
+            out_frames.append(Frame(t=t / SECONDS_PER_MINUTE, points=X.copy(), triangles=triangles,
+                                    point_data={"velocity": U, "force": forces},
+                                    cell_data={"strain_energy_density": W, "J": J}))
+        if snapshot_every and (len(trajectory["t_min"]) - 1) % snapshot_every == 0:
+            snapshots.append((t, X.copy(), s.copy()))
+        if progress is not None:
+            progress(t / SECONDS_PER_MINUTE)
+
+    def passed(t: float, y: np.ndarray) -> bool:
+        return bool(y[0][loop, 0].min() >= p.transit_x)
+
+    start = time.perf_counter()
+    try:
+        stats = integrate_adaptive(
+            model, setup.y0, t_out, scheme=p.integrator, rtol=p.rtol, atol=p.atol, dt_min=p.dt_min,
+            on_output=record, check=model.check, stop=passed, likely_cause=model.likely_cause,
+        )
+    except NumericalFailure as failure:
+        # Keep the last accepted output state with the failure, for the CLI to save beside the run.
+        X, s = last["y"]
+        failure.last_state = Frame(t=last["t"] / SECONDS_PER_MINUTE, points=X, triangles=triangles,
+                                   cell_data={"J": jacobians(deformation_gradient(X, s, triangles))})
+        raise
+    wall = time.perf_counter() - start
+    return setup, trajectory, out_frames, stats, wall, snapshots
+
+
+def _contract(p: CellChannelParams, trajectory, stats, wall) -> dict:
+    t, rear = trajectory["t_min"], trajectory["rear_x"]
+    if max(rear) >= p.transit_x:
+        transit_time, reason = _crossing_time(t, rear, p.transit_x), None
+    else:
+        transit_time = None
+        reason = (f"the rear reached x = {max(rear):.3g} µm, short of {p.transit_x:g} µm, by t_end = "
+                  f"{p.t_end:g} min")
+    summary = stats.summary()
+    return {
+        "transit_time_min": transit_time,
+        "transit_reason": reason,
+        "trajectory": trajectory,
+        "dt_mean": summary["dt_mean"], "dt_min": summary["dt_min"], "dt_max": summary["dt_max"],
+        "n_rejected": summary["n_rejected"], "n_rhs": summary["n_rhs"], "n_jacobian": summary["n_jacobian"],
+        "integrator": p.integrator, "simulated_min": t[-1], "integration_wall_s": wall,
+    }
+
+
+def _walls(p: CellChannelParams) -> dict[str, np.ndarray]:
+    return {"walls": p.geometry.wall_segments()}
+
+
+def run_lagrangian(p: CellChannelParams, *, frames: bool = False, progress=None) -> RunResult:
+    """The particle transit (module doc)."""
+    setup, trajectory, out_frames, stats, wall, _ = transit(p, frames=frames, progress=progress)
+    return RunResult(
+        series={"t": np.array(trajectory["t_min"]), "rear_x": np.array(trajectory["rear_x"])},
+        errors={}, n_steps=stats.n_accepted, size={"n_nodes": len(setup.y0[0])}, frames=out_frames,
+        extra=_contract(p, trajectory, stats, wall), polylines=_walls(p) if frames else {},
+    )
+
+
+def fem_check(p: CellChannelParams, model: CellModel, X: np.ndarray, s: np.ndarray) -> dict[str, float]:
+    """Fluid velocity at the cell's nodes: Stokeslets against Taylor-Hood with the same forces."""
+    from pvfem.channel import ChannelStokes, channel_mesh
+
+    forces, _, _ = model.fluid_forces(X, s)
+    solution = model.channel.solve(p.pressure_drop, X, forces)
+    u_stokeslets = model.channel.velocity(solution, X)
+    g = p.geometry
+    vertices, kinds = g.outline()
+    mesh = channel_mesh(vertices, kinds, p.fem_mesh_size, corner_points=g.reentrant_corners(),
+                        corner_size=p.fem_corner_size, corner_distance=FEM_GRADING_DISTANCE, refine_points=X,
+                        refine_size=max(p.fem_corner_size, 0.5 * p.cell_epsilon),
+                        refine_distance=FEM_GRADING_DISTANCE)
+    flow = ChannelStokes(mesh, p.mu).solve(p.pressure_drop, X, forces, p.cell_epsilon)
+    u_fem = flow.evaluate(X)[0]
+    difference = np.linalg.norm(u_stokeslets - u_fem, axis=1)
+    scale = np.linalg.norm(u_fem, axis=1).max()
+    gap, _ = g.wall_distance(X[model.loop])
+    interior = np.ones(len(X), dtype=bool)
+    interior[model.loop] = False
+    return {
+        "u_nodes_max_rel": float(difference.max() / scale),
+        "u_nodes_l2_rel": float(np.linalg.norm(difference) / np.linalg.norm(np.linalg.norm(u_fem, axis=1))),
+        "u_interior_max_rel": float(difference[interior].max() / scale),
+        "worst_node_gap": float(g.wall_distance(X[[int(np.argmax(difference))]])[0][0]),
+        "min_gap": float(gap.min()),
+        "u_max_stokeslets": solution.u_max, "u_max_fem": flow.u_max, "n_dofs": flow.n_dofs,
+    }
+
+
+def run_fem(p: CellChannelParams, *, frames: bool = False, progress=None) -> RunResult:
+    """The particle transit with the fluid solve checked by the FEM at ``fem_snapshots`` times."""
+    n_out = int(round(p.t_end / p.output_interval))
+    every = max(1, n_out // max(1, p.fem_snapshots - 1))
+    setup, trajectory, out_frames, stats, wall, snapshots = transit(p, frames=frames, progress=progress,
+                                                                   snapshot_every=every)
+    checks = [{"t_min": t / SECONDS_PER_MINUTE, **fem_check(p, setup.model, X, s)}
+              for t, X, s in snapshots[: p.fem_snapshots]]
+    errors = {"u_nodes_max_rel": max(c["u_nodes_max_rel"] for c in checks),
+              "u_nodes_l2_rel": max(c["u_nodes_l2_rel"] for c in checks)}
+    return RunResult(
+        series={"t": np.array(trajectory["t_min"]), "rear_x": np.array(trajectory["rear_x"])},
+        errors=errors, n_steps=stats.n_accepted, size={"n_nodes": len(setup.y0[0])}, frames=out_frames,
+        extra={**_contract(p, trajectory, stats, wall), "fem_checks": checks},
+        polylines=_walls(p) if frames else {},
+    )
+
+
+SCENE = register(
+    Scene(
+        name="channel",
+        summary=("a cell pushed through the stepped channel, transit time against λ_T (Section 4, Fig. 9); "
+                 "fem checks the fluid solve at snapshots (a continuum moving cell is out of scope)"),
+        params=CellChannelParams,
+        methods={"lagrangian": run_lagrangian, "fem": run_fem},
+    )
+)

@@ -1,0 +1,146 @@
+"""The cell-in-channel scene: a coarse transit, its contract, its failure modes and the FEM check."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from comparisons.cli import main
+from comparisons.params import InputError, resolve
+from comparisons.registry import NumericalFailure
+from comparisons.scenes.channel import (
+    CellChannelParams, _crossing_time, aspect_ratios, fem_check, run_lagrangian, transit,
+)
+
+# Coarse: 28 cell nodes, wall points every 1.6 µm (~270), 0.6 s of transit.
+COARSE = dict(mesh_size=4.0, wall_spacing=1.6, t_end=0.01, output_interval=0.002)
+
+
+@pytest.fixture(scope="module")
+def coarse_run():
+    p = CellChannelParams(**COARSE)
+    return p, run_lagrangian(p, frames=True)
+
+
+def test_a_short_run_moves_the_cell_downstream_and_keeps_it_inside(coarse_run):
+    p, result = coarse_run
+    trajectory = result.extra["trajectory"]
+    # Measured: the front reaches x = 8.0 µm from -2 in 0.6 s, riding the upstream flow into the
+    # narrow section; the band excludes a cell at rest and one carried at a wrong order of magnitude.
+    advance = trajectory["front_x"][-1] - trajectory["front_x"][0]
+    assert 2.0 < advance < 30.0
+    assert min(trajectory["min_gap"][1:]) > 0.0  # every sampled membrane node inside the channel
+    assert min(trajectory["min_J"]) > 0.0
+
+
+def test_the_contract_has_equal_length_trajectory_lists_and_step_statistics(coarse_run):
+    p, result = coarse_run
+    lengths = {len(v) for v in result.extra["trajectory"].values()}
+    assert lengths == {round(p.t_end / p.output_interval) + 1}
+    assert result.extra["transit_time_min"] is None and "short of 51" in result.extra["transit_reason"]
+    assert 0 < result.extra["dt_min"] <= result.extra["dt_mean"]
+    assert len(result.frames) == len(result.extra["trajectory"]["t_min"])
+    assert set(result.frames[0].cell_data) == {"strain_energy_density", "J"}
+    assert result.polylines["walls"].shape[1:] == (2, 2)
+
+
+def test_the_rest_state_has_the_paper_law_energy_zero():
+    # Eq. 9 at A = I: W = 0 (and J = 1); the first sample is the undeformed cell.
+    p = CellChannelParams(**{**COARSE, "t_end": 0.002})
+    result = run_lagrangian(p)
+    assert abs(result.extra["trajectory"]["max_strain_energy"][0]) < 1e-9
+    assert result.extra["trajectory"]["min_J"][0] == pytest.approx(1.0, abs=1e-12)
+
+
+def test_transit_stops_when_the_rear_passes_the_end_of_the_narrow_section():
+    # A short narrow section (1 µm) that the rear of a small cell (radius 3) passes within the run.
+    p = CellChannelParams(**{**COARSE, "t_end": 0.5, "output_interval": 0.001, "mesh_size": 1.5},
+                          narrow_length=1.0, outlet_length=80.0, radius=3.0, x_start=-4.0)
+    result = run_lagrangian(p)
+    t = result.extra["trajectory"]["t_min"]
+    assert result.extra["transit_time_min"] is not None
+    assert t[-2] <= result.extra["transit_time_min"] <= t[-1] < p.t_end  # stopped at the sample past it
+
+
+def test_crossing_time_interpolates_between_samples():
+    assert _crossing_time([0.0, 1.0, 2.0], [-1.0, 0.0, 2.0], 1.0) == pytest.approx(1.5)
+
+
+def test_an_equilateral_triangle_has_aspect_ratio_one():
+    X = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, math.sqrt(3.0) / 2.0]])
+    assert aspect_ratios(X, np.array([[0, 1, 2]]))[0] == pytest.approx(1.0, rel=1e-12)
+
+
+def test_relaxation_time_is_in_minutes_and_inf_freezes_the_reference():
+    from comparisons.scenes.channel import build
+
+    assert build(CellChannelParams(**COARSE, relaxation_time=2.0)).model.rates.relaxation_time == 120.0
+    assert math.isinf(build(CellChannelParams(**COARSE, relaxation_time=math.inf)).model.rates.relaxation_time)
+
+
+def test_a_membrane_pushed_through_the_wall_is_caught_with_time_place_and_cause():
+    # Without repulsion and with a loose tolerance the membrane is carried into the step face.
+    p = CellChannelParams(**{**COARSE, "t_end": 0.05}, k_repulsive=0.0, rtol=0.3, atol=0.3)
+    with pytest.raises(NumericalFailure, match=r"membrane crossed a channel wall at t = .* s: membrane node"):
+        transit(p)
+
+
+def test_a_collapsing_step_is_caught():
+    p = CellChannelParams(**COARSE, dt_min=1.0)
+    with pytest.raises(NumericalFailure, match="step size collapsed"):
+        transit(p)
+
+
+def test_an_inverted_triangle_is_caught(monkeypatch):
+    # Flip one triangle of the initial mesh: the check of the first accepted step names it.
+    from comparisons.scenes import channel
+
+    real_build = channel.build
+
+    def flipped(p):
+        setup = real_build(p)
+        X = setup.y0[0]
+        tri = setup.triangles[0]
+        X[tri[0]], X[tri[1]] = X[tri[1]].copy(), X[tri[0]].copy()
+        return setup
+
+    monkeypatch.setattr(channel, "build", flipped)
+    with pytest.raises(NumericalFailure, match=r"inverted triangle at t = .*J <= 0"):
+        transit(CellChannelParams(**COARSE))
+
+
+def test_a_failed_run_saves_its_last_state_beside_the_output(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["run", "channel", "--quiet", "--out", str(out), "--set", "mesh_size=4", "--set",
+                 "wall_spacing=1.6", "--set", "t_end=0.05", "--set", "output_interval=0.01", "--set", "k_repulsive=0", "--set", "rtol=0.3",
+                 "--set", "atol=0.3"])
+    assert code == 1
+    assert not out.exists()
+    failed = tmp_path / "run.failed"
+    assert "membrane crossed" in json.loads((failed / "failure.json").read_text())["message"]
+    assert (failed / "last_state_00000.vtu").exists()
+    assert "last accepted state saved" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("values, message", [
+    ({"x_start": 0.0}, "must start in the upstream wide section"),
+    ({"radius": 30.0}, "does not fit"),
+    ({"mesh_size": 9.0}, "larger than the cell radius"),
+    ({"output_interval": 90.0}, "longer than t_end"),
+])
+def test_bad_cell_parameters_are_rejected_before_any_work(values, message):
+    with pytest.raises(InputError, match=message):
+        resolve(CellChannelParams, "lagrangian", values)
+
+
+def test_the_fem_check_agrees_with_the_stokeslets_away_from_the_walls():
+    from comparisons.scenes.channel import build
+
+    p = CellChannelParams(**COARSE, fem_mesh_size=2.0, fem_corner_size=0.05)
+    setup = build(p)
+    X = setup.y0[0] + np.array([-8.0, 0.0])  # the cell well away from every wall
+    check = fem_check(p, setup.model, X, setup.y0[1] + np.array([-8.0, 0.0]))
+    # Measured 1.2e-2 at this coarse wall spacing (1.6 µm): the regularized walls' slip and the
+    # blob size ε = 1.6 µm, resolved by the FEM mesh at ε/2; the ceiling excludes a wrong force set.
+    assert check["u_nodes_max_rel"] < 0.05
