@@ -90,6 +90,22 @@ def channel_solve() -> Run:
     return run
 
 
+def four_transits() -> Run:
+    """The four transits of Fig. 9 in a pool of two processes (the report's own runner); the
+    value is the longest transit time (min), ``nan`` if a case does not pass."""
+    from dataclasses import replace
+
+    from comparisons.studies.channel import CASES, FULL, _transit, run_all
+
+    points = [replace(FULL, relaxation_time=lam, output_interval=0.25) for lam in CASES]
+
+    def run() -> tuple[float, int]:
+        runs = run_all(points, quick=False)
+        return max(_transit(r) for r in runs), sum(r.get("n_steps", 0) for r in runs)
+
+    return run
+
+
 BENCHMARKS: dict[str, Benchmark] = {
     b.name: b
     for b in (
@@ -106,13 +122,26 @@ BENCHMARKS: dict[str, Benchmark] = {
         Benchmark("channel-fem", scene_run("channel-flow", "fem", error="u_max", overrides=None),
                   error="u_max", max_seconds=10.0,
                   doc="Taylor-Hood reference of the default stepped channel (~1e5 DOFs), build and solve"),
+        Benchmark("channel-transit-2min", scene_run("channel", "lagrangian", {"relaxation_time": 2.0},
+                                                    "transit_time_min"),
+                  error="transit_time_min", max_seconds=60.0,
+                  doc="cell, lambda_T = 2 min, paper mesh (66 nodes), bdf, the whole transit (rear past x = 51)"),
+        Benchmark("channel-transit-four", four_transits, error="transit_time_max", max_seconds=600.0,
+                  doc="the four models of Fig. 9 (inf, 17, 5, 2 min), whole transits, two processes at a time"),
+        Benchmark("channel-cell-bdf", scene_run("channel", "lagrangian", {"t_end": 0.02}, "front_x_final"),
+                  error="front_x_final",
+                  doc="cell, lambda_T = 2 min, paper mesh: the first 1.2 s (arrival at the entrance), bdf"),
+        Benchmark("channel-cell-rkf45",
+                  scene_run("channel", "lagrangian", {"t_end": 0.02, "integrator": "rkf45"}, "front_x_final"),
+                  error="front_x_final", doc="the same with the paper's Runge-Kutta-Fehlberg 4(5)"),
         Benchmark("channel-solve", channel_solve, error="pressure_drop_rel", max_seconds=5e-3, max_error=1e-9,
                   doc="channel, ~1,000 wall points: one new force set after the one-time factorisation"),
     )
 }
 
 #: Speed-ups reported as the ratio of two benchmarks' medians: (name, slow, fast).
-RATIOS = (("compiled kernel speed-up", "expansion-paper-numpy", "expansion-paper"),)
+RATIOS = (("compiled kernel speed-up", "expansion-paper-numpy", "expansion-paper"),
+          ("bdf over rkf45 for the cell", "channel-cell-rkf45", "channel-cell-bdf"))
 
 
 def run_benchmarks(names: list[str] | None = None, repeat: int = 5) -> tuple[list[dict], list[dict]]:

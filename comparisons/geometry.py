@@ -6,7 +6,9 @@ section's length ``51 µm``; it gives neither the lengths of the wide
 sections nor where the inlet and outlet are.  The project's defaults (issue
 4): a narrow section from ``x = 0`` to ``x = 51 µm``, wide sections of
 ``44 µm`` on either side (inlet at ``x = -44``, outlet at ``x = 95``), sharp
-corners, the channel symmetric about ``y = 0``.  Lengths are in µm.
+corners unless ``corner_radius`` rounds the four re-entrant ones (each arc
+a polyline of :data:`ARC_SEGMENTS` segments), the channel symmetric about
+``y = 0``.  Lengths are in µm.
 
 Both channel solvers mesh or discretise the same :class:`ChannelGeometry`:
 the finite-element reference through :meth:`ChannelGeometry.outline` (a
@@ -20,8 +22,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from matplotlib.path import Path
 
 WALL, INLET, OUTLET = "wall", "inlet", "outlet"
+#: Segments of the polyline that stands for each rounded corner's quarter circle.
+ARC_SEGMENTS = 16
 
 
 @dataclass(frozen=True)
@@ -38,6 +43,8 @@ class ChannelGeometry:
         Length of the narrow section, which starts at ``x = 0`` (µm).
     inlet_length, outlet_length : float
         Lengths of the wide sections upstream and downstream (µm).
+    corner_radius : float
+        Radius of the four re-entrant corners (µm); 0 keeps them sharp.
     """
 
     height: float = 44.0
@@ -45,6 +52,7 @@ class ChannelGeometry:
     narrow_length: float = 51.0
     inlet_length: float = 44.0
     outlet_length: float = 44.0
+    corner_radius: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("height", "narrow_width", "narrow_length", "inlet_length", "outlet_length"):
@@ -53,6 +61,14 @@ class ChannelGeometry:
         if self.narrow_width > self.height:
             raise ValueError(
                 f"narrow_width = {self.narrow_width} is wider than the channel height = {self.height}"
+            )
+        step = 0.5 * (self.height - self.narrow_width)
+        # Strictly below: an arc meeting the next one (or the wide wall) would leave a zero-length edge.
+        if self.corner_radius < 0.0 or self.corner_radius > 0.0 and (
+                self.straight or self.corner_radius >= min(step, 0.5 * self.narrow_length)):
+            raise ValueError(
+                f"corner_radius = {self.corner_radius} must be at least 0 and below the step height {step:g} "
+                f"and half the narrow length {0.5 * self.narrow_length:g} (0 for a straight channel)"
             )
 
     @property
@@ -97,6 +113,8 @@ class ChannelGeometry:
             vertices = [(x0, -R), (0.0, -R), (0.0, -h), (L, -h), (L, -R), (x1, -R),
                         (x1, R), (L, R), (L, h), (0.0, h), (0.0, R), (x0, R)]
             kinds = [WALL] * 5 + [OUTLET] + [WALL] * 5 + [INLET]
+        if self.corner_radius > 0.0:
+            vertices, kinds = _round_corners(vertices, kinds, (2, 3, 8, 9), self.corner_radius)
         return np.array(vertices, dtype=float), kinds
 
     def wall_segments(self) -> np.ndarray:
@@ -110,7 +128,12 @@ class ChannelGeometry:
         if self.straight:
             return np.zeros((0, 2))
         h, L = 0.5 * self.narrow_width, self.narrow_length
-        return np.array([(0.0, -h), (L, -h), (L, h), (0.0, h)])
+        corners = np.array([(0.0, -h), (L, -h), (L, h), (0.0, h)])
+        if self.corner_radius > 0.0:
+            # The middle of each arc: where the rounded corner's flow is fastest-varying.
+            inward = np.array([(1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)])
+            corners = corners + self.corner_radius * (1.0 - np.sqrt(0.5)) * inward
+        return corners
 
     def half_width_at(self, x: np.ndarray) -> np.ndarray:
         """Half the channel's width at abscissa ``x`` (the narrow one on ``[0, narrow_length]``)."""
@@ -124,6 +147,12 @@ class ChannelGeometry:
         points = np.atleast_2d(np.asarray(points, dtype=float))
         x, y = points[:, 0], points[:, 1]
         inside = (x > self.x_inlet) & (x < self.x_outlet) & (np.abs(y) < self.half_width_at(x))
+        if self.corner_radius > 0.0:
+            # The rounded corners add fluid beside the steps: the exact polygon decides there.
+            near = (np.abs(x) < self.corner_radius) | (np.abs(x - self.narrow_length) < self.corner_radius)
+            if near.any():
+                vertices, _ = self.outline()
+                inside[near] = Path(vertices).contains_points(points[near]) & (x[near] > self.x_inlet)
         if margin > 0.0:
             inside &= self.wall_distance(points)[0] >= margin
         return inside
@@ -152,3 +181,26 @@ class ChannelGeometry:
         direction = np.divide(offset[rows, k], distance[:, None], out=np.zeros((len(points), 2)),
                               where=distance[:, None] > 0)
         return distance, direction
+
+
+def _round_corners(vertices: list, kinds: list, corners: tuple[int, ...], radius: float) -> tuple[list, list]:
+    """Replace each right-angled vertex in ``corners`` by a quarter circle of ``radius`` tangent to
+    both its edges (a polyline of :data:`ARC_SEGMENTS` wall segments)."""
+    V = np.asarray(vertices, dtype=float)
+    out_v, out_k = [], []
+    for i, (vertex, kind) in enumerate(zip(V, kinds)):
+        if i not in corners:
+            out_v.append(tuple(vertex))
+            out_k.append(kind)
+            continue
+        u_in = vertex - V[i - 1]
+        u_out = V[(i + 1) % len(V)] - vertex
+        u_in, u_out = u_in / np.linalg.norm(u_in), u_out / np.linalg.norm(u_out)
+        centre = vertex - radius * u_in + radius * u_out
+        start, end = vertex - radius * u_in - centre, vertex + radius * u_out - centre
+        a0, a1 = np.arctan2(start[1], start[0]), np.arctan2(end[1], end[0])
+        a1 = a0 + (a1 - a0 + np.pi) % (2.0 * np.pi) - np.pi  # the quarter turn, not three quarters
+        for angle in np.linspace(a0, a1, ARC_SEGMENTS + 1):
+            out_v.append(tuple(centre + radius * np.array([np.cos(angle), np.sin(angle)])))
+            out_k.append(WALL)
+    return out_v, out_k

@@ -642,8 +642,9 @@ def integrate_adaptive(
     check : callable, optional
         ``check(t, y)`` after every accepted step; raises to stop the run.
     stop : callable, optional
-        ``stop(t, y)`` at every output time after ``on_output``: ``True`` ends
-        the run there, a success (the event a scene waits for has happened).
+        ``stop(t, y)`` after every accepted step (after ``check``): ``True``
+        ends the run there, a success (the event a scene waits for has
+        happened); ``on_output`` is then called once more with that state.
     max_steps : int, optional
         Most attempted steps (accepted or rejected; accepted only for ``bdf``)
         before stopping with :class:`NumericalFailure`.
@@ -767,6 +768,12 @@ def integrate_adaptive(
                 )
             if check is not None:
                 check(t, y)
+            if stop is not None and stop(t, y):
+                if on_output is not None:
+                    on_output(t, y)
+                return AdaptiveStats(scheme=scheme.name, n_accepted=len(steps), n_rejected=n_rejected,
+                                     n_rhs=n_rhs, n_jacobian=n_jacobian, steps=np.array(steps),
+                                     times=np.array(times))
             if dt < dt_min:
                 raise NumericalFailure(
                     f"step size collapsed at t = {t:.6g}: {scheme.name} proposes dt = {dt:.3g} < "
@@ -774,8 +781,6 @@ def integrate_adaptive(
                 )
         if on_output is not None:
             on_output(t, y)
-        if stop is not None and stop(t, y):
-            break
 
     return AdaptiveStats(
         scheme=scheme.name, n_accepted=len(steps), n_rejected=n_rejected, n_rhs=n_rhs,
@@ -831,9 +836,11 @@ def _run_scipy_bdf(f, y, t_out, *, rtol, atol, dt, dt_min, dt_max, jacobian, on_
             t = t_new
             if check is not None:
                 check(t, y)
+            if stop is not None and stop(t, y):
+                if on_output is not None:
+                    on_output(t, y)
+                return n_jacobian + solver.njev
         n_jacobian += solver.njev
         if on_output is not None:
             on_output(t, y)
-        if stop is not None and stop(t, y):
-            break
     return n_jacobian

@@ -24,7 +24,7 @@ The ``channel`` scene (:mod:`comparisons.scenes.channel`) runs it.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -70,6 +70,12 @@ class CellModel:
     membrane_relaxes : bool
         Take the membrane's reference lengths from the reference positions ``s``
         of its nodes (which relax by Eq. 35) instead of ``membrane_lengths``.
+    wall_vertices : ndarray, shape (m, 2)
+        The walls' vertices, which must stay outside the membrane (a corner can
+        pass between two membrane nodes: :func:`lagrangian.walls.check_not_pierced`).
+    pierce_tolerance : float
+        How deep (µm) a wall vertex may sit inside the membrane polygon: the
+        sagitta of a membrane chord over a rounded corner.
     """
 
     rates: NetworkRates
@@ -85,6 +91,9 @@ class CellModel:
     wall_distance: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
     contains: Callable[[np.ndarray], np.ndarray]
     membrane_relaxes: bool = False
+    wall_vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    pierce_tolerance: float = 0.0
+    pierced_cause: str = "a wall corner passed between two membrane nodes: round the corners or refine the cell"
     likely_cause: str = "time step or tolerance too large for the membrane and repulsion stiffness"
 
     def fluid_forces(self, X: np.ndarray, s: np.ndarray, t: float = 0.0
@@ -126,8 +135,9 @@ class CellModel:
         Raises
         ------
         NumericalFailure
-            A non-finite or inverted triangle (J <= 0), or a membrane node
-            outside the channel, naming the time, the place and the likely cause.
+            A non-finite or inverted triangle (J <= 0), a membrane node
+            outside the channel, or a wall corner inside the cell, naming the
+            time, the place and the likely cause.
         """
         X, s = y[0], y[1]
         check_mesh(t, X, s, self.rates.kernel.triangles, self.likely_cause)
@@ -135,6 +145,8 @@ class CellModel:
         distance, _ = self.wall_distance(boundary)
         walls.check_inside(t, boundary, self.contains(boundary), nodes=self.loop, distance=distance,
                            likely_cause=self.likely_cause)
+        walls.check_not_pierced(t, boundary, self.wall_vertices, tolerance=self.pierce_tolerance, nodes=self.loop,
+                                likely_cause=self.pierced_cause)
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         U, reference_rate = self.velocities(t, y[0], y[1])

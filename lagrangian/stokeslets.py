@@ -185,15 +185,35 @@ def offset_segments(segments: np.ndarray, distance: float) -> np.ndarray:
     return moved
 
 
-def points_on_segments(segments: np.ndarray, spacing: float) -> np.ndarray:
-    """Points along polyline segments, both ends included, none further apart than
-    ``spacing``; a point shared by two segments appears once."""
-    pieces = []
-    for a, b in np.asarray(segments, dtype=float):
-        n = max(1, math.ceil(np.linalg.norm(b - a) / spacing * (1.0 - 1e-12)))
-        pieces.append(a + (np.arange(n + 1) / n)[:, None] * (b - a))
-    points = np.concatenate(pieces)
-    # Drop repeated corners (exact copies: both segments compute the same end point).
+def points_on_segments(segments: np.ndarray, spacing: float, corner_angle: float = math.radians(30.0)) -> np.ndarray:
+    """Points along polyline segments, both ends of every piece included, none further apart
+    than ``spacing``; a point shared by two segments appears once.
+
+    A piece runs between corners: joined segments that turn by less than
+    ``corner_angle`` (the chords of a rounded corner) form one piece, whose
+    points are spread evenly by arc length, so that a finely drawn arc does
+    not put its every vertex, much closer than ``spacing``, in the system.
+    """
+    segments = np.asarray(segments, dtype=float)
+    pieces, current = [], [segments[0]]
+    for previous, segment in zip(segments[:-1], segments[1:]):
+        t0, t1 = previous[1] - previous[0], segment[1] - segment[0]
+        turn = math.atan2(t0[0] * t1[1] - t0[1] * t1[0], t0 @ t1)
+        if np.allclose(previous[1], segment[0]) and abs(turn) < corner_angle:
+            current.append(segment)
+        else:
+            pieces.append(np.array(current))
+            current = [segment]
+    pieces.append(np.array(current))
+    points = []
+    for piece in pieces:
+        vertices = np.concatenate([piece[:, 0], piece[-1:, 1]])
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(vertices, axis=0), axis=1))])
+        n = max(1, math.ceil(arc[-1] / spacing * (1.0 - 1e-12)))
+        at = np.linspace(0.0, arc[-1], n + 1)
+        points.append(np.column_stack([np.interp(at, arc, vertices[:, 0]), np.interp(at, arc, vertices[:, 1])]))
+    points = np.concatenate(points)
+    # Drop repeated corners (exact copies: both pieces compute the same end point).
     _, first = np.unique(np.round(points / spacing, 9), axis=0, return_index=True)
     return points[np.sort(first)]
 

@@ -69,6 +69,8 @@ no force; ``contains`` counts it as outside, so it is caught too.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lagrangian.diagnostics import NumericalFailure
@@ -233,3 +235,74 @@ def check_inside(
         f"({X[j, 0]:.6g}, {X[j, 1]:.6g}) µm is outside the channel{beyond} "
         f"({outside.size} of {X.shape[0]} membrane nodes outside); likely cause: {likely_cause}"
     )
+
+
+def check_not_pierced(
+    t: float,
+    X: np.ndarray,
+    wall_points: np.ndarray,
+    *,
+    tolerance: float = 0.0,
+    nodes: np.ndarray | None = None,
+    likely_cause: str = DEFAULT_CAUSE,
+) -> None:
+    """Raise :class:`NumericalFailure` if a wall point lies deeper than ``tolerance`` inside
+    the closed membrane ``X``.
+
+    Eq. 60 acts on membrane nodes, so a wall corner can pass *between* two
+    nodes while both stay in the fluid: the cell is then impaled on the
+    corner and :func:`check_inside` sees nothing.  Testing the walls'
+    vertices against the membrane polygon catches it.  A membrane of
+    straight segments wrapped around a *rounded* corner cuts into it by up
+    to a chord's sagitta (:func:`chord_sagitta`): that much is the
+    discretisation, not a failure, and is what ``tolerance`` is for.
+
+    Parameters
+    ----------
+    t : float
+        Time of the state (s).
+    X : ndarray, shape (n, 2)
+        Membrane nodes in order around the cell (µm).
+    wall_points : ndarray, shape (m, 2)
+        Wall vertices: the corners, and the vertices of rounded corners (µm).
+    tolerance : float, optional
+        Depth inside the membrane polygon that is allowed (µm).
+    nodes : ndarray of int, shape (n,), optional
+        Mesh index of each membrane node, for the message.
+    likely_cause : str, optional
+        What the caller believes went wrong.
+    """
+    from matplotlib.path import Path
+
+    X = np.asarray(X, dtype=float)
+    wall_points = np.atleast_2d(np.asarray(wall_points, dtype=float))
+    if wall_points.size == 0:
+        return
+    inside = np.flatnonzero(Path(X).contains_points(wall_points))
+    if inside.size == 0:
+        return
+    # Depth of each enclosed wall point: its distance to the nearest membrane segment.
+    a, b = X, np.roll(X, -1, axis=0)
+    ab = b - a
+    q = wall_points[inside][:, None, :]
+    u = np.clip(np.einsum("pij,ij->pi", q - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+    distance = np.linalg.norm(a + u[..., None] * ab - q, axis=-1)
+    depth = distance.min(axis=1)
+    if depth.max() <= tolerance:
+        return
+    worst = int(np.argmax(depth))
+    corner = wall_points[inside[worst]]
+    j = int(np.argmin(distance[worst]))
+    k = (j + 1) % len(X)
+    label = f"{j} and {k}" if nodes is None else f"{j} and {k} (mesh nodes {int(nodes[j])} and {int(nodes[k])})"
+    raise NumericalFailure(
+        f"a channel wall pierced the membrane at t = {t:.6g} s: the wall point ({corner[0]:.6g}, "
+        f"{corner[1]:.6g}) µm is {depth[worst]:.3g} µm inside the cell (allowed {tolerance:.3g}), between "
+        f"membrane nodes {label}, {float(np.linalg.norm(ab[j])):.3g} µm apart; likely cause: {likely_cause}"
+    )
+
+
+def chord_sagitta(length: float, radius: float) -> float:
+    """How far a straight chord of ``length`` cuts into a circle of ``radius`` when both its ends
+    are on the circle (the whole ``radius`` once the chord is longer than the diameter)."""
+    return radius - math.sqrt(max(radius**2 - 0.25 * length**2, 0.0))

@@ -29,6 +29,21 @@ poroelastic cell and about a tenth of it for :math:`\lambda_T` = 2 min.
 
 Choices the paper leaves open
 -----------------------------
+``corner_radius = 2`` µm: the entrance decides whether the cell passes
+    The paper gives the narrow section's width and length, not the shape of
+    its entrance.  Eq. 60 acts on membrane *nodes*, about 2.2 µm apart, so a
+    sharp corner passes between two of them: the cell is impaled on it and
+    stays there (before the check of :meth:`lagrangian.cell.CellModel.check`
+    caught it, the impaled poroelastic cell sat still at front x = 7.68 µm
+    from t = 2 to 10 min, and the λ_T = 2 min cell crept from 8.84 to 10.69
+    µm in the same 8 min, lengthening as its relaxing network, whose Eq. 9
+    rest state carries the prestress -G I, pushed it out).  Measured at the
+    paper's resolution (``pvcell run channel --set corner_radius=R``, both
+    λ_T = inf and 2 min): R = 0 and 0.5 µm, the wall pierces the membrane at
+    t = 0.14-0.15 s; R = 1 µm, the poroelastic cell lodges at the entrance
+    (front x = 8.9 µm) and its step collapses at t = 29 s on the chattering
+    contact; R = 2 µm, both cells pass.  2 µm, the membrane's spacing, is
+    the smallest radius measured that the discrete membrane can wrap.
 ``mesh_size = 2.3`` µm
     The paper's "62 points, average spacing 2.0 µm": gmsh gives 66 nodes and
     a mean edge of 2.08 µm at 2.3 (60 nodes, 2.20 µm at 2.4).
@@ -71,7 +86,7 @@ from comparisons import meshing
 from comparisons.params import InputError, param
 from comparisons.registry import Frame, NumericalFailure, RunResult, Scene, register
 from comparisons.scenes.channel_flow import FEM_GRADING_DISTANCE, ChannelParams
-from lagrangian import membrane
+from lagrangian import membrane, walls
 from lagrangian.adaptive import integrate_adaptive
 from lagrangian.cell import CellModel, boundary_loop
 from lagrangian.elasticity import CompressibleNeoHookean, ForceKernel, deformation_gradient, jacobians
@@ -85,6 +100,8 @@ SECONDS_PER_MINUTE = 60.0
 class CellChannelParams(ChannelParams):
     """Parameters of the cell-in-channel scene: Table 1 where the paper gives a value (module doc)."""
 
+    corner_radius: float = param(2.0, unit="µm", doc="radius of the re-entrant corners (module doc: sharp ones "
+                                                      "pierce the membrane)")
     # The fem check reruns the Stokeslet transit, so these apply to both methods.
     wall_spacing: float = param(0.4, unit="µm", doc="largest distance between wall points (~1,000 points)",
                                 positive=True)
@@ -164,15 +181,19 @@ def build(p: CellChannelParams) -> CellSetup:
     mesh = meshing.disk(p.radius, p.mesh_size)
     points = mesh.points + np.array([p.x_start, 0.0])
     loop = boundary_loop(points, mesh.boundary)
+    segments = membrane.segment_lengths(points[loop])
     law = CompressibleNeoHookean(p.shear_modulus, p.bulk_modulus)
     relaxation = p.relaxation_time * SECONDS_PER_MINUTE  # inf stays inf
     g = p.geometry
     model = CellModel(
         rates=NetworkRates(ForceKernel(mesh.triangles, mesh.n_nodes), law, relaxation),
-        loop=loop, membrane_lengths=membrane.segment_lengths(points[loop]), xi=p.xi,
+        loop=loop, membrane_lengths=segments, xi=p.xi,
         gamma=p.gamma, k=p.membrane_stiffness, k_repulsive=p.k_repulsive, delta_w=p.delta_w,
         channel=p.stokeslets(force_epsilon=p.cell_epsilon), pressure_drop=p.pressure_drop,
         wall_distance=g.wall_distance, contains=g.contains, membrane_relaxes=p.membrane_relaxes,
+        wall_vertices=np.unique(g.wall_segments().reshape(-1, 2), axis=0),
+        # A chord of the membrane (twice its longest initial segment: it stretches) over the arc.
+        pierce_tolerance=max(p.delta_w, walls.chord_sagitta(2.0 * segments.max(), p.corner_radius)),
     )
     return CellSetup(model, np.stack([points, points]), mesh.triangles, law)
 
@@ -186,14 +207,6 @@ def aspect_ratios(X: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     e1, e2 = p1 - p0, p2 - p0
     area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     return edges.max(axis=0) * edges.sum(axis=0) / (4.0 * math.sqrt(3.0) * area)
-
-
-def _crossing_time(t: list[float], rear: list[float], x: float) -> float:
-    """First time the sampled rear position reaches ``x``, linearly interpolated between samples."""
-    k = next(i for i, r in enumerate(rear) if r >= x)
-    if k == 0:
-        return t[0]
-    return t[k - 1] + (x - rear[k - 1]) * (t[k] - t[k - 1]) / (rear[k] - rear[k - 1])
 
 
 def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapshot_every: int = 0):
@@ -254,8 +267,9 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
 
 def _contract(p: CellChannelParams, trajectory, stats, wall) -> dict:
     t, rear = trajectory["t_min"], trajectory["rear_x"]
-    if max(rear) >= p.transit_x:
-        transit_time, reason = _crossing_time(t, rear, p.transit_x), None
+    if rear[-1] >= p.transit_x:
+        # The run stops at the first accepted step past the line (its last sample).
+        transit_time, reason = t[-1], None
     else:
         transit_time = None
         reason = (f"the rear reached x = {max(rear):.3g} µm, short of {p.transit_x:g} µm, by t_end = "
@@ -268,6 +282,7 @@ def _contract(p: CellChannelParams, trajectory, stats, wall) -> dict:
         "dt_mean": summary["dt_mean"], "dt_min": summary["dt_min"], "dt_max": summary["dt_max"],
         "n_rejected": summary["n_rejected"], "n_rhs": summary["n_rhs"], "n_jacobian": summary["n_jacobian"],
         "integrator": p.integrator, "simulated_min": t[-1], "integration_wall_s": wall,
+        "rear_x_final": rear[-1], "front_x_final": trajectory["front_x"][-1],
     }
 
 

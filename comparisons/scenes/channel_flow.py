@@ -93,6 +93,7 @@ class ChannelParams:
     narrow_length: float = param(51.0, unit="µm", doc="length of the narrow section (Section 4.4)", positive=True)
     inlet_length: float = param(44.0, unit="µm", doc="length of the upstream wide section", positive=True)
     outlet_length: float = param(44.0, unit="µm", doc="length of the downstream wide section", positive=True)
+    corner_radius: float = param(0.0, unit="µm", doc="radius of the four re-entrant corners (0: sharp)")
     mu: float = param(0.5, unit="Pa·s", doc="fluid viscosity μ (Table 1)", positive=True)
     pressure_drop: float = param(190.0, unit="Pa", doc="mean pressure drop p_inlet - p_outlet (Table 1)")
     epsilon_ratio: float = param(
@@ -114,7 +115,7 @@ class ChannelParams:
     @property
     def geometry(self) -> ChannelGeometry:
         return ChannelGeometry(self.height, self.narrow_width, self.narrow_length,
-                               self.inlet_length, self.outlet_length)
+                               self.inlet_length, self.outlet_length, self.corner_radius)
 
     @property
     def epsilon(self) -> float:

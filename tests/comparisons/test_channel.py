@@ -10,11 +10,12 @@ from comparisons.cli import main
 from comparisons.params import InputError, resolve
 from comparisons.registry import NumericalFailure
 from comparisons.scenes.channel import (
-    CellChannelParams, _crossing_time, aspect_ratios, fem_check, run_lagrangian, transit,
+    CellChannelParams, aspect_ratios, fem_check, run_lagrangian, transit,
 )
 
-# Coarse: 28 cell nodes, wall points every 1.6 µm (~270), 0.6 s of transit.
-COARSE = dict(mesh_size=4.0, wall_spacing=1.6, t_end=0.01, output_interval=0.002)
+# Coarse: 43 cell nodes (a 28-node cell, membrane nodes 4.8 µm apart, crosses the rounded corner),
+# wall points every 1.6 µm (~270), 0.6 s of transit.
+COARSE = dict(mesh_size=3.0, wall_spacing=1.6, t_end=0.01, output_interval=0.002)
 
 
 @pytest.fixture(scope="module")
@@ -56,15 +57,14 @@ def test_the_rest_state_has_the_paper_law_energy_zero():
 def test_transit_stops_when_the_rear_passes_the_end_of_the_narrow_section():
     # A short narrow section (1 µm) that the rear of a small cell (radius 3) passes within the run.
     p = CellChannelParams(**{**COARSE, "t_end": 0.5, "output_interval": 0.001, "mesh_size": 1.5},
-                          narrow_length=1.0, outlet_length=80.0, radius=3.0, x_start=-4.0)
+                          narrow_length=1.0, outlet_length=80.0, radius=3.0, x_start=-4.0,
+                          corner_radius=0.4)
     result = run_lagrangian(p)
-    t = result.extra["trajectory"]["t_min"]
-    assert result.extra["transit_time_min"] is not None
-    assert t[-2] <= result.extra["transit_time_min"] <= t[-1] < p.t_end  # stopped at the sample past it
-
-
-def test_crossing_time_interpolates_between_samples():
-    assert _crossing_time([0.0, 1.0, 2.0], [-1.0, 0.0, 2.0], 1.0) == pytest.approx(1.5)
+    trajectory = result.extra["trajectory"]
+    # Stopped at the first accepted step past the line: the last sample, before t_end, is
+    # the transit, and the sample before it is still short of the line.
+    assert result.extra["transit_time_min"] == trajectory["t_min"][-1] < p.t_end
+    assert trajectory["rear_x"][-1] >= p.transit_x > trajectory["rear_x"][-2]
 
 
 def test_an_equilateral_triangle_has_aspect_ratio_one():
@@ -113,7 +113,7 @@ def test_an_inverted_triangle_is_caught(monkeypatch):
 def test_a_failed_run_saves_its_last_state_beside_the_output(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(["run", "channel", "--quiet", "--out", str(out), "--set", "mesh_size=4", "--set",
-                 "wall_spacing=1.6", "--set", "t_end=0.05", "--set", "output_interval=0.01", "--set", "k_repulsive=0", "--set", "rtol=0.3",
+                 "wall_spacing=1.6", "--set", "t_end=0.05", "--set", "output_interval=0.002", "--set", "k_repulsive=0", "--set", "rtol=0.3",
                  "--set", "atol=0.3"])
     assert code == 1
     assert not out.exists()

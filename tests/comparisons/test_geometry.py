@@ -45,3 +45,32 @@ def test_inside_points_and_their_wall_distances():
 def test_margin_excludes_points_near_walls():
     assert not G.contains(np.array([[25.5, 6.0]]), margin=0.5)[0]
     assert G.contains(np.array([[25.5, 5.0]]), margin=0.5)[0]
+
+
+def test_rounded_corners_add_the_fluid_of_four_fillets():
+    r = 2.0
+    vertices, kinds = ChannelGeometry(corner_radius=r).outline()
+    # Each fillet replaces an r x r square of solid by a quarter disk: the fluid gains
+    # (1 - π/4) r² per corner; the polyline arc of ARC_SEGMENTS chords cuts a little of it back.
+    from comparisons.geometry import ARC_SEGMENTS
+
+    chord_loss = 0.5 * r**2 * (np.pi / 2 / ARC_SEGMENTS - np.sin(np.pi / 2 / ARC_SEGMENTS)) * ARC_SEGMENTS
+    expected = 44 * 88 + 12.6 * 51 + 4 * ((1 - np.pi / 4) * r**2 + chord_loss)
+    assert _area(vertices) == pytest.approx(expected, rel=1e-12)
+    assert kinds.count(WALL) == 10 + 4 * ARC_SEGMENTS  # each corner vertex becomes ARC_SEGMENTS + 1
+    assert len(vertices) == len(kinds)
+
+
+def test_a_rounded_corner_moves_the_wall_inside_test_and_distance():
+    g = ChannelGeometry(corner_radius=2.0)
+    # (0.5, -6.5) is solid with a sharp corner and fluid beside the fillet (the arc there is at y = -6.98).
+    point = np.array([[0.5, -6.5]])
+    assert not G.contains(point)[0] and g.contains(point)[0]
+    distance, _ = g.wall_distance(point)
+    # Distance to the arc of centre (2, -8.3) and radius 2, to the chords' accuracy (sagitta 0.0096 µm).
+    assert distance[0] == pytest.approx(np.hypot(1.5, 1.8) - 2.0, abs=0.01)
+
+
+def test_a_corner_radius_larger_than_the_step_is_refused():
+    with pytest.raises(ValueError, match="corner_radius = 20.0 must be at least 0 and below the step height 15.7"):
+        ChannelGeometry(corner_radius=20.0)

@@ -366,6 +366,17 @@ def test_check_stops_the_run_at_the_step_where_it_fails():
     assert seen[-2] < np.pi / 2 < seen[-1]
 
 
+@pytest.mark.parametrize("name", list(ADAPTIVE))
+def test_stop_ends_the_run_at_the_first_step_past_the_event_with_a_last_output(name):
+    outputs = []
+    stats = integrate_adaptive(oscillator, np.array([1.0, 0.0]), np.array([0.0, 5.0, 10.0]), scheme=name,
+                               rtol=1e-6, atol=1e-9, dt_min=1e-12, on_output=lambda t, y: outputs.append(t),
+                               stop=lambda t, y: y[0] < 0.0)
+    # cos t turns negative at π/2: the last output is that step's end, one step past the event.
+    assert outputs[0] == 0.0 and len(outputs) == 2
+    assert np.pi / 2 < outputs[-1] <= np.pi / 2 + stats.steps[-1] and outputs[-1] == stats.times[-1]
+
+
 # ---------------------------------------------------------------- stiffness
 
 

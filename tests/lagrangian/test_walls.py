@@ -163,3 +163,30 @@ def test_a_node_exactly_on_the_wall_counts_as_crossed():
     np.testing.assert_array_equal(repulsion_density(d, m, K_REP, DELTA_W), 0.0)
     with pytest.raises(NumericalFailure, match="membrane node 0 at"):
         check_inside(0.0, X, CHANNEL.contains(X), likely_cause="test")
+
+
+def test_a_corner_between_two_membrane_nodes_is_caught_as_a_pierced_membrane():
+    from lagrangian.walls import check_not_pierced
+
+    # A square membrane with 2 µm sides around the corner (0, 6.3): both nearby nodes are in the fluid.
+    X = np.array([[-1.0, 5.0], [1.0, 5.0], [1.0, 7.0], [-1.0, 7.0]])
+    corner = np.array([[0.0, 6.3]])
+    with pytest.raises(NumericalFailure, match=r"wall pierced the membrane at t = 2 s: the wall point \(0, "
+                                               r"6.3\) µm is 0.7 µm inside the cell \(allowed 0\), between membrane nodes 2 and 3"):
+        check_not_pierced(2.0, X, corner, likely_cause="test")
+    check_not_pierced(2.0, X + np.array([-3.0, 0.0]), corner)  # the corner outside: nothing raised
+
+
+def test_a_chord_over_a_rounded_corner_is_within_its_sagitta():
+    from lagrangian.walls import check_not_pierced, chord_sagitta
+
+    # A chord of length 2 with both ends on a circle of radius 2 cuts 2 - √3 into it.
+    assert chord_sagitta(2.0, 2.0) == pytest.approx(2.0 - np.sqrt(3.0), rel=1e-14)
+    assert chord_sagitta(5.0, 2.0) == 2.0  # longer than the diameter: the whole radius
+    theta = np.linspace(0.0, 2.0 * np.pi, 33)[:-1]
+    arc = 2.0 * np.column_stack([np.cos(theta), np.sin(theta)])  # the wall's rounded vertices
+    # A membrane whose chord x = 1.8 cuts 0.2 µm into the arc's tip (2, 0): within the sagitta, allowed.
+    membrane_nodes = np.array([[2.0, -1.0], [2.0, 1.0], [5.0, 1.0], [5.0, -1.0]])
+    check_not_pierced(0.0, membrane_nodes - np.array([0.2, 0.0]), arc, tolerance=chord_sagitta(2.0, 2.0))
+    with pytest.raises(NumericalFailure, match="0.2 µm inside the cell"):
+        check_not_pierced(0.0, membrane_nodes - np.array([0.2, 0.0]), arc, tolerance=0.1)
