@@ -148,6 +148,57 @@ class CellModel:
         walls.check_not_pierced(t, boundary, self.wall_vertices, tolerance=self.pierce_tolerance, nodes=self.loop,
                                 likely_cause=self.pierced_cause)
 
+    def jacobian(self, t: float, y: np.ndarray) -> np.ndarray:
+        r"""An approximate Jacobian of :meth:`__call__` on ``y.ravel()``, for the implicit schemes.
+
+        With ``M`` the channel's mobility at the nodes
+        (:meth:`~lagrangian.stokeslets.ChannelStokeslets.mobility`), ``F`` the
+        forces on the fluid, ``D`` the network's force density and ``R`` the
+        Eq. 35 rate,
+
+        .. math:: J \approx \begin{pmatrix} M\,\partial F/\partial y
+                  + P_{int}\,\partial D/\partial y/\xi \\ \partial R/\partial y \end{pmatrix},
+
+        the derivatives of the local forces by forward differences (no
+        channel solve: ``4n`` evaluations of :meth:`fluid_forces`).  It drops
+        the change of ``M`` and of the pressure-driven flow with the node
+        positions, which vary on the cell's size but also steeply with the
+        gap of a membrane node at a wall.  Measured with BDF at rtol 1e-3:
+
+        * the whole λ_T = 2 min transit at the paper's resolution: 183 s,
+          1125 steps, 6478 evaluations, 660 Jacobians (transit 0.0850 min),
+          against about 470 CPU-s, 332 steps and 55 049 evaluations (202
+          Jacobians, 97 % of the evaluations) with the full
+          finite-difference Jacobian (transit 0.085 min);
+        * the first 1.8 s: 145 steps and 147 s with the full Jacobian, 379
+          steps and 62 s with this one (plus each node's own flow gradient,
+          which changed nothing);
+        * with the contact nodes' columns differenced through the solve, the
+          steps grew enough to carry a membrane node 0.044 µm through the
+          step face at t = 0.31 s: BDF's error estimate does not see a node
+          jump across the 0.05 µm repulsion layer, and the smaller steps of
+          this Jacobian are, here, what keeps the membrane out of the wall.
+        """
+        X, s = y[0], y[1]
+        forces, density, rate = self.fluid_forces(X, s, t)
+        n = len(X)
+        v = y.ravel()
+        base = np.concatenate([forces.ravel(), density.ravel(), rate.ravel()])
+        columns = np.empty((base.size, v.size))
+        steps = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(v), 1.0)
+        for j in range(v.size):
+            w = v.copy()
+            w[j] += steps[j]
+            shifted = w.reshape(y.shape)
+            f, d, r = self.fluid_forces(shifted[0], shifted[1], t)
+            columns[:, j] = (np.concatenate([f.ravel(), d.ravel(), r.ravel()]) - base) / steps[j]
+        dF, dD, dR = columns[: 2 * n], columns[2 * n: 4 * n], columns[4 * n:]
+        interior = np.ones(n, dtype=bool)
+        interior[self.loop] = False
+        dU = self.channel.mobility(X) @ dF
+        dU[np.repeat(interior, 2)] += dD[np.repeat(interior, 2)] / self.xi
+        return np.vstack([dU, dR])
+
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         U, reference_rate = self.velocities(t, y[0], y[1])
         return np.stack([U, reference_rate])

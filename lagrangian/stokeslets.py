@@ -332,6 +332,22 @@ class ChannelStokeslets:
         return ChannelSolution(u_max=float(z[-1]), forces=z[:-1].reshape(-1, 2), force_points=force_points,
                                external_forces=forces, solve_s=time.perf_counter() - start)
 
+    def mobility(self, force_points: np.ndarray) -> np.ndarray:
+        """The channel's mobility at ``force_points``: the matrix ``M``, shape ``(2n, 2n)``, with
+        ``velocity(solve(0, X, F), X).ravel() = M F.ravel()`` for every force set ``F`` at ``X``.
+
+        One triangular solve with ``2n`` right-hand sides (the walls' response to a unit force
+        at each point in each direction) instead of ``2n`` solves: the Jacobian of anything that
+        moves with the fluid needs it.
+        """
+        X = np.atleast_2d(np.asarray(force_points, dtype=float))
+        rhs = np.empty((self.n_unknowns, 2 * len(X)))
+        rhs[:-1] = -velocity_matrix(self.points, X, self.force_epsilon, self.mu)
+        rhs[-1] = -self._pressure_row(X, self.force_epsilon)
+        response = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)[:-1]
+        return (velocity_matrix(X, self.points, self.epsilon, self.mu) @ response
+                + velocity_matrix(X, X, self.force_epsilon, self.mu))
+
     def velocity(self, solution: ChannelSolution, targets: np.ndarray) -> np.ndarray:
         """Fluid velocity at ``targets``, shape ``(n, 2)``."""
         targets = np.atleast_2d(targets)

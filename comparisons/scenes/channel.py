@@ -87,7 +87,7 @@ from comparisons.params import InputError, param
 from comparisons.registry import Frame, NumericalFailure, RunResult, Scene, register
 from comparisons.scenes.channel_flow import FEM_GRADING_DISTANCE, ChannelParams
 from lagrangian import membrane, walls
-from lagrangian.adaptive import integrate_adaptive
+from lagrangian.adaptive import ADAPTIVE, integrate_adaptive
 from lagrangian.cell import CellModel, boundary_loop
 from lagrangian.elasticity import CompressibleNeoHookean, ForceKernel, deformation_gradient, jacobians
 from lagrangian.rates import NetworkRates
@@ -254,6 +254,7 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
         stats = integrate_adaptive(
             model, setup.y0, t_out, scheme=p.integrator, rtol=p.rtol, atol=p.atol, dt_min=p.dt_min,
             on_output=record, check=model.check, stop=passed, likely_cause=model.likely_cause,
+            jacobian=model.jacobian if ADAPTIVE[p.integrator].needs_jacobian else None,
         )
     except NumericalFailure as failure:
         # Keep the last accepted output state with the failure, for the CLI to save beside the run.

@@ -62,3 +62,19 @@ def test_a_short_run_moves_the_cell_downstream_inside_the_channel(cell):
     assert 1.0 < shift < 20.0
     assert np.all(geometry.contains(X[model.loop]))
     assert stats.n_accepted > 0
+
+
+def test_the_cell_jacobian_has_the_stiffness_of_the_full_one(cell):
+    from lagrangian.adaptive import finite_difference_jacobian
+
+    model, points, _ = cell
+    y = np.stack([points + np.array([0.3, 0.0]), points])  # strained: the network pushes back
+    J_full = finite_difference_jacobian(model, 0.0, y, model(0.0, y), 1e-3, 1e-4)
+    J_full = J_full.toarray() if hasattr(J_full, "toarray") else np.asarray(J_full)
+    J = model.jacobian(0.0, y)
+    # It drops the mobility's and the pressure-driven flow's change with position (smooth on the
+    # cell's scale): measured 10 % in the Frobenius norm on this 28-node cell, the stiffest
+    # eigenvalue -278.5 against -285.0 /s (2.3 %); the bands are three and four times that.
+    assert np.linalg.norm(J - J_full) / np.linalg.norm(J_full) < 0.3
+    stiffest, stiffest_full = np.linalg.eigvals(J).real.min(), np.linalg.eigvals(J_full).real.min()
+    assert stiffest == pytest.approx(stiffest_full, rel=0.1)

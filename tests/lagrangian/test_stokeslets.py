@@ -138,3 +138,22 @@ def test_wall_velocity_vanishes_at_wall_points(straight):
     wall = straight.points[:straight.n_wall]
     # Imposed by the system's rows: LU round-off times the kernel's size.
     assert np.abs(straight.velocity(solution, wall)).max() < 1e-9 * solution.u_max
+
+
+def test_mobility_maps_any_force_set_to_the_velocities_of_a_solve(straight):
+    rng = np.random.default_rng(1)
+    X = np.column_stack([rng.uniform(5.0, 25.0, 12), rng.uniform(-3.0, 3.0, 12)])
+    F = rng.normal(size=X.shape)
+    u = straight.velocity(straight.solve(0.0, X, F), X).ravel()
+    # Linear algebra on the same factorisation: equal to round-off.
+    np.testing.assert_allclose(straight.mobility(X) @ F.ravel(), u, atol=1e-12 * np.abs(u).max())
+
+
+def test_points_on_an_arc_are_spread_by_arc_length():
+    theta = np.linspace(0.0, 0.5 * np.pi, 17)
+    arc = np.column_stack([np.cos(theta), np.sin(theta)])
+    segments = np.stack([arc[:-1], arc[1:]], axis=1)
+    points = points_on_segments(segments, 0.4)
+    # Sixteen chords turning 5.6° each are one piece: ceil(1.5607 / 0.4) = 4 gaps, not 16.
+    gaps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    assert len(points) == 5 and gaps.max() <= 0.4 and np.ptp(gaps) < 1e-3
