@@ -829,8 +829,14 @@ def _run_scipy_bdf(f, y, t_out, *, rtol, atol, dt, dt_min, dt_max, jacobian, on_
                     f"state not finite at t = {solver.t:.6g} after a bdf step; likely cause: {likely_cause}"
                 )
             t_new = float(t1) if solver.status == "finished" else float(solver.t)
-            steps.append(t_new - t)
-            times.append(t_new)
+            if t_new - t > 1e-12 * max(1.0, abs(t_new)) or not steps:
+                steps.append(t_new - t)
+                times.append(t_new)
+            else:
+                # scipy's last step can end a rounding error short of t_bound and the
+                # next one cover the rest: one step, not a 1e-16 s sliver in the statistics.
+                times[-1] = t_new
+                steps[-1] += t_new - t
             if solver.status == "running":
                 dt = solver.step_size  # the step scipy proposes next, carried over a restart
             t = t_new

@@ -73,9 +73,10 @@ class CellModel:
     wall_vertices : ndarray, shape (m, 2)
         The walls' vertices, which must stay outside the membrane (a corner can
         pass between two membrane nodes: :func:`lagrangian.walls.check_not_pierced`).
-    pierce_tolerance : float
-        How deep (µm) a wall vertex may sit inside the membrane polygon: the
-        sagitta of a membrane chord over a rounded corner.
+    pierce_tolerance, corner_radius : float
+        A wall vertex may sit ``pierce_tolerance`` (µm) inside the membrane
+        polygon, or the sagitta of its membrane chord over a corner of
+        ``corner_radius`` if that is more.
     """
 
     rates: NetworkRates
@@ -93,6 +94,7 @@ class CellModel:
     membrane_relaxes: bool = False
     wall_vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     pierce_tolerance: float = 0.0
+    corner_radius: float = 0.0
     pierced_cause: str = "a wall corner passed between two membrane nodes: round the corners or refine the cell"
     likely_cause: str = "time step or tolerance too large for the membrane and repulsion stiffness"
 
@@ -145,8 +147,8 @@ class CellModel:
         distance, _ = self.wall_distance(boundary)
         walls.check_inside(t, boundary, self.contains(boundary), nodes=self.loop, distance=distance,
                            likely_cause=self.likely_cause)
-        walls.check_not_pierced(t, boundary, self.wall_vertices, tolerance=self.pierce_tolerance, nodes=self.loop,
-                                likely_cause=self.pierced_cause)
+        walls.check_not_pierced(t, boundary, self.wall_vertices, tolerance=self.pierce_tolerance,
+                                corner_radius=self.corner_radius, nodes=self.loop, likely_cause=self.pierced_cause)
 
     def jacobian(self, t: float, y: np.ndarray) -> np.ndarray:
         r"""An approximate Jacobian of :meth:`__call__` on ``y.ravel()``, for the implicit schemes.

@@ -243,19 +243,21 @@ def check_not_pierced(
     wall_points: np.ndarray,
     *,
     tolerance: float = 0.0,
+    corner_radius: float = 0.0,
     nodes: np.ndarray | None = None,
     likely_cause: str = DEFAULT_CAUSE,
 ) -> None:
-    """Raise :class:`NumericalFailure` if a wall point lies deeper than ``tolerance`` inside
-    the closed membrane ``X``.
+    """Raise :class:`NumericalFailure` if a wall point lies deeper inside the closed membrane
+    ``X`` than its chord allows.
 
     Eq. 60 acts on membrane nodes, so a wall corner can pass *between* two
     nodes while both stay in the fluid: the cell is then impaled on the
     corner and :func:`check_inside` sees nothing.  Testing the walls'
     vertices against the membrane polygon catches it.  A membrane of
     straight segments wrapped around a *rounded* corner cuts into it by up
-    to a chord's sagitta (:func:`chord_sagitta`): that much is the
-    discretisation, not a failure, and is what ``tolerance`` is for.
+    to the sagitta of the chord (:func:`chord_sagitta` of the nearest
+    membrane segment's length and ``corner_radius``): that much is the
+    discretisation, not a failure.
 
     Parameters
     ----------
@@ -266,7 +268,9 @@ def check_not_pierced(
     wall_points : ndarray, shape (m, 2)
         Wall vertices: the corners, and the vertices of rounded corners (µm).
     tolerance : float, optional
-        Depth inside the membrane polygon that is allowed (µm).
+        Depth inside the membrane polygon always allowed (µm; e.g. ``δ_w``).
+    corner_radius : float, optional
+        Radius of the walls' rounded corners (µm); 0 for sharp corners.
     nodes : ndarray of int, shape (n,), optional
         Mesh index of each membrane node, for the message.
     likely_cause : str, optional
@@ -287,17 +291,20 @@ def check_not_pierced(
     q = wall_points[inside][:, None, :]
     u = np.clip(np.einsum("pij,ij->pi", q - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
     distance = np.linalg.norm(a + u[..., None] * ab - q, axis=-1)
+    nearest = distance.argmin(axis=1)
     depth = distance.min(axis=1)
-    if depth.max() <= tolerance:
+    lengths = np.linalg.norm(ab, axis=1)
+    allowed = np.array([max(tolerance, chord_sagitta(lengths[j], corner_radius)) for j in nearest])
+    if np.all(depth <= allowed):
         return
-    worst = int(np.argmax(depth))
+    worst = int(np.argmax(depth - allowed))
     corner = wall_points[inside[worst]]
-    j = int(np.argmin(distance[worst]))
+    j = int(nearest[worst])
     k = (j + 1) % len(X)
     label = f"{j} and {k}" if nodes is None else f"{j} and {k} (mesh nodes {int(nodes[j])} and {int(nodes[k])})"
     raise NumericalFailure(
         f"a channel wall pierced the membrane at t = {t:.6g} s: the wall point ({corner[0]:.6g}, "
-        f"{corner[1]:.6g}) µm is {depth[worst]:.3g} µm inside the cell (allowed {tolerance:.3g}), between "
+        f"{corner[1]:.6g}) µm is {depth[worst]:.3g} µm inside the cell (allowed {allowed[worst]:.3g}), between "
         f"membrane nodes {label}, {float(np.linalg.norm(ab[j])):.3g} µm apart; likely cause: {likely_cause}"
     )
 

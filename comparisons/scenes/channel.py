@@ -86,7 +86,7 @@ from comparisons import meshing
 from comparisons.params import InputError, param
 from comparisons.registry import Frame, NumericalFailure, RunResult, Scene, register
 from comparisons.scenes.channel_flow import FEM_GRADING_DISTANCE, ChannelParams
-from lagrangian import membrane, walls
+from lagrangian import membrane
 from lagrangian.adaptive import ADAPTIVE, integrate_adaptive
 from lagrangian.cell import CellModel, boundary_loop
 from lagrangian.elasticity import CompressibleNeoHookean, ForceKernel, deformation_gradient, jacobians
@@ -181,19 +181,17 @@ def build(p: CellChannelParams) -> CellSetup:
     mesh = meshing.disk(p.radius, p.mesh_size)
     points = mesh.points + np.array([p.x_start, 0.0])
     loop = boundary_loop(points, mesh.boundary)
-    segments = membrane.segment_lengths(points[loop])
     law = CompressibleNeoHookean(p.shear_modulus, p.bulk_modulus)
     relaxation = p.relaxation_time * SECONDS_PER_MINUTE  # inf stays inf
     g = p.geometry
     model = CellModel(
         rates=NetworkRates(ForceKernel(mesh.triangles, mesh.n_nodes), law, relaxation),
-        loop=loop, membrane_lengths=segments, xi=p.xi,
+        loop=loop, membrane_lengths=membrane.segment_lengths(points[loop]), xi=p.xi,
         gamma=p.gamma, k=p.membrane_stiffness, k_repulsive=p.k_repulsive, delta_w=p.delta_w,
         channel=p.stokeslets(force_epsilon=p.cell_epsilon), pressure_drop=p.pressure_drop,
         wall_distance=g.wall_distance, contains=g.contains, membrane_relaxes=p.membrane_relaxes,
         wall_vertices=np.unique(g.wall_segments().reshape(-1, 2), axis=0),
-        # A chord of the membrane (twice its longest initial segment: it stretches) over the arc.
-        pierce_tolerance=max(p.delta_w, walls.chord_sagitta(2.0 * segments.max(), p.corner_radius)),
+        pierce_tolerance=p.delta_w, corner_radius=p.corner_radius,
     )
     return CellSetup(model, np.stack([points, points]), mesh.triangles, law)
 

@@ -2,14 +2,15 @@
 
 Every number comes from the ``channel`` scene (:mod:`comparisons.scenes.channel`):
 the transit of the four cytoskeleton models of Fig. 9, the entrance corner's
-radius that decides whether the cell passes at all, mesh quality over
-time, the cost of each integrator and the FEM check of the fluid solves.  Full runs go two at a
+radius that decides whether the cell passes at all, the transit's
+sensitivity to the discretisation, mesh quality over time, the cost of each
+integrator and the FEM check of the fluid solves.  Full runs go two at a
 time in a process pool (one BLAS thread each).
 
-Not here yet: the sensitivity of the transit to mesh size, ε, wall spacing,
-δ_w and the tolerance.  One transit costs about 8 CPU-minutes at the
-paper's resolution (97 % of it in finite-difference Jacobians), so the
-study does not fit the report's budget until the Jacobian is cheaper.
+The sensitivity study varies one discretisation choice at a time for the
+λ_T = 2 min cell only, with one finer mesh (137 nodes): a transit costs
+about 3 CPU-minutes at the paper's resolution, and several times that on
+finer meshes, which the report's budget does not hold.
 """
 
 from __future__ import annotations
@@ -45,6 +46,10 @@ CORNER_T_END = 0.5  # min: a cell that passes does so in about 0.09 min, a lodge
 #: The models of the corner study: the two extremes.
 CORNER_CASES = (math.inf, 2.0)
 QUICK_CORNER_CASES = (2.0,)
+#: Sensitivity of the λ_T = 2 min transit: (parameter, value) away from the default, one at a time.
+SENSITIVITY = (("mesh_size", 1.6), ("cell_epsilon_ratio", 2.0), ("wall_spacing", 0.8), ("delta_w", 0.1),
+               ("rtol", 1e-4), ("membrane_relaxes", True))
+QUICK_SENSITIVITY = (("mesh_size", 2.5),)
 #: Integrators of the cost study, over the first simulated seconds of the λ_T = 2 min case.
 COST_INTEGRATORS = ("bdf", "rkf45", "dopri54", "ros34pw2")
 QUICK_COST_INTEGRATORS = ("bdf", "rkf45")
@@ -220,6 +225,23 @@ def _corner_study(out: Path, quick: bool, base: CellChannelParams) -> str:
             + markdown_table(["corner radius (µm)", "model", "outcome"], rows))
 
 
+def _sensitivity(out: Path, quick: bool, base: CellChannelParams, reference: dict) -> str:
+    study = QUICK_SENSITIVITY if quick else SENSITIVITY
+    points = [replace(base, relaxation_time=2.0, **{name: value}) for name, value in study]
+    runs = run_all(points, quick)
+    rows = [["(default)", "", _outcome(reference)]]
+    rows += [[name, value, _outcome(run)] for (name, value), run in zip(study, runs)]
+    table = save_table(out, "channel_sensitivity", {
+        "parameter": ["default"] + [name for name, _ in study], "value": [""] + [str(v) for _, v in study],
+        "transit_time_min": [_transit(reference)] + [_transit(run) for run in runs],
+        "outcome": [r[2] for r in rows],
+    })
+    return ("The λ_T = 2 min transit as each choice moves away from its default, one at a time "
+            "(`membrane_relaxes = true` lets the membrane's reference lengths follow its nodes' relaxing "
+            f"reference positions) (table: [{table}]({table})):\n\n"
+            + markdown_table(["parameter", "value", "outcome"], rows))
+
+
 def _cost(out: Path, quick: bool, base: CellChannelParams) -> str:
     t_end = base.t_end if quick else COST_T_END
     names = QUICK_COST_INTEGRATORS if quick else COST_INTEGRATORS
@@ -294,6 +316,8 @@ def build(out: Path, quick: bool) -> str:
         "### Fig. 9: transit against λ_T\n", _fig9(out, cases, base),
         "### Strain energy at the same position (Fig. 9 a-c)\n", _snapshots(out, cases, base),
         "### The entrance corner decides the transit\n", _corner_study(out, quick, base),
+        "### Sensitivity to the discretisation and to the membrane's reference\n",
+        _sensitivity(out, quick, base, next(r for r in cases if r["params"].relaxation_time == 2.0)),
         "### Mesh quality over time\n", _mesh_quality(out, cases),
         "### Cost of each integrator\n", _cost(out, quick, base),
         "### FEM check of the fluid solve\n", _fem(out, quick, base),

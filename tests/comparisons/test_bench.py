@@ -27,3 +27,10 @@ def test_bench_command_writes_json(tmp_path, capsys):
     document = json.loads(out.read_text())
     assert document["benchmarks"][0]["name"] == "expansion-ros2"
     assert "expansion-ros2" in capsys.readouterr().out
+
+
+def test_every_benchmark_setting_resolves_before_any_timing():
+    # make() checks the parameters (as the bench does before timing anything): a setting that
+    # its scene rejects would otherwise surface only when someone runs the benchmark.
+    for benchmark in BENCHMARKS.values():
+        assert callable(benchmark.make())

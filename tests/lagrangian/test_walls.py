@@ -187,6 +187,6 @@ def test_a_chord_over_a_rounded_corner_is_within_its_sagitta():
     arc = 2.0 * np.column_stack([np.cos(theta), np.sin(theta)])  # the wall's rounded vertices
     # A membrane whose chord x = 1.8 cuts 0.2 µm into the arc's tip (2, 0): within the sagitta, allowed.
     membrane_nodes = np.array([[2.0, -1.0], [2.0, 1.0], [5.0, 1.0], [5.0, -1.0]])
-    check_not_pierced(0.0, membrane_nodes - np.array([0.2, 0.0]), arc, tolerance=chord_sagitta(2.0, 2.0))
-    with pytest.raises(NumericalFailure, match="0.2 µm inside the cell"):
+    check_not_pierced(0.0, membrane_nodes - np.array([0.2, 0.0]), arc, corner_radius=2.0)
+    with pytest.raises(NumericalFailure, match=r"0.2 µm inside the cell \(allowed 0.1\)"):
         check_not_pierced(0.0, membrane_nodes - np.array([0.2, 0.0]), arc, tolerance=0.1)
