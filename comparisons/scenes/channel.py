@@ -42,8 +42,11 @@ Choices the paper leaves open
     λ_T = inf and 2 min): R = 0 and 0.5 µm, the wall pierces the membrane at
     t = 0.14-0.15 s; R = 1 µm, the poroelastic cell lodges at the entrance
     (front x = 8.9 µm) and its step collapses at t = 29 s on the chattering
-    contact; R = 2 µm, both cells pass.  2 µm, the membrane's spacing, is
-    the smallest radius measured that the discrete membrane can wrap.
+    contact; R = 1.5 µm, the poroelastic cell passes (0.091 min) and the
+    λ_T = 2 min one is carried 0.03 µm through the exit corner's arc at
+    t = 5.2 s; R = 2 µm, both pass.  2 µm, the membrane's spacing, is the
+    smallest radius measured that the discrete membrane can wrap.
+
 ``mesh_size = 2.3`` µm
     The paper's "62 points, average spacing 2.0 µm": gmsh gives 66 nodes and
     a mean edge of 2.08 µm at 2.3 (60 nodes, 2.20 µm at 2.4).
@@ -61,7 +64,25 @@ Choices the paper leaves open
 ``atol = 1e-4`` µm
     The error control's absolute tolerance on positions: at ``1e-3`` (a
     fiftieth of ``δ_w``) a BDF step carried a membrane node 0.058 µm through
-    the step face of the poroelastic cell at t = 0.2 s.
+    the step face of the poroelastic cell at t = 0.2 s (sharp corners).
+
+What the model gives (and the paper's Fig. 9 does not)
+------------------------------------------------------
+With the defaults, ``pvcell run channel --set relaxation_time=2`` gives a
+transit of 0.0849 min and ``=inf`` 0.0858 min (5.1 s; 204 and 199 s of
+wall time, two runs side by side on the 2-core machine): once in, the cell
+slides through the narrow section at about 11 µm/s, pressed on both walls
+(smallest gap 0.03 µm, inside δ_w).  Five seconds is a twentieth of the
+shortest relaxation time, so the network has no time to relax and the
+four models pass alike, where the paper reports about 30 min and a tenth
+of that.  Lubrication by a 0.03 µm film, with the whole pressure drop on
+the cell (190 Pa over 12.6 µm, against shear 2μV/h on 2 × 16 µm of wall),
+gives 4-5 µm/s, the same order: minutes-long transits need the cell held back a
+hundred times more than a thin film does, which in this model happens only
+when it is caught on a corner (R ≤ 1 µm above), where it does not move at
+all when poroelastic and creeps when it relaxes.  Which of the paper's
+unstated details holds its cell back is the open question the report's
+corner and sensitivity studies measure.
 
 Method ``fem``
 --------------
@@ -319,7 +340,14 @@ def fem_check(p: CellChannelParams, model: CellModel, X: np.ndarray, s: np.ndarr
     gap, _ = g.wall_distance(X[model.loop])
     interior = np.ones(len(X), dtype=bool)
     interior[model.loop] = False
+    # The FEM applies only the part of each blob inside the channel (pvfem.channel): at a
+    # wall, that part of the membrane's force is missing from the reference.
+    from pvfem.channel import blob_mass
+
+    inside = np.array([blob_mass(vertices, x, p.cell_epsilon) for x in X])
+    magnitude = np.linalg.norm(forces, axis=1)
     return {
+        "force_outside_rel": float(magnitude @ (1.0 - inside) / magnitude.sum()),
         "u_nodes_max_rel": float(difference.max() / scale),
         "u_nodes_l2_rel": float(np.linalg.norm(difference) / np.linalg.norm(np.linalg.norm(u_fem, axis=1))),
         "u_interior_max_rel": float(difference[interior].max() / scale),

@@ -115,17 +115,24 @@ def _fig9(out: Path, runs: list[dict], base: CellChannelParams) -> str:
     ax.set_ylabel("rear of the cell, min x on the membrane (µm)")
     ax.legend(fontsize=8)
     ax.set_title("Fig. 9: rear position against time")
-    caption = ("The rear of the cell against time for the four cytoskeleton models at the paper's resolution "
-               f"(66 nodes) and the default corner radius {base.corner_radius:g} µm. The table beside it puts "
-               "each transit time next to the paper's; read it with the corner study below, which shows "
-               "that the entrance geometry, which the paper does not give, decides the transit.")
-    return publish(out, "channel_fig9", fig, columns, caption, ["model", "paper (min)", "this project"], rows)
+    times = {run["params"].relaxation_time: _transit(run) for run in runs}
+    ratio = times.get(math.inf, math.nan) / times.get(2.0, math.nan)
+    caption = ("The rear of the cell against time for the cytoskeleton models at the run's resolution and the "
+               f"default corner radius {base.corner_radius:g} µm. Poroelastic over λ_T = 2 min transit time: "
+               f"{ratio:.4g} (the paper: about 10). The table beside it puts each transit time next to the "
+               "paper's; read it with the corner study below: the entrance geometry, which the paper does not "
+               "give, decides whether the cell passes, and once it does it passes in seconds, too fast for "
+               "any λ_T to matter.")
+    return publish(out, "cell_fig9", fig, columns, caption, ["model", "paper (min)", "this project"], rows)
 
 
 def _snapshots(out: Path, runs: list[dict], base: CellChannelParams) -> str:
     """Strain energy density at the same channel position for every case (Fig. 9 a-c), pyvista off screen."""
     import pyvista as pv
+    from vtkmodules.vtkCommonCore import vtkLogger
 
+    # Off screen there is no X server, which VTK reports as a warning on every new window.
+    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
     pv.OFF_SCREEN = True
     target = 0.5 * base.narrow_length
     walls = base.geometry.wall_segments()
@@ -157,7 +164,7 @@ def _snapshots(out: Path, runs: list[dict], base: CellChannelParams) -> str:
         plotter.camera.parallel_scale = 11.0
         # VTK's default font has no λ.
         plotter.add_text(f"{_label(lam).replace('λ', 'lambda')}, t = {frame.t:.3g} min", font_size=10)
-        name = f"channel_snapshot_{'poroelastic' if math.isinf(lam) else f'lambda{lam:g}'}.png"
+        name = f"cell_snapshot_{'poroelastic' if math.isinf(lam) else f'lambda{lam:g}'}.png"
         plotter.screenshot(str(out / name))
         plotter.close()
         pngs.append(name)
@@ -165,7 +172,7 @@ def _snapshots(out: Path, runs: list[dict], base: CellChannelParams) -> str:
         rows.append([_label(lam), frame.t, centre_x, float(W.min()), float(W.max())])
     if not pngs:
         return "No run produced frames.\n"
-    table = save_table(out, "channel_snapshots", {k: [r[i] for r in rows] for i, k in enumerate(
+    table = save_table(out, "cell_snapshots", {k: [r[i] for r in rows] for i, k in enumerate(
         ["case", "t_min", "centre_x", "W_min", "W_max"])})
     images = "\n".join(f"![{p}]({p})" for p in pngs)
     return (f"{images}\n\nStrain energy density W (Eq. 9, Pa; positive in compression, negative in "
@@ -202,7 +209,7 @@ def _mesh_quality(out: Path, runs: list[dict]) -> str:
                "J > 0 throughout means no triangle inverted; a growing aspect ratio is the distortion the "
                "paper's Fig. 10 shows for large strain at small λ_T, where the reference follows the "
                "deformed mesh.")
-    return publish(out, "channel_mesh_quality", fig, columns, caption,
+    return publish(out, "cell_mesh_quality", fig, columns, caption,
                    ["model", "smallest J", "largest aspect ratio"], rows)
 
 
@@ -213,7 +220,7 @@ def _corner_study(out: Path, quick: bool, base: CellChannelParams) -> str:
     points = [replace(base, corner_radius=r, relaxation_time=lam, t_end=t_end) for r in radii for lam in cases]
     runs = run_all(points, quick)
     rows = [[p.corner_radius, _label(p.relaxation_time), _outcome(run)] for p, run in zip(points, runs)]
-    table = save_table(out, "channel_corners", {
+    table = save_table(out, "cell_corners", {
         "corner_radius": [p.corner_radius for p in points], "case": [_label(p.relaxation_time) for p in points],
         "transit_time_min": [_transit(run) for run in runs], "outcome": [_outcome(run) for run in runs],
     })
@@ -231,7 +238,7 @@ def _sensitivity(out: Path, quick: bool, base: CellChannelParams, reference: dic
     runs = run_all(points, quick)
     rows = [["(default)", "", _outcome(reference)]]
     rows += [[name, value, _outcome(run)] for (name, value), run in zip(study, runs)]
-    table = save_table(out, "channel_sensitivity", {
+    table = save_table(out, "cell_sensitivity", {
         "parameter": ["default"] + [name for name, _ in study], "value": [""] + [str(v) for _, v in study],
         "transit_time_min": [_transit(reference)] + [_transit(run) for run in runs],
         "outcome": [r[2] for r in rows],
@@ -262,7 +269,7 @@ def _cost(out: Path, quick: bool, base: CellChannelParams) -> str:
                          e["n_rejected"]])
         for key, value in zip(columns, values):
             columns[key].append(value)
-    table = save_table(out, "channel_cost", columns)
+    table = save_table(out, "cell_cost", columns)
     return (f"Cost of the first {60 * t_end:g} s of the λ_T = 2 min transit (the cell arriving at the entrance "
             "and touching the walls) for each adaptive scheme at rtol = 1e-3: wall time and right-hand-side "
             "evaluations (each one channel solve), with the accepted step statistics (bdf does not report "
@@ -281,7 +288,8 @@ def _fem(out: Path, quick: bool, base: CellChannelParams) -> str:
     setup, trajectory, _, _, _, snapshots = transit(p, snapshot_every=1)
     picks = [snapshots[0], snapshots[len(snapshots) // 2], snapshots[-1]]
     checks = [{"t_min": t / 60.0, **fem_check(p, setup.model, X, s)} for t, X, s in picks]
-    keys = ("t_min", "min_gap", "u_nodes_max_rel", "u_nodes_l2_rel", "u_interior_max_rel", "worst_node_gap",
+    keys = ("t_min", "min_gap", "force_outside_rel", "u_nodes_max_rel", "u_nodes_l2_rel", "u_interior_max_rel",
+            "worst_node_gap",
             "u_max_stokeslets", "u_max_fem", "n_dofs")
     columns = {k: [c[k] for c in checks] for k in keys}
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
@@ -293,14 +301,17 @@ def _fem(out: Path, quick: bool, base: CellChannelParams) -> str:
     ax.set_ylabel("|u_Stokeslets - u_FEM| / max |u_FEM|")
     ax.legend(fontsize=8)
     caption = ("Fluid velocity at the cell's nodes from the regularized Stokeslets against the Taylor-Hood "
-               "reference solved with exactly the same regularized forces, at three instants of the λ_T = 2 min "
-               "run, against how close the membrane is to a wall. The difference is the Stokeslet walls' "
-               "regularization: a membrane node within ε of a regularized wall feels it differently from "
-               "the FEM's exact no-slip wall.")
-    rows = [[c["t_min"], c["min_gap"], c["u_nodes_max_rel"], c["u_interior_max_rel"], c["u_nodes_l2_rel"]]
-            for c in checks]
-    return publish(out, "channel_fem_check", fig, columns, caption,
-                   ["t (min)", "min gap (µm)", "max rel (all)", "max rel (interior)", "RMS rel"], rows)
+               "reference solved with the same regularized forces, at three instants of the λ_T = 2 min run, "
+               "against how close the membrane is to a wall. Away from the walls the two agree to the "
+               "Stokeslet walls' own error. In contact they cannot: the FEM applies only the part of each "
+               "blob inside the channel, and a membrane node 0.03 µm from a wall has 46 % of its blob "
+               "(ε = 0.4 µm) beyond it; the column 'force outside' is that share of all the cell's force. "
+               "The gap itself is resolved by neither method.")
+    rows = [[c["t_min"], c["min_gap"], c["force_outside_rel"], c["u_nodes_max_rel"], c["u_interior_max_rel"],
+             c["u_nodes_l2_rel"]] for c in checks]
+    return publish(out, "cell_fem_check", fig, columns, caption,
+                   ["t (min)", "min gap (µm)", "force outside", "max rel (all)", "max rel (interior)", "RMS rel"],
+                   rows)
 
 
 @section("channel", "Cell in the channel (paper Section 4, Fig. 9)", order=40)
