@@ -167,14 +167,17 @@ class CellModel:
         positions, which vary on the cell's size but also steeply with the
         gap of a membrane node at a wall.  Measured with BDF at rtol 1e-3:
 
-        * the whole λ_T = 2 min transit at the paper's resolution: 183 s,
-          1125 steps, 6478 evaluations, 660 Jacobians (transit 0.0850 min),
-          against about 470 CPU-s, 332 steps and 55 049 evaluations (202
-          Jacobians, 97 % of the evaluations) with the full
+        * the whole λ_T = 2 min transit at the paper's resolution: 183 s
+          alone on the machine, 1125 steps, 6478 evaluations, 660 Jacobians
+          (transit 0.0850 min), against 881 s with two other runs sharing
+          the 2 cores (about 470 CPU-s), 332 steps and 55 049 evaluations
+          (202 Jacobians, 97 % of the evaluations) with the full
           finite-difference Jacobian (transit 0.085 min);
-        * the first 1.8 s: 145 steps and 147 s with the full Jacobian, 379
-          steps and 62 s with this one (plus each node's own flow gradient,
-          which changed nothing);
+        * the first 1.8 s, two runs side by side: 145 steps and 147 s with
+          the full Jacobian, 379 steps and 62 s with this one plus each
+          node's own flow gradient, about the rate of steps of this one
+          without it over the whole transit (1125 in 5.1 s), so the
+          gradient term was left out;
         * with the contact nodes' columns differenced through the solve, the
           steps grew enough to carry a membrane node 0.044 µm through the
           step face at t = 0.31 s: BDF's error estimate does not see a node

@@ -21,6 +21,12 @@ The model (Section 4.1; defaults from Table 1):
 The right-hand side is :class:`lagrangian.cell.CellModel`; the time
 integration is adaptive (:mod:`lagrangian.adaptive`: ``rkf45`` is the
 paper's Fehlberg pair, ``bdf`` the stiff scheme chosen by measurement).
+``bdf`` is the default although, at the paper's resolution, ``rkf45``
+passes the λ_T = 2 min cell 1.6 times faster (132 s against 210 s, medians
+of three runs, transits 0.0853 and 0.0850 min): at the tests' coarse
+resolution (43 nodes, wall points 1.6 µm apart) ``rkf45`` and ``dopri54``
+carry a membrane node through the wall by t = 0.24 s and ``bdf`` does not;
+``ros34pw2`` did so at t = 0.5 s on the paper's mesh.
 
 There is no exact solution.  The transit time is the time at which the rear
 of the cell (smallest ``x`` on the membrane) passes the end of the narrow
