@@ -95,13 +95,13 @@ def four_transits() -> Run:
     value is the longest transit time (min), ``nan`` if a case does not pass."""
     from dataclasses import replace
 
-    from comparisons.studies.channel import CASES, FULL, _transit, run_all
+    from comparisons.studies.channel import CASES, FULL, run_all, transit_time
 
     points = [replace(FULL, relaxation_time=lam, output_interval=0.25) for lam in CASES]
 
     def run() -> tuple[float, int]:
         runs = run_all(points, quick=False)
-        return max(_transit(r) for r in runs), sum(r.get("n_steps", 0) for r in runs)
+        return max(transit_time(r) for r in runs), sum(r.get("n_steps", 0) for r in runs)
 
     return run
 

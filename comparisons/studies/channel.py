@@ -66,8 +66,7 @@ def _run(p: CellChannelParams, frames: bool = False) -> dict:
         result = run_lagrangian(p, frames=frames)
     except NumericalFailure as failure:
         return {"params": p, "failure": str(failure)}
-    return {"params": p, "extra": result.extra, "frames": result.frames, "n_nodes": result.size["n_nodes"],
-            "n_steps": result.n_steps}
+    return {"params": p, "extra": result.extra, "frames": result.frames, "n_steps": result.n_steps}
 
 
 def run_all(points: list[CellChannelParams], quick: bool, frames: bool = False) -> list[dict]:
@@ -88,7 +87,8 @@ def _outcome(run: dict) -> str:
     return f"no transit by {extra['simulated_min']:g} min (front at x = {extra['front_x_final']:.3g} µm)"
 
 
-def _transit(run: dict) -> float:
+def transit_time(run: dict) -> float:
+    """The transit time (min) of one :func:`run_all` result; nan for a failure or no transit."""
     if "failure" in run or run["extra"]["transit_time_min"] is None:
         return math.nan
     return float(run["extra"]["transit_time_min"])
@@ -115,7 +115,7 @@ def _fig9(out: Path, runs: list[dict], base: CellChannelParams) -> str:
     ax.set_ylabel("rear of the cell, min x on the membrane (µm)")
     ax.legend(fontsize=8)
     ax.set_title("Fig. 9: rear position against time")
-    times = {run["params"].relaxation_time: _transit(run) for run in runs}
+    times = {run["params"].relaxation_time: transit_time(run) for run in runs}
     ratio = times.get(math.inf, math.nan) / times.get(2.0, math.nan)
     caption = ("The rear of the cell against time for the cytoskeleton models at the run's resolution and the "
                f"default corner radius {base.corner_radius:g} µm. Poroelastic over λ_T = 2 min transit time: "
@@ -222,7 +222,7 @@ def _corner_study(out: Path, quick: bool, base: CellChannelParams) -> str:
     rows = [[p.corner_radius, _label(p.relaxation_time), _outcome(run)] for p, run in zip(points, runs)]
     table = save_table(out, "cell_corners", {
         "corner_radius": [p.corner_radius for p in points], "case": [_label(p.relaxation_time) for p in points],
-        "transit_time_min": [_transit(run) for run in runs], "outcome": [_outcome(run) for run in runs],
+        "transit_time_min": [transit_time(run) for run in runs], "outcome": [_outcome(run) for run in runs],
     })
     return ("The paper gives the narrow section's width and length but not the shape of its entrance. With "
             "sharp corners, or corners rounded less than the membrane's node spacing, a corner passes "
@@ -240,7 +240,7 @@ def _sensitivity(out: Path, quick: bool, base: CellChannelParams, reference: dic
     rows += [[name, value, _outcome(run)] for (name, value), run in zip(study, runs)]
     table = save_table(out, "cell_sensitivity", {
         "parameter": ["default"] + [name for name, _ in study], "value": [""] + [str(v) for _, v in study],
-        "transit_time_min": [_transit(reference)] + [_transit(run) for run in runs],
+        "transit_time_min": [transit_time(reference)] + [transit_time(run) for run in runs],
         "outcome": [r[2] for r in rows],
     })
     return ("The λ_T = 2 min transit as each choice moves away from its default, one at a time "
