@@ -182,6 +182,8 @@ def run_benchmarks(names: list[str] | None = None, repeat: int = 5) -> tuple[lis
             "time_ok": None if b.max_seconds is None else medians[name] <= b.max_seconds,
             "error_ok": None if b.max_error is None else error <= b.max_error,
             "max_seconds": b.max_seconds, "max_error": b.max_error,
+            "time_ratio": None if b.max_seconds is None else medians[name] / b.max_seconds,
+            "error_ratio": None if b.max_error is None else error / b.max_error,
         })
     ratios = [
         {"name": label, "slow": slow, "fast": fast, "ratio": medians[slow] / medians[fast]}
@@ -198,8 +200,10 @@ def format_rows(rows: list[dict], ratios: list[dict]) -> str:
 
     lines = [f"{'benchmark':24s} {'median s':>9s} {'(min-max)':>17s} {'steps':>6s}  error"]
     for r in rows:
-        target_t = f" (target <= {r['max_seconds']:g} s{mark(r['time_ok'])})" if r["max_seconds"] else ""
-        target_e = f" (target <= {r['max_error']:g}{mark(r['error_ok'])})" if r["max_error"] else ""
+        target_t = (f" (target <= {r['max_seconds']:g} s, measured/target {r['median_s'] / r['max_seconds']:.2f}"
+                    f"{mark(r['time_ok'])})" if r["max_seconds"] else "")
+        target_e = (f" (target <= {r['max_error']:g}, measured/target {r['error_ratio']:.2g}{mark(r['error_ok'])})"
+                    if r["max_error"] else "")
         lines.append(
             f"{r['name']:24s} {r['median_s']:9.4g} {r['min_s']:8.4g}-{r['max_s']:<8.4g} {r['n_steps']:6d}  "
             f"{r['error']} = {r['value']:.3e}{target_e}{target_t}"

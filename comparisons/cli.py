@@ -2,7 +2,9 @@
 
 ``pvcell scenes`` lists the registered scenes and their parameters,
 ``pvcell run`` runs one scene with one method and writes the result contract
-(README, "Result contract"), ``pvcell report`` writes the verification report,
+(README, "Result contract"), ``pvcell report`` writes the verification report
+(reusing cached results unless ``--fresh``), ``pvcell sweep`` runs a grid of
+parameter sets on a process pool or a Dask cluster (:mod:`comparisons.sweep`),
 ``pvcell bench`` times the benchmark settings (:mod:`comparisons.bench`).
 
 Exit codes: 0 success, 1 numerical failure during a run, 2 bad input (always
@@ -47,11 +49,30 @@ def _parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="write the verification report")
     report.add_argument("--out", default="report", help="report folder (default: report)")
     report.add_argument("--quick", action="store_true", help="coarse settings, for the test suite")
+    report.add_argument("--fresh", action="store_true",
+                        help="recompute every result instead of reusing the cache's")
+    report.add_argument("--cache", default=".pvcell-cache",
+                        help="folder of reusable results, keyed by scene, parameters and code version "
+                             "(default: .pvcell-cache); 'none' disables it")
 
     bench = commands.add_parser("bench", help="time the benchmark settings against their targets")
     bench.add_argument("--only", action="append", metavar="NAME", help="run only this benchmark (repeatable)")
     bench.add_argument("--repeat", type=int, default=5, help="timed runs per benchmark (default 5)")
     bench.add_argument("--json", help="also write the measurements to this JSON file")
+
+    sweep = commands.add_parser("sweep", help="run a scene over a grid of parameters, gather one table")
+    sweep.add_argument("scene")
+    sweep.add_argument("--method", help="method (default: the scene's first)")
+    sweep.add_argument("--grid", dest="grids", action="append", default=[], metavar="KEY=V1,V2,...",
+                       help="values of one parameter (repeatable: the sweep is their Cartesian product)")
+    sweep.add_argument("--set", dest="assignments", action="append", default=[], metavar="KEY=VALUE",
+                       help="fix one parameter for every point (repeatable)")
+    where = sweep.add_mutually_exclusive_group()
+    where.add_argument("--jobs", type=int, help="local worker processes (default: the machine's cores)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on the Dask cluster at this address (tcp://host:port) instead")
+    sweep.add_argument("--out", required=True, help="sweep folder (points/, sweep.csv, convergence.csv)")
+    sweep.add_argument("--fresh", action="store_true", help="recompute every point, finished or failed")
     return parser
 
 
@@ -144,6 +165,30 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from comparisons import sweep
+
+    # Everything is checked (every grid point resolved, the folder, the cluster) before any run.
+    fixed = parse_assignments(args.assignments)
+    plan = sweep.plan_sweep(args.scene, args.method, sweep.parse_grids(args.grids, fixed), fixed)
+    jobs = sweep.default_jobs() if args.jobs is None else args.jobs
+    if jobs < 1:
+        raise InputError(f"--jobs must be at least 1, got {jobs}")
+    out = Path(args.out)
+    _check_writable(out)
+    client = sweep.connect(args.scheduler) if args.scheduler else None
+    make_executor = (lambda n: client.get_executor()) if client is not None else sweep.local_executor(jobs)
+    try:
+        return sweep.sweep(plan, out, make_executor, fresh=args.fresh)
+    except KeyboardInterrupt:
+        sys.stderr.write(f"pvcell: interrupted; the finished points are in {out / 'points'}, "
+                         f"and the same command resumes from them\n")
+        return 130
+    finally:
+        if client is not None:
+            client.close()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pvcell`` console script."""
     import comparisons.scenes  # noqa: F401  (registers the scenes)
@@ -157,10 +202,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run(args)
         if args.command == "bench":
             return _bench(args)
+        if args.command == "sweep":
+            return _sweep(args)
         if args.command == "report":
             from comparisons.report import write_report
 
-            write_report(Path(args.out), quick=args.quick)
+            out = Path(args.out)
+            _check_writable(out)
+            cache = None if args.cache == "none" else Path(args.cache)
+            if cache is not None:
+                _check_writable(cache)
+            write_report(out, quick=args.quick, cache=cache, fresh=args.fresh)
             return 0
     except InputError as error:
         sys.stderr.write(f"pvcell: error: {error}\n")

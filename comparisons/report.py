@@ -4,13 +4,20 @@ Each study module in :mod:`comparisons.studies` registers a section with
 :func:`section`; :func:`write_report` runs them in order and writes
 ``OUT/README.md``.  Like a run, the report is written into a temporary folder
 and renamed into place only when every section has succeeded.
+
+While it builds, a section states the paper's claims it measures with
+:func:`claim`; the report opens with the table of all of them, each with the
+paper's figure, the measured one, the command that reproduces it and a
+verdict.  Expensive results go through :mod:`comparisons.cache`, so a re-run
+of an unchanged tree only redraws.
 """
 
 from __future__ import annotations
 
 import csv
+import re
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -28,6 +35,71 @@ class Section:
 
 
 SECTIONS: dict[str, Section] = {}
+
+#: The verdicts a claim can get.
+VERDICTS = ("holds", "holds in part", "does not hold")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper and what this project measured of it.
+
+    Attributes
+    ----------
+    item : str
+        Where the paper makes it ("Fig. 3a", "Section 4.4").
+    statement : str
+        The claim, in a few words.
+    paper : str
+        The paper's figure.
+    measured : str
+        This project's figure.
+    command : str
+        What reproduces the measurement.
+    verdict : str
+        One of :data:`VERDICTS`.
+    section : str
+        The report section that measured it.
+    """
+
+    item: str
+    statement: str
+    paper: str
+    measured: str
+    command: str
+    verdict: str
+    section: str = ""
+
+
+CLAIMS: list[Claim] = []
+
+
+def claim(item: str, statement: str, paper: str, measured: str, command: str, verdict: str | bool) -> Claim:
+    """Record a claim for the summary table (``verdict`` True/False for holds / does not hold)."""
+    if isinstance(verdict, (bool, np.bool_)):
+        verdict = "holds" if verdict else "does not hold"
+    if verdict not in VERDICTS:
+        raise ValueError(f"verdict must be one of {VERDICTS}, got {verdict!r}")
+    entry = Claim(item, statement, paper, measured, command, verdict)
+    CLAIMS.append(entry)
+    return entry
+
+
+def _paper_order(c: Claim) -> tuple:
+    """Figures first, by number then panel ("Fig. 6a" < "Fig. 6b" < "Fig. 7"), then sections."""
+    match = re.match(r"(Fig|Section)\.? ([0-9.]+)(.*)", c.item)
+    if match is None:
+        return (2, 0.0, c.item)
+    kind, number, rest = match.groups()
+    return (0 if kind == "Fig" else 1, float(number.rstrip(".")), rest)
+
+
+def summary_table(claims: list[Claim]) -> str:
+    """The report's opening table: one row per claim, in the order of the paper's items."""
+    rows = [[c.item, c.statement, c.paper, c.measured, f"`{c.command}`", f"**{c.verdict}**", c.section]
+            for c in sorted(claims, key=_paper_order)]
+    return markdown_table(["paper", "claim", "paper's figure", "measured", "reproduce with", "verdict",
+                           "section"], rows)
 
 
 def section(name: str, title: str, order: int) -> Callable:
@@ -76,30 +148,63 @@ def publish(out: Path, name: str, fig, columns: dict, caption: str, header: list
 def markdown_table(header: list[str], rows: list[list]) -> str:
     """A small Markdown table; floats in scientific notation."""
     def fmt(v):
-        return f"{v:.3e}" if isinstance(v, float) else str(v)
+        # A '|' inside a cell (|U_r - series|) would end it.
+        return f"{v:.3e}" if isinstance(v, float) else str(v).replace("|", "\\|")
 
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines = ["| " + " | ".join(fmt(h) for h in header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
     return "\n".join(lines) + "\n"
 
 
-def write_report(out: Path, *, quick: bool = False) -> Path:
-    """Run every registered section and write ``out/README.md``."""
+def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, fresh: bool = False) -> Path:
+    """Run every registered section and write ``out/README.md``.
+
+    Parameters
+    ----------
+    out : Path
+        The report folder (replaced whole on success).
+    quick : bool
+        Coarse settings, for the test suite.
+    cache : Path, optional
+        Folder of reusable results (:mod:`comparisons.cache`); ``None`` computes everything.
+    fresh : bool
+        Recompute every result (and overwrite its cache entry).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import comparisons.studies  # noqa: F401  (registers the sections)
+    from comparisons import cache as results
 
     out = Path(out)
-    with atomic_folder(out) as staging:
-        parts = [
-            "# pvcell verification report\n",
-            f"Code version `{version()}`; {'quick (coarse) settings' if quick else 'full settings'}; "
-            f"written {time.strftime('%Y-%m-%d %H:%M:%S')}.\n",
-        ]
-        for sec in sorted(SECTIONS.values(), key=lambda s: s.order):
-            start = time.perf_counter()
-            body = sec.build(staging, quick)
-            parts.append(f"## {sec.title}\n\n{body}\n_Section computed in {time.perf_counter() - start:.1f} s._\n")
-        (staging / "README.md").write_text("\n".join(parts))
+    store = results.Cache(folder=Path(cache) / ("quick" if quick else "full") if cache else None, fresh=fresh)
+    previous = results.use(store)
+    CLAIMS.clear()
+    start_all = time.perf_counter()
+    try:
+        with atomic_folder(out) as staging:
+            sections = []
+            for sec in sorted(SECTIONS.values(), key=lambda s: s.order):
+                start, first = time.perf_counter(), len(CLAIMS)
+                body = sec.build(staging, quick)
+                CLAIMS[first:] = [replace(c, section=sec.title.split(" (")[0]) for c in CLAIMS[first:]]
+                sections.append(f"## {sec.title}\n\n{body}\n_Section computed in {time.perf_counter() - start:.1f} s._\n")
+            reuse = (f"{store.hits} of {store.hits + store.misses} results reused from `{cache}`"
+                     if cache else "no cache")
+            held = sum(c.verdict == "holds" for c in CLAIMS)
+            parts = [
+                "# pvcell verification report\n",
+                f"Code version `{version()}` (source hash `{results.code_version()}`); "
+                f"{'quick (coarse) settings' if quick else 'full settings'}; {reuse}; "
+                f"written {time.strftime('%Y-%m-%d %H:%M:%S')} in {time.perf_counter() - start_all:.0f} s.\n",
+                "## Summary: the paper's claims\n",
+                f"Every claim of the paper this report measures, {held} of {len(CLAIMS)} holding. The measured "
+                "figure comes from the section named in the last column, where its figure and table are; "
+                "the command reproduces it on its own.\n",
+                summary_table(CLAIMS),
+                *sections,
+            ]
+            (staging / "README.md").write_text("\n".join(parts))
+    finally:
+        results.use(previous)
     return out / "README.md"

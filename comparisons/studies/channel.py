@@ -17,14 +17,17 @@ from __future__ import annotations
 
 import math
 import os
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import replace
 from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
-from comparisons.report import markdown_table, publish, save_table, section
+from comparisons import cache
+from comparisons.cache import memo
+from comparisons.report import claim, markdown_table, publish, save_table, section
+from comparisons.speed import speed_chart
 from comparisons.scenes.channel import CellChannelParams, fem_check, run_lagrangian, transit
 from lagrangian.diagnostics import NumericalFailure
 
@@ -54,10 +57,21 @@ QUICK_SENSITIVITY = (("mesh_size", 2.5),)
 COST_INTEGRATORS = ("bdf", "rkf45", "dopri54", "ros34pw2")
 QUICK_COST_INTEGRATORS = ("bdf", "rkf45")
 COST_T_END = 0.02  # min
+#: The cost study's accuracy reference: bdf at this tolerance (its front position at COST_T_END).
+COST_REFERENCE_RTOL = 1e-5
+#: Tighter tolerances of the speed-against-accuracy chart, beside each scheme at the default rtol.
+COST_TIGHT = (("bdf", 1e-4), ("rkf45", 1e-4))
+#: The cases of the transit GIFs.
+GIF_CASES = (math.inf, 2.0)
+CACHE_NAME = "channel-transit"
 
 
 def _label(relaxation_time: float) -> str:
     return "poroelastic" if math.isinf(relaxation_time) else f"λ_T = {relaxation_time:g} min"
+
+
+def _slug(relaxation_time: float) -> str:
+    return "poroelastic" if math.isinf(relaxation_time) else f"lambda{relaxation_time:g}"
 
 
 def _run(p: CellChannelParams, frames: bool = False) -> dict:
@@ -69,13 +83,38 @@ def _run(p: CellChannelParams, frames: bool = False) -> dict:
     return {"params": p, "extra": result.extra, "frames": result.frames, "n_steps": result.n_steps}
 
 
-def run_all(points: list[CellChannelParams], quick: bool, frames: bool = False) -> list[dict]:
-    """Run every parameter set: serially when quick (inside the test suite), else two at a time."""
-    if quick:
-        return [_run(p, frames) for p in points]
+def run_all(points: list[CellChannelParams], quick: bool, frames: bool | list[bool] = False) -> list[dict]:
+    """Run every parameter set: serially when quick (inside the test suite), else two at a time.
+
+    Each run goes through the report's cache (:mod:`comparisons.cache`): only
+    the runs it does not hold are computed, and each is stored as it arrives.
+    ``frames`` is one flag for all or one per point.  Give the longest runs
+    first: the pool hands out points in order, so a long one last leaves a
+    core idle.
+    """
+    flags = [frames] * len(points) if isinstance(frames, bool) else list(frames)
+    results: list[dict | None] = [None] * len(points)
+    todo = []
+    for k, (p, flag) in enumerate(zip(points, flags)):
+        found, value = cache.ACTIVE.lookup(CACHE_NAME, (p, flag))
+        if found:
+            results[k] = value
+        else:
+            todo.append(k)
+    if quick or len(todo) <= 1:
+        computed = (_run(points[k], flags[k]) for k in todo)
+        for k, value in zip(todo, computed):
+            cache.ACTIVE.store(CACHE_NAME, (points[k], flags[k]), value)
+            results[k] = value
+        return results
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # read by each spawned worker's numpy
     with ProcessPoolExecutor(max_workers=2, mp_context=get_context("spawn")) as pool:
-        return list(pool.map(_run, points, [frames] * len(points)))
+        futures = {pool.submit(_run, points[k], flags[k]): k for k in todo}
+        for future in as_completed(futures):
+            k = futures[future]
+            results[k] = future.result()
+            cache.ACTIVE.store(CACHE_NAME, (points[k], flags[k]), results[k])
+    return results
 
 
 def _outcome(run: dict) -> str:
@@ -126,14 +165,10 @@ def _fig9(out: Path, runs: list[dict], base: CellChannelParams) -> str:
     return publish(out, "cell_fig9", fig, columns, caption, ["model", "paper (min)", "this project"], rows)
 
 
-def _snapshots(out: Path, runs: list[dict], base: CellChannelParams) -> str:
+def _snapshots(out: Path, runs: list[dict], base: CellChannelParams) -> tuple[str, list[list]]:
     """Strain energy density at the same channel position for every case (Fig. 9 a-c), pyvista off screen."""
-    import pyvista as pv
-    from vtkmodules.vtkCommonCore import vtkLogger
+    from comparisons import pictures
 
-    # Off screen there is no X server, which VTK reports as a warning on every new window.
-    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
-    pv.OFF_SCREEN = True
     target = 0.5 * base.narrow_length
     walls = base.geometry.wall_segments()
     pngs, rows = [], []
@@ -145,33 +180,14 @@ def _snapshots(out: Path, runs: list[dict], base: CellChannelParams) -> str:
         centres = np.array([f.points[:, 0].mean() for f in frames])
         k = int(np.argmin(np.abs(centres - target)))
         frame = frames[k]
-        points = np.column_stack([frame.points, np.zeros(len(frame.points))])
-        faces = np.column_stack([np.full(len(frame.triangles), 3), frame.triangles]).ravel()
-        cell = pv.PolyData(points, faces=faces)
-        cell.cell_data["W (Pa)"] = frame.cell_data["strain_energy_density"]
-        line_points = np.column_stack([walls.reshape(-1, 2), np.zeros(2 * len(walls))])
-        lines = np.column_stack([np.full(len(walls), 2), np.arange(2 * len(walls)).reshape(-1, 2)]).ravel()
-        plotter = pv.Plotter(off_screen=True, window_size=(700, 300))
-        plotter.add_mesh(cell, scalars="W (Pa)", cmap="coolwarm", show_edges=True, clim=(-60.0, 60.0),
-                         scalar_bar_args={"vertical": True, "position_x": 0.86, "position_y": 0.15,
-                                          "height": 0.7, "width": 0.06})
-        plotter.add_mesh(pv.PolyData(line_points, lines=lines), color="black", line_width=3)
-        plotter.view_xy()
         centre_x = float(frame.points[:, 0].mean())
-        plotter.camera.focal_point = (centre_x, 0.0, 0.0)
-        plotter.camera.position = (centre_x, 0.0, 60.0)
-        plotter.camera.parallel_projection = True
-        plotter.camera.parallel_scale = 11.0
-        # VTK's default font has no λ.
-        plotter.add_text(f"{_label(lam).replace('λ', 'lambda')}, t = {frame.t:.3g} min", font_size=10)
-        name = f"cell_snapshot_{'poroelastic' if math.isinf(lam) else f'lambda{lam:g}'}.png"
-        plotter.screenshot(str(out / name))
-        plotter.close()
+        name = f"cell_snapshot_{_slug(lam)}.png"
+        pictures.cell_png(out / name, frame, walls, _label(lam))
         pngs.append(name)
         W = frame.cell_data["strain_energy_density"]
         rows.append([_label(lam), frame.t, centre_x, float(W.min()), float(W.max())])
     if not pngs:
-        return "No run produced frames.\n"
+        return "No run produced frames.\n", rows
     table = save_table(out, "cell_snapshots", {k: [r[i] for r in rows] for i, k in enumerate(
         ["case", "t_min", "centre_x", "W_min", "W_max"])})
     images = "\n".join(f"![{p}]({p})" for p in pngs)
@@ -180,7 +196,7 @@ def _snapshots(out: Path, runs: list[dict], base: CellChannelParams) -> str:
             "section), or at the last frame for a cell that never gets there; the walls in black. "
             f"Compare the colour of the four cells: the paper reports lower W for smaller λ_T "
             f"(table: [{table}]({table})).\n\n"
-            + markdown_table(["model", "t (min)", "centre x (µm)", "W min (Pa)", "W max (Pa)"], rows))
+            + markdown_table(["model", "t (min)", "centre x (µm)", "W min (Pa)", "W max (Pa)"], rows)), rows
 
 
 def _mesh_quality(out: Path, runs: list[dict]) -> str:
@@ -213,12 +229,15 @@ def _mesh_quality(out: Path, runs: list[dict]) -> str:
                    ["model", "smallest J", "largest aspect ratio"], rows)
 
 
-def _corner_study(out: Path, quick: bool, base: CellChannelParams) -> str:
+def _corner_points(quick: bool, base: CellChannelParams) -> list[CellChannelParams]:
     radii = QUICK_CORNER_RADII if quick else CORNER_RADII
     t_end = base.t_end if quick else CORNER_T_END
     cases = QUICK_CORNER_CASES if quick else CORNER_CASES
-    points = [replace(base, corner_radius=r, relaxation_time=lam, t_end=t_end) for r in radii for lam in cases]
-    runs = run_all(points, quick)
+    return [replace(base, corner_radius=r, relaxation_time=lam, t_end=t_end) for r in radii for lam in cases]
+
+
+def _corner_study(out: Path, base: CellChannelParams, points: list[CellChannelParams], runs: list[dict]) -> str:
+    t_end = points[0].t_end
     rows = [[p.corner_radius, _label(p.relaxation_time), _outcome(run)] for p, run in zip(points, runs)]
     table = save_table(out, "cell_corners", {
         "corner_radius": [p.corner_radius for p in points], "case": [_label(p.relaxation_time) for p in points],
@@ -232,10 +251,16 @@ def _corner_study(out: Path, quick: bool, base: CellChannelParams) -> str:
             + markdown_table(["corner radius (µm)", "model", "outcome"], rows))
 
 
-def _sensitivity(out: Path, quick: bool, base: CellChannelParams, reference: dict) -> str:
-    study = QUICK_SENSITIVITY if quick else SENSITIVITY
-    points = [replace(base, relaxation_time=2.0, **{name: value}) for name, value in study]
-    runs = run_all(points, quick)
+def _sensitivity_points(quick: bool, base: CellChannelParams) -> list[CellChannelParams]:
+    return [replace(base, relaxation_time=2.0, **{name: value}) for name, value in _sensitivity_study(quick)]
+
+
+def _sensitivity_study(quick: bool) -> tuple:
+    return QUICK_SENSITIVITY if quick else SENSITIVITY
+
+
+def _sensitivity(out: Path, quick: bool, reference: dict, runs: list[dict]) -> str:
+    study = _sensitivity_study(quick)
     rows = [["(default)", "", _outcome(reference)]]
     rows += [[name, value, _outcome(run)] for (name, value), run in zip(study, runs)]
     table = save_table(out, "cell_sensitivity", {
@@ -249,33 +274,73 @@ def _sensitivity(out: Path, quick: bool, base: CellChannelParams, reference: dic
             + markdown_table(["parameter", "value", "outcome"], rows))
 
 
-def _cost(out: Path, quick: bool, base: CellChannelParams) -> str:
+def _cost_points(quick: bool, base: CellChannelParams) -> list[CellChannelParams]:
+    """The integrators at the default rtol, then the tighter ones, then the reference (last)."""
     t_end = base.t_end if quick else COST_T_END
     names = QUICK_COST_INTEGRATORS if quick else COST_INTEGRATORS
-    interval = base.output_interval if quick else t_end / 5
-    points = [replace(base, integrator=name, t_end=t_end, output_interval=interval) for name in names]
-    runs = run_all(points, quick)
-    rows, columns = [], {k: [] for k in ("integrator", "outcome", "simulated_s", "wall_s", "n_rhs", "dt_mean_s",
-                                         "dt_min_s", "n_rejected", "front_x_final")}
+    short = replace(base, t_end=t_end, output_interval=base.output_interval if quick else t_end / 5)
+    points = [replace(short, integrator=name) for name in names]
+    points += [replace(short, integrator=name, rtol=rtol) for name, rtol in COST_TIGHT]
+    return points + [replace(short, integrator="bdf", rtol=COST_REFERENCE_RTOL, atol=COST_REFERENCE_RTOL / 10)]
+
+
+def _cost(out: Path, points: list[CellChannelParams], runs: list[dict]) -> str:
+    *points, reference_point = points
+    *runs, reference = runs
+    t_end = points[0].t_end
+    x_ref = reference["extra"]["front_x_final"] if "extra" in reference else math.nan
+    rows, columns = [], {k: [] for k in ("integrator", "rtol", "outcome", "simulated_s", "wall_s", "n_rhs",
+                                         "dt_mean_s", "dt_min_s", "n_rejected", "front_x_final",
+                                         "front_x_error")}
     for p, run in zip(points, runs):
         if "extra" not in run:
-            values = [p.integrator, _outcome(run)] + [math.nan] * 6 + [math.nan]
-            rows.append([p.integrator, _outcome(run), "", "", "", ""])
+            values = [p.integrator, p.rtol, _outcome(run)] + [math.nan] * 8
+            rows.append([p.integrator, p.rtol, _outcome(run), "", "", "", "", "", ""])
         else:
             e = run["extra"]
-            values = [p.integrator, _outcome(run), 60.0 * e["simulated_min"], e["integration_wall_s"], e["n_rhs"],
-                      e["dt_mean"], e["dt_min"], e["n_rejected"], e["front_x_final"]]
-            rows.append([p.integrator, e["integration_wall_s"], e["n_rhs"], e["dt_mean"], e["dt_min"],
-                         e["n_rejected"]])
+            error = abs(e["front_x_final"] - x_ref)
+            values = [p.integrator, p.rtol, _outcome(run), 60.0 * e["simulated_min"], e["integration_wall_s"],
+                      e["n_rhs"], e["dt_mean"], e["dt_min"], e["n_rejected"], e["front_x_final"], error]
+            rows.append([p.integrator, p.rtol, e["integration_wall_s"], e["n_rhs"], e["dt_mean"], e["dt_min"],
+                         e["n_rejected"], error])
         for key, value in zip(columns, values):
             columns[key].append(value)
     table = save_table(out, "cell_cost", columns)
+    rkf = next((r["extra"] for p, r in zip(points, runs) if p.integrator == "rkf45" and p.rtol == 1e-3
+                and "extra" in r), None)
+    if rkf is not None:
+        claim("Section 4.4", "RKF45 at rtol 1e-3 takes steps of 5.53e-4 min on average", "5.53e-4 min",
+              f"{rkf['dt_mean'] / 60:.2e} min over the first {60 * t_end:g} s (arrival and contact)",
+              f"pvcell run channel --set integrator=rkf45 --set t_end={t_end:g}",
+              "holds" if 0.5 <= rkf["dt_mean"] / 60 / 5.53e-4 <= 2 else "does not hold")
+    ok = [k for k, r in enumerate(runs) if "extra" in r and math.isfinite(columns["front_x_error"][k])]
+    chart = speed_chart(
+        out, "cell_speed_accuracy", [points[k].integrator for k in ok],
+        [f"{points[k].integrator}, rtol {points[k].rtol:g}" for k in ok],
+        [columns["wall_s"][k] for k in ok], [max(columns["front_x_error"][k], 1e-9) for k in ok],
+        error_label=f"|front x - reference| at t = {60 * t_end:g} s (µm)",
+        caption=(f"Error of the cell's front position after {60 * t_end:g} s against the integration wall time, "
+                 f"every scheme at rtol 1e-3 and the two main ones at 1e-4; the reference is bdf at rtol "
+                 f"{COST_REFERENCE_RTOL:g} ({reference['extra']['integration_wall_s'] if 'extra' in reference else math.nan:.0f} s). "
+                 "One run each; a scheme that crossed a wall is absent. (Errors are floored at 1e-9 µm for "
+                 "the log axis.)"),
+    )
     return (f"Cost of the first {60 * t_end:g} s of the λ_T = 2 min transit (the cell arriving at the entrance "
-            "and touching the walls) for each adaptive scheme at rtol = 1e-3: wall time and right-hand-side "
+            "and touching the walls) for each adaptive scheme: wall time and right-hand-side "
             "evaluations (each one channel solve), with the accepted step statistics (bdf does not report "
-            f"rejections: -1). The paper's RKF45 averaged 0.033 s per step (table: [{table}]({table})).\n\n"
-            + markdown_table(["integrator", "wall (s)", "RHS evaluations", "mean dt (s)", "smallest dt (s)",
-                              "rejected"], rows))
+            f"rejections: -1) and the front position's distance from the bdf rtol = {COST_REFERENCE_RTOL:g} run. "
+            f"The paper's RKF45 averaged 0.033 s per step (table: [{table}]({table})).\n\n"
+            + markdown_table(["integrator", "rtol", "wall (s)", "RHS evaluations", "mean dt (s)", "smallest dt (s)",
+                              "rejected", "front x error (µm)"], rows)
+            + "\n#### Speed against accuracy\n\n" + chart)
+
+
+@memo
+def fem_checks(p: CellChannelParams) -> list[dict]:
+    """:func:`fem_check` at the first, middle and last accepted states of a run of ``p``."""
+    setup, _, _, _, _, snapshots = transit(p, snapshot_every=1)
+    picks = [snapshots[0], snapshots[len(snapshots) // 2], snapshots[-1]]
+    return [{"t_min": t / 60.0, **fem_check(p, setup.model, X, s)} for t, X, s in picks]
 
 
 def _fem(out: Path, quick: bool, base: CellChannelParams) -> str:
@@ -285,9 +350,7 @@ def _fem(out: Path, quick: bool, base: CellChannelParams) -> str:
                 output_interval=base.output_interval if quick else 0.005)
     if quick:
         p = replace(p, fem_mesh_size=2.0, fem_corner_size=0.05)
-    setup, trajectory, _, _, _, snapshots = transit(p, snapshot_every=1)
-    picks = [snapshots[0], snapshots[len(snapshots) // 2], snapshots[-1]]
-    checks = [{"t_min": t / 60.0, **fem_check(p, setup.model, X, s)} for t, X, s in picks]
+    checks = fem_checks(p)
     keys = ("t_min", "min_gap", "force_outside_rel", "u_nodes_max_rel", "u_nodes_l2_rel", "u_interior_max_rel",
             "worst_node_gap",
             "u_max_stokeslets", "u_max_fem", "n_dofs")
@@ -314,23 +377,83 @@ def _fem(out: Path, quick: bool, base: CellChannelParams) -> str:
                    rows)
 
 
+def _transit_gifs(out: Path, runs: list[dict], base: CellChannelParams) -> str:
+    """The transit of the GIF cases as animated GIFs, for watching without ParaView."""
+    from comparisons import pictures
+
+    walls = base.geometry.wall_segments()
+    parts = []
+    for run in runs:
+        lam = run["params"].relaxation_time
+        if lam not in GIF_CASES or not run.get("frames"):
+            continue
+        name = f"cell_transit_{_slug(lam)}.gif"
+        n = pictures.cell_gif(out / name, run["frames"], walls, _label(lam))
+        parts.append(f"![{name}]({name})\n\n{_label(lam)}: {n} frames, one every "
+                     f"{60 * run['params'].output_interval:g} s of simulated time ({_outcome(run)}).\n")
+    if not parts:
+        return "No run produced frames.\n"
+    return ("The cell's transit, coloured by the strain energy density W (Pa), the camera following the cell. "
+            "The VTK series of the same run (`pvcell run channel --set relaxation_time=2`, `vtk/channel.pvd` "
+            "with `vtk/walls.vtu`) shows the same in ParaView.\n\n" + "\n".join(parts))
+
+
+def _claims(runs: list[dict], snapshot_rows: list[list]) -> None:
+    """Fig. 9 and Section 4.4's transit times, for the report's summary table."""
+    times = {run["params"].relaxation_time: transit_time(run) for run in runs}
+    if not all(lam in times for lam in CASES):
+        return  # quick mode runs two cases: the claims are the full report's
+    ordered = times[math.inf] > times[17.0] > times[5.0] > times[2.0]
+    listing = ", ".join(f"{times[lam]:.4g}" for lam in CASES)
+    command = "pvcell run channel --set relaxation_time=inf|17|5|2"
+    claim("Fig. 9", "transit time falls with λ_T: poroelastic > 17 > 5 > 2 min", "ordered",
+          f"{listing} min (poroelastic, 17, 5, 2)", command, ordered)
+    claim("Section 4.4", "the poroelastic cell takes about 30 min", "≈ 30 min", f"{times[math.inf]:.3g} min",
+          "pvcell run channel --set relaxation_time=inf", 15.0 <= times[math.inf] <= 60.0)
+    ratio = times[math.inf] / times[2.0]
+    claim("Section 4.4", "λ_T = 2 min passes an order of magnitude faster", "ratio ≈ 10",
+          f"ratio {ratio:.3g}", command, ratio >= 5.0)
+    energies = {row[0]: row[4] for row in snapshot_rows}
+    labels = [_label(lam) for lam in CASES]
+    if all(label in energies for label in labels):
+        values = [energies[label] for label in labels]
+        falling = all(a >= b for a, b in zip(values, values[1:]))
+        claim("Fig. 9 a-c", "lower strain energy in the narrow section for smaller λ_T", "colour fades with λ_T",
+              "largest W " + ", ".join(f"{v:.2f}" for v in values) + " Pa",
+              "pvcell report (cell section)",
+              "holds" if falling else ("holds in part" if values[0] > values[-1] else "does not hold"))
+
+
 @section("channel", "Cell in the channel (paper Section 4, Fig. 9)", order=40)
 def build(out: Path, quick: bool) -> str:
     base = QUICK if quick else FULL
-    cases = run_all([replace(base, relaxation_time=lam) for lam in (QUICK_CASES if quick else CASES)], quick,
-                    frames=True)
+    cases = [replace(base, relaxation_time=lam) for lam in (QUICK_CASES if quick else CASES)]
+    studies = {"sensitivity": _sensitivity_points(quick, base), "cases": cases,
+               "corners": _corner_points(quick, base), "cost": _cost_points(quick, base)}
+    # One pool for every run of the section, longest first (the sensitivity study's fine mesh).
+    points = [p for group in studies.values() for p in group]
+    flags = [key == "cases" for key, group in studies.items() for _ in group]
+    results, runs = iter(run_all(points, quick, frames=flags)), {}
+    for key, group in studies.items():
+        runs[key] = [next(results) for _ in group]
+    case_runs = runs["cases"]
+    reference = next(r for r in case_runs if r["params"].relaxation_time == 2.0)
+    snapshots, snapshot_rows = _snapshots(out, case_runs, base)
+    _claims(case_runs, snapshot_rows)
     settings = ("quick: 43-node cell, wall points every 1.6 µm, 0.24 s, two models" if quick else
                 "full: 66-node cell (the paper's 62 points), wall points every 0.4 µm, up to 60 min")
     parts = [
         f"Settings: {settings}. Each case is `pvcell run channel --set relaxation_time=...` "
         "(`inf` for the poroelastic cell).\n",
-        "### Fig. 9: transit against λ_T\n", _fig9(out, cases, base),
-        "### Strain energy at the same position (Fig. 9 a-c)\n", _snapshots(out, cases, base),
-        "### The entrance corner decides the transit\n", _corner_study(out, quick, base),
+        "### Fig. 9: transit against λ_T\n", _fig9(out, case_runs, base),
+        "### Strain energy at the same position (Fig. 9 a-c)\n", snapshots,
+        "### The transit, animated\n", _transit_gifs(out, case_runs, base),
+        "### The entrance corner decides the transit\n",
+        _corner_study(out, base, studies["corners"], runs["corners"]),
         "### Sensitivity to the discretisation and to the membrane's reference\n",
-        _sensitivity(out, quick, base, next(r for r in cases if r["params"].relaxation_time == 2.0)),
-        "### Mesh quality over time\n", _mesh_quality(out, cases),
-        "### Cost of each integrator\n", _cost(out, quick, base),
+        _sensitivity(out, quick, reference, runs["sensitivity"]),
+        "### Mesh quality over time\n", _mesh_quality(out, case_runs),
+        "### Cost of each integrator\n", _cost(out, studies["cost"], runs["cost"]),
         "### FEM check of the fluid solve\n", _fem(out, quick, base),
     ]
     return "\n".join(parts)

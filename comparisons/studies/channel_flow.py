@@ -15,8 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from comparisons.convergence import fit_order
-from comparisons.report import publish, section
-from comparisons.scenes.channel_flow import ChannelFlowParams, run_fem, run_lagrangian
+from comparisons.cache import memo
+from comparisons.report import claim, publish, section
+from comparisons.speed import speed_chart
+from comparisons.scenes.channel_flow import ChannelFlowParams, run_fem as _run_fem, run_lagrangian as _run_lagrangian
+
+# The scene runs, through the report's cache (a re-run of an unchanged tree reuses them).
+run_fem = memo(_run_fem)
+run_lagrangian = memo(_run_lagrangian)
 
 BASE = ChannelFlowParams()
 STRAIGHT = replace(BASE, narrow_width=BASE.height)
@@ -55,6 +61,7 @@ def _section_profile(extra: dict, x: float) -> tuple[np.ndarray, np.ndarray]:
     return probes["y"][at], probes["u"][at]
 
 
+@memo
 def fem_convergence(p: ChannelFlowParams, meshes) -> dict[str, np.ndarray]:
     """u_max, flow rate and the narrow section's centre velocity for each FEM mesh."""
     runs = [run_fem(replace(p, fem_mesh_size=h, fem_corner_size=c)) for h, c in meshes]
@@ -63,6 +70,7 @@ def fem_convergence(p: ChannelFlowParams, meshes) -> dict[str, np.ndarray]:
         "fem_mesh_size": np.array([h for h, _ in meshes]), "n_dofs": np.array([r.size["n_dofs"] for r in runs]),
         "u_max": np.array([r.extra["u_max"] for r in runs]), "flow_rate": np.array([r.extra["flow_rate"] for r in runs]),
         "centre_u": np.array(centre),
+        "wall_s": np.array([sum(r.extra["timings_s"].values()) for r in runs]),
     }
 
 
@@ -126,6 +134,11 @@ def _straight(out: Path, quick: bool) -> str:
         "The Taylor-Hood solution is exact to round-off (the parabola is in P2); the Stokeslets' error comes from "
         "the regularized wall (offset 0.3 ε outside the wall, scene docstring)."
     )
+    finest = f"stokeslets, wall_spacing {spacings[-1]:g}"
+    claim("Section 4.2", "regularized Stokeslets with wall points give the channel's Poiseuille flow",
+          "(no figure given)", f"u_max error {runs[finest].errors['u_max_rel']:.1e} (wall_spacing {spacings[-1]:g})",
+          f"pvcell run channel-flow --set narrow_width={BASE.height:g} --set wall_spacing={spacings[-1]:g}",
+          runs[finest].errors["u_max_rel"] < 1e-2)
     return publish(out, "channel_straight", fig, columns, caption,
                    ["case", "u_max (µm/s)", "|u_max / exact - 1|"], rows)
 
@@ -184,11 +197,12 @@ def _stepped(out: Path, quick: bool, reference: dict) -> str:
                     "centreline max |Δu| / u_max", "median |Δp| (Pa)", "wall slip / u_max"], rows)
 
 
+@memo
 def regularization_map(spacings, ratios, reference_flow_rate: float) -> dict[str, np.ndarray]:
     """Straight-channel u_max error (exact) and stepped-channel flow-rate error (against
     ``reference_flow_rate``) and wall slip for every (wall_spacing, ε/wall_spacing)."""
     columns = {k: [] for k in ("wall_spacing", "epsilon_ratio", "straight_u_max_rel", "stepped_flow_rate_rel",
-                               "stepped_wall_slip")}
+                               "stepped_wall_slip", "stepped_wall_s")}
     exact = STRAIGHT.poiseuille_u_max()
     for h in spacings:
         for ratio in ratios:
@@ -199,6 +213,7 @@ def regularization_map(spacings, ratios, reference_flow_rate: float) -> dict[str
             columns["straight_u_max_rel"].append(straight.extra["u_max"] / exact - 1)
             columns["stepped_flow_rate_rel"].append(stepped.extra["flow_rate"] / reference_flow_rate - 1)
             columns["stepped_wall_slip"].append(stepped.extra["wall_slip_max"])
+            columns["stepped_wall_s"].append(sum(stepped.extra["timings_s"].values()))
     return {k: np.array(v) for k, v in columns.items()}
 
 
@@ -225,7 +240,7 @@ def _map(out: Path, quick: bool, reference: dict) -> str:
         ax.set_ylabel("wall_spacing (µm)")
         ax.set_title(title, fontsize=9)
         fig.colorbar(image, ax=ax, label="log10 |value|")
-    rows = [[float(h), float(r), float(a), float(b), float(c)] for h, r, a, b, c in zip(*data.values())]
+    rows = [[float(h), float(r), float(a), float(b), float(c)] for h, r, a, b, c, _ in zip(*data.values())]
     caption = (
         "Where the regularized walls fail, for every wall spacing and blob size (wall points 0.3 ε outside the wall "
         "in all cases). Left: the straight channel's u_max against plane Poiseuille. Middle and right: the stepped "
@@ -234,8 +249,37 @@ def _map(out: Path, quick: bool, reference: dict) -> str:
         "across the wall); large ε/h moves the effective wall, which the 0.3 ε offset only compensates near "
         "ε/h = 1, the scene's default."
     )
-    return publish(out, "channel_regularization_map", fig, data, caption,
+    text = publish(out, "channel_regularization_map", fig, data, caption,
                    ["wall_spacing", "ε / h", "straight u_max error", "stepped flow-rate error", "wall slip"], rows)
+    return text + "\n#### Speed against accuracy\n\n" + _speed(out, data, reference)
+
+
+def _speed(out: Path, data: dict, reference: dict) -> str:
+    """Flow-rate error against the time of one solve (assembly, factorisation and solve) for every
+    Stokeslet wall and every FEM mesh coarser than the reference."""
+    groups, labels, wall, error = [], [], [], []
+    for h, ratio, flow, seconds in zip(data["wall_spacing"], data["epsilon_ratio"], data["stepped_flow_rate_rel"],
+                                       data["stepped_wall_s"]):
+        groups.append(f"stokeslets, ε/h = {ratio:g}")
+        labels.append(f"stokeslets, wall_spacing {h:g}, ε/h {ratio:g}")
+        wall.append(seconds)
+        error.append(abs(flow))
+    finest = float(reference["flow_rate"][-1])
+    for h, flow, seconds in list(zip(reference["fem_mesh_size"], reference["flow_rate"], reference["wall_s"]))[:-1]:
+        groups.append("fem (Taylor-Hood)")
+        labels.append(f"fem, fem_mesh_size {h:g}")
+        wall.append(seconds)
+        error.append(abs(flow / finest - 1.0))
+    return speed_chart(
+        out, "channel_speed_accuracy", groups, labels, wall, error,
+        error_label="|flow rate / FEM reference - 1|",
+        caption="Flow rate through the narrow section against the wall time of one complete solve (assembly, "
+                "factorisation, solve; one run each) in the stepped channel, for every Stokeslet wall of the "
+                "map above and every FEM mesh coarser than the reference (the finest mesh, which defines the "
+                "error). The FEM reaches a given flow-rate error far sooner: the Stokeslet walls leak, and "
+                "their cost grows as N³. The Stokeslets' advantage is elsewhere: once factorised, a new force "
+                "set costs one pair of triangular solves (cost table below), which is what a moving cell needs.",
+    )
 
 
 def _cost(out: Path, quick: bool) -> str:

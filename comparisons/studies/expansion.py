@@ -6,7 +6,7 @@ Every number here comes from the scene's own methods
 settings, measures (convergence orders, stability limits, wall times),
 tabulates and plots.  The measuring helpers (:func:`lagrangian_convergence`,
 :func:`fem_mesh_convergence`, :func:`fem_step_convergence`,
-:func:`largest_stable_dt`, :func:`pareto_front`) are public so that the tests
+:func:`largest_stable_dt`) are public so that the tests
 call exactly what the report shows.
 """
 
@@ -22,14 +22,20 @@ import numpy as np
 
 from comparisons import meshing
 from comparisons.convergence import fit_order
-from comparisons.report import markdown_table, publish, save_table, section
-from comparisons.scenes.expansion import ExpansionParams, run_fem, run_lagrangian
+from comparisons.cache import memo
+from comparisons.report import claim, markdown_table, publish, save_table, section
+from comparisons.speed import fastest_for_targets, pareto_front
+from comparisons.scenes.expansion import ExpansionParams, run_fem as _run_fem, run_lagrangian as _run_lagrangian
 from lagrangian.diagnostics import NumericalFailure
 from lagrangian.elasticity import ForceKernel, JScaledNeoHookean
 from lagrangian.integrators import INTEGRATORS
 from lagrangian.rates import NetworkRates
 from lagrangian.stability import lattice_kappa, predicted_dt_limit, real_stability_limit
 from pvfem.analytic import elastic_limit
+
+# The scene runs, through the report's cache (a re-run of an unchanged tree reuses them).
+run_fem = memo(_run_fem)
+run_lagrangian = memo(_run_lagrangian)
 
 # ---------------------------------------------------------------------------
 # Study settings (full report, then the quick variants used by the tests)
@@ -101,6 +107,8 @@ SPEED_IMPLICIT_DTS = (1e-2, 3e-3, 1e-3, 3e-4)
 QUICK_SPEED_IMPLICIT_DTS = (1e-2, 1e-3)
 SPEED_FEM = [(h, dt) for h in (0.3, 0.2, 0.14, 0.1, 0.07) for dt in (1e-2, 2.5e-3, 1e-3)]
 QUICK_SPEED_FEM = [(0.3, 1e-2), (0.2, 1e-3)]
+#: Target errors of the fastest-configuration table.
+SPEED_TARGETS = (1e-2, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5)
 TIMING_REPEATS = 3
 QUICK_TIMING_REPEATS = 1
 
@@ -202,6 +210,7 @@ def is_stable(p: ExpansionParams, integrator: str, dt: float, n_steps: int = STA
     return bool(np.isfinite(peak) and peak <= STABILITY_MAX_U * p.u0)
 
 
+@memo
 def largest_stable_dt(
     p: ExpansionParams,
     integrator: str,
@@ -252,15 +261,6 @@ def spectral_dt_limit(p: ExpansionParams, integrator: str) -> float:
     W = rates.jacobian_at_rest(mesh.points, p.xi, boundary)
     rho = float(np.max(np.abs(eigs(W, k=1, which="LM", return_eigenvectors=False))))
     return real_stability_limit(INTEGRATORS[integrator]) / rho
-
-
-def pareto_front(cost, error) -> np.ndarray:
-    """Boolean mask of the points no other point beats: none has both lower-or-equal
-    ``cost`` and lower-or-equal ``error`` with at least one strictly lower."""
-    cost, error = np.asarray(cost, dtype=float), np.asarray(error, dtype=float)
-    no_worse = (cost[None, :] <= cost[:, None]) & (error[None, :] <= error[:, None])
-    better = (cost[None, :] < cost[:, None]) | (error[None, :] < error[:, None])
-    return ~np.any(no_worse & better, axis=1)
 
 
 def wall_time(run, p: ExpansionParams, repeats: int):
@@ -342,6 +342,9 @@ def _profiles(out: Path, quick: bool) -> str:
     ax.legend(fontsize=7, ncol=2)
     ax.set_title(f"λ_T = {p.relaxation_time:g}, ξ = {p.xi:g}, G = {p.shear_modulus:g}")
     lag, fe = runs["lagrangian"], runs["fem"]
+    claim("Fig. 6a", "the particle method's U_r(r, t) follows the Appendix-A series", "dots on the lines",
+          f"U_r_L2_rel {lag.errors['U_r_L2_rel']:.2e} at t = 0.1 (FEM {fe.errors['U_r_L2_rel']:.2e})",
+          "pvcell run expansion", lag.errors["U_r_L2_rel"] < 1e-2)
     return publish(
         out, "expansion_profiles", fig, columns,
         f"Radial velocity U_r(r, t)/U0 at t = {', '.join(f'{t:g}' for t in PROFILE_TIMES)} (paper Fig. 6a): "
@@ -376,6 +379,13 @@ def _relaxation_times(out: Path, quick: bool) -> str:
         final = p.exact().velocity(r, p.t_end)
         steady_rows.append([lam, float(np.max(np.abs(final - linear)) / p.u0),
                             float(np.max(np.abs(steady - linear)) / p.u0)])
+    (_, short, _), (_, long, _) = steady_rows
+    worst = max(e for case, method, t, e in rows if method == "lagrangian" and abs(t - BASE.t_end) < 1e-9)
+    claim("Fig. 7", "with a long relaxation time the profile tends to the elastic limit r/R",
+          "λ_T = 2 nearly linear, λ_T = 0.05 curved",
+          f"max |U_r − U0 r/R| / U0 at t = 0.1: {long:.3f} (λ_T = 2) against {short:.3f} (λ_T = 0.05); the "
+          f"particle method within {worst:.1e} U0 of the series", "pvcell run expansion --set relaxation_time=2",
+          long < 0.1 * short and worst < 1e-2)
     return publish(
         out, "expansion_relaxation_time", fig, columns,
         f"Velocity profiles for λ_T = {RELAXATION_TIMES[0]:g} (left) and λ_T = {RELAXATION_TIMES[1]:g} (right) "
@@ -440,6 +450,11 @@ def _lagrangian_convergence(out: Path, quick: bool) -> str:
                 data["U_r_Linf_rel"], local["U_r_Linf_rel"], linear["U_r_L2_rel"])]
     rows.append(["fitted order", "", "", f"{orders['U_r_L2_rel']:.3f}", "", f"{orders['U_r_Linf_rel']:.3f}", "",
                  f"{linear_orders['U_r_L2_rel']:.3f}"])
+    order = orders["U_r_L2_rel"]
+    claim("Fig. 6b", "the particle method converges in mesh size (the paper: at first order)", "order 1",
+          f"L2 order {order:.2f} (L∞ {orders['U_r_Linf_rel']:.2f}), finest error {data['U_r_L2_rel'][-1]:.1e}",
+          f"pvcell sweep expansion --method lagrangian --grid mesh_size={','.join(f'{m:g}' for m in meshes)} "
+          f"--set integrator={CONVERGENCE_INTEGRATOR} --set dt={dt:g}", "holds" if 0.9 <= order <= 1.2 else ("holds in part" if order > 1.2 else "does not hold"))
     return publish(
         out, "expansion_lagrangian_convergence", fig, columns,
         f"Particle-method error at t = 0.1 against the mean edge Δs (paper Fig. 6b, which shows order 1 with "
@@ -599,16 +614,16 @@ def _stability(out: Path, quick: bool) -> str:
     return text
 
 
-def _speed(out: Path, quick: bool) -> str:
-    import matplotlib.pyplot as plt
-
-    p = replace(BASE, output_dt=BASE.t_end)
+@memo
+def speed_measurements(p: ExpansionParams, quick: bool) -> dict[str, list]:
+    """Wall time (median of repeated runs, timed without the cache) and error of every method,
+    integrator, mesh and step of the speed-against-accuracy study."""
     repeats = QUICK_TIMING_REPEATS if quick else TIMING_REPEATS
     law = JScaledNeoHookean(p.shear_modulus)
     # Warm up: numba compilation and first gmsh call outside the timings.
     for name in INTEGRATORS:
-        run_lagrangian(replace(p, mesh_size=0.26, integrator=name, dt=1e-3))
-    run_fem(replace(p, fem_mesh_size=0.3, fem_dt=1e-2))
+        _run_lagrangian(replace(p, mesh_size=0.26, integrator=name, dt=1e-3))
+    _run_fem(replace(p, fem_mesh_size=0.3, fem_dt=1e-2))
 
     points: dict[str, list] = {"method": [], "integrator": [], "mesh_size": [], "dt": [], "size": [],
                                "wall_s": [], "U_r_L2_rel": [], "U_r_Linf_rel": []}
@@ -627,11 +642,20 @@ def _speed(out: Path, quick: bool) -> str:
                 limit = predicted_dt_limit(scheme, law, p.xi, mesh.min_edge, p.relaxation_time)
                 dts = [f * limit for f in (QUICK_SPEED_EXPLICIT_FRACTIONS if quick else SPEED_EXPLICIT_FRACTIONS)]
             for dt in dts:
-                wall, run = wall_time(run_lagrangian, replace(p, mesh_size=h, integrator=name, dt=dt), repeats)
+                wall, run = wall_time(_run_lagrangian, replace(p, mesh_size=h, integrator=name, dt=dt), repeats)
                 add("lagrangian", name, h, dt, run.size["n_nodes"], wall, run.errors)
     for h, dt in QUICK_SPEED_FEM if quick else SPEED_FEM:
-        wall, run = wall_time(run_fem, replace(p, fem_mesh_size=h, fem_dt=dt), repeats)
+        wall, run = wall_time(_run_fem, replace(p, fem_mesh_size=h, fem_dt=dt), repeats)
         add("fem", "bdf2", h, dt, run.size["n_dofs"], wall, run.errors)
+    return points
+
+
+def _speed(out: Path, quick: bool) -> str:
+    import matplotlib.pyplot as plt
+
+    p = replace(BASE, output_dt=BASE.t_end)
+    repeats = QUICK_TIMING_REPEATS if quick else TIMING_REPEATS
+    points = speed_measurements(p, quick)
     wall = np.array(points["wall_s"])
     error = np.array(points["U_r_L2_rel"])
     front = pareto_front(wall, error)
@@ -673,6 +697,9 @@ def _speed(out: Path, quick: bool) -> str:
                 for k in np.flatnonzero(mask)[np.argsort(wall[mask])]]
 
     rows = front_rows(front, "all") + front_rows(particle_front, "particle")
+    labels = [f"{m} {i}, mesh_size {h:g}, dt {d:.3g}" for m, i, h, d in
+              zip(points["method"], points["integrator"], points["mesh_size"], points["dt"])]
+    targets = fastest_for_targets(labels, wall, error, SPEED_TARGETS)
     return publish(
         out, "expansion_speed_accuracy", fig, points,
         f"Error at t = 0.1 against wall time (median of {repeats} runs of run_lagrangian / run_fem each, meshing "
@@ -686,7 +713,9 @@ def _speed(out: Path, quick: bool) -> str:
         f"A point below its mesh's small-step error is a cancellation of time "
         f"and space errors of opposite signs, not extra accuracy.",
         ["front", "method", "integrator", "mesh_size", "dt", "wall time (s)", "U_r_L2_rel"], rows,
-    )
+    ) + ("\nThe fastest configuration for each target U_r_L2_rel (the FEM wins below the particle "
+         "method's mesh error on these meshes; the particle method only where a coarse mesh is enough):\n\n"
+         + markdown_table(["target error", "fastest configuration", "wall time (s)", "U_r_L2_rel"], targets))
 
 
 @section("expansion", "Linear expansion of a porous viscoelastic disk (paper Section 3.2, Appendix A)", order=20)

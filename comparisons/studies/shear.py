@@ -7,15 +7,22 @@ tabulates and plots.
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from comparisons.convergence import fit_order
-from comparisons.report import publish, save_table, section
-from comparisons.scenes.shear import ShearParams, exact_A12, run_fem, run_lagrangian
+from comparisons.cache import memo
+from comparisons.report import claim, publish, save_table, section
+from comparisons.speed import speed_chart
+from comparisons.scenes.shear import ShearParams, exact_A12, run_fem as _run_fem, run_lagrangian as _run_lagrangian
 from lagrangian.integrators import EXPLICIT
+
+# The scene runs, through the report's cache (a re-run of an unchanged tree reuses them).
+run_fem = memo(_run_fem)
+run_lagrangian = memo(_run_lagrangian)
 
 #: Time of the paper's Fig. 3b, near a peak of A12.
 T_CHECK = 2.2
@@ -33,11 +40,19 @@ QUICK_STEPS = {"euler": [1e-2, 5e-3, 2.5e-3], "midpoint": [4e-2, 2e-2, 1e-2], "r
 
 def step_error(p: ShearParams, integrator: str, dt: float, t_check: float = T_CHECK) -> float:
     """``|A12(t_check) - Eq. 46| / max_t |Eq. 46|`` of the particle method with one integrator."""
-    run = run_lagrangian(replace(p, integrator=integrator, dt=dt, t_end=t_check, output_dt=t_check))
+    return step_point(p, integrator, dt, t_check)[0]
+
+
+@memo
+def step_point(p: ShearParams, integrator: str, dt: float, t_check: float = T_CHECK) -> tuple[float, float]:
+    """The :func:`step_error` of one run and its wall time (s, one run outside the cache)."""
+    start = time.perf_counter()
+    run = _run_lagrangian(replace(p, integrator=integrator, dt=dt, t_end=t_check, output_dt=t_check))
+    wall = time.perf_counter() - start
     t = np.linspace(0.0, p.t_end, 5001)
     scale = np.max(np.abs(exact_A12(t, p.gamma, p.omega, p.relaxation_time)))
     exact = exact_A12(t_check, p.gamma, p.omega, p.relaxation_time)
-    return float(abs(run.series["A12"][-1] - exact) / scale)
+    return float(abs(run.series["A12"][-1] - exact) / scale), wall
 
 
 def _time_history(out: Path, quick: bool) -> str:
@@ -63,6 +78,10 @@ def _time_history(out: Path, quick: bool) -> str:
         bottom.semilogy(t[1:], np.maximum(err[1:], 1e-17), label=label)
         columns[f"A12 {label}"] = a12
         rows.append([label, run.errors["A12_max_rel"]])
+    euler_error = runs[f"euler, dt={dt_euler:g}"].errors["A12_max_rel"]
+    claim("Fig. 3a", "the particle method's A12 follows the exact Eq. 46", "curves on top of each other",
+          f"max relative error {euler_error:.2e} (euler, dt = {dt_euler:g})",
+          f"pvcell run shear --set integrator=euler --set dt={dt_euler:g}", euler_error < 1e-3)
     top.set_ylabel("A12 (dimensionless)")
     top.legend()
     bottom.set_xlabel("t (arb. time)")
@@ -83,28 +102,45 @@ def _step_convergence(out: Path, quick: bool) -> str:
 
     p = ShearParams()
     steps = QUICK_STEPS if quick else STEPS
+    for name in EXPLICIT:  # warm-up: the first run of a scheme pays for loading, not stepping
+        _run_lagrangian(replace(p, integrator=name, dt=0.05, t_end=0.1, output_dt=0.1))
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    columns: dict[str, list] = {"integrator": [], "dt": [], "error_at_2.2": []}
+    columns: dict[str, list] = {"integrator": [], "dt": [], "error_at_2.2": [], "wall_s": []}
     rows = []
     for name in EXPLICIT:
         dts = np.array(steps[name])
-        errors = np.array([step_error(p, name, dt) for dt in dts])
+        errors, walls = np.array([step_point(p, name, dt) for dt in dts]).T
         order = fit_order(dts, errors)
         ax.loglog(dts, errors, "o-", label=f"{name} (fitted order {order:.2f})")
         columns["integrator"] += [name] * len(dts)
         columns["dt"] += dts.tolist()
         columns["error_at_2.2"] += errors.tolist()
+        columns["wall_s"] += walls.tolist()
         rows.append([name, EXPLICIT[name].order, f"{order:.3f}", float(errors.min())])
+        if name == "euler":
+            claim("Fig. 3b", "forward Euler converges at first order in dt", "order 1",
+                  f"fitted order {order:.3f} (dt {dts.max():g} to {dts.min():g})", "pvcell report (shear section)",
+                  abs(order - 1.0) <= 0.1)
     ax.set_xlabel("dt (arb. time)")
     ax.set_ylabel("|A12(2.2) - exact| / max|exact|")
     ax.legend()
-    return publish(
+    text = publish(
         out, "shear_step_convergence", fig, columns,
         "Error of A12 at t = 2.2 against the time step for each registered integrator (paper Fig. 3b, "
         "where forward Euler shows order 1). There is no spatial error in this scene, so the fitted slopes "
         "are the integrators' orders.",
         ["integrator", "design order", "fitted order", "smallest error"], rows,
     )
+    speed = speed_chart(
+        out, "shear_speed_accuracy", columns["integrator"],
+        [f"{i}, dt {d:g}" for i, d in zip(columns["integrator"], columns["dt"])],
+        columns["wall_s"], columns["error_at_2.2"], error_label="|A12(2.2) - exact| / max|exact|",
+        caption="The same runs as error against wall time (one run each, after a warm-up of every scheme): "
+                "there is no spatial error, so the chart compares the integrators alone. RK4 reaches any "
+                "error below 1e-4 at a small fraction of the others' cost; forward Euler is never on the "
+                "front except at the coarsest errors.",
+    )
+    return text + "\n#### Speed against accuracy\n\n" + speed
 
 
 def _linear_maxwell(out: Path, quick: bool) -> str:
@@ -139,6 +175,10 @@ def _linear_maxwell(out: Path, quick: bool) -> str:
     right.set_xlabel("γ (1/arb. time)")
     right.set_ylabel("max_t relative σ11 difference")
     right.legend()
+    others = max(float(diff["sigma12"].max()), float(diff["sigma22"].max()))
+    claim("Fig. 4", "particle method and linearised Maxwell differ only in σ11, at O(γ²)", "order 2 in γ",
+          f"σ11 difference order {order:.2f}; σ12, σ22 differ by {others:.1e}", "pvcell report (shear section)",
+          abs(order - 2.0) <= 0.1 and others < 1e-6)
     csv2 = save_table(out, "shear_linear_maxwell_gamma", {"gamma": gammas, "sigma11_max_rel_diff": peak})
     rows = [[k, float(diff[k].max())] for k in names]
     return publish(

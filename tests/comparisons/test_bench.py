@@ -2,7 +2,7 @@
 
 import json
 
-from comparisons.bench import BENCHMARKS, RATIOS, run_benchmarks
+from comparisons.bench import BENCHMARKS, RATIOS, format_rows, run_benchmarks
 from comparisons.cli import main
 
 
@@ -18,7 +18,17 @@ def test_bench_reports_the_error_and_checks_it_against_the_target():
     # ros2 at dt = 1e-3 on the paper mesh: the same 6e-4 as the paper's Euler (space error).
     assert 5e-4 < row["value"] < 7e-4 and row["error_ok"] is True
     assert row["min_s"] <= row["median_s"] <= row["max_s"]
+    assert row["error_ratio"] == row["value"] / row["max_error"] and row["time_ratio"] is None
     assert ratios == []  # only one side of the speed-up ran
+
+
+def test_bench_prints_every_target_with_the_measured_over_target_ratio():
+    rows, ratios = run_benchmarks(["expansion-ros2", "expansion-fem"], repeat=1)
+    text = format_rows(rows, ratios)
+    fem = next(line for line in text.splitlines() if line.startswith("expansion-fem"))
+    ratio = rows[1]["median_s"] / rows[1]["max_seconds"]
+    assert f"measured/target {ratio:.2f}" in fem
+    assert text.count("measured/target") == 3  # ros2: error; fem: error and time
 
 
 def test_bench_command_writes_json(tmp_path, capsys):

@@ -71,26 +71,6 @@ def test_fem_reference_converges_at_third_order_in_space_and_second_in_time():
     assert 1.8 <= time_order <= 2.8
 
 
-def _dominated_brute_force(cost, error):
-    n = len(cost)
-    return np.array([
-        any(cost[j] <= cost[i] and error[j] <= error[i] and (cost[j] < cost[i] or error[j] < error[i])
-            for j in range(n))
-        for i in range(n)
-    ])
-
-
-def test_pareto_front_keeps_exactly_the_non_dominated_points():
-    cost = np.array([1.0, 2.0, 3.0, 4.0, 2.0, 5.0])
-    error = np.array([5.0, 3.0, 4.0, 1.0, 3.0, 1.0])
-    # (3, 4) is beaten by (2, 3); (5, 1) by (4, 1), equal error, lower cost; the duplicated
-    # (2, 3) beats neither copy of itself, so both stay.
-    np.testing.assert_array_equal(study.pareto_front(cost, error), [True, True, False, True, True, False])
-    rng = np.random.default_rng(3)
-    cost, error = rng.integers(0, 8, 60).astype(float), rng.integers(0, 8, 60).astype(float)  # many ties
-    np.testing.assert_array_equal(study.pareto_front(cost, error), ~_dominated_brute_force(cost, error))
-
-
 EXPECTED = [
     "expansion_profiles", "expansion_relaxation_time", "expansion_lagrangian_convergence",
     "expansion_fem_convergence", "expansion_stability", "expansion_speed_accuracy",

@@ -5,14 +5,52 @@ import re
 
 import pytest
 
-from comparisons.report import SECTIONS, write_report
+from comparisons.report import SECTIONS, VERDICTS, write_report
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
+def cache_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("cache")
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory, cache_dir):
     out = tmp_path_factory.mktemp("rep") / "report"
-    write_report(out, quick=True)
+    write_report(out, quick=True, cache=cache_dir)
     return out
+
+
+@pytest.fixture(scope="module")
+def warm_report(tmp_path_factory, cache_dir, report):
+    out = tmp_path_factory.mktemp("rep2") / "report"
+    write_report(out, quick=True, cache=cache_dir)
+    return out
+
+
+def _reuse(text: str) -> tuple[int, int]:
+    hits, total = re.search(r"(\d+) of (\d+) results reused", text).groups()
+    return int(hits), int(total)
+
+
+def test_a_warm_rerun_reuses_every_result_and_writes_the_same_tables(report, warm_report):
+    hits, total = _reuse((warm_report / "README.md").read_text())
+    assert total > 20 and hits == total
+    # Wall times included: a reused result is the stored measurement, not a new one.
+    for table in report.glob("*.csv"):
+        assert (warm_report / table.name).read_bytes() == table.read_bytes(), table.name
+
+
+def test_summary_table_gives_every_quick_claim_a_verdict_and_a_command(report):
+    text = (report / "README.md").read_text()
+    summary = text.split("## Summary: the paper's claims")[1].split("\n## ")[0]
+    rows = [line for line in summary.splitlines() if line.startswith("| Fig.") or line.startswith("| Section")]
+    items = [row.split(" | ")[0][2:] for row in rows]
+    # Quick mode measures the shear and expansion figures; Fig. 9 needs the full transits.
+    assert {"Fig. 3a", "Fig. 3b", "Fig. 4", "Fig. 6a", "Fig. 6b", "Fig. 7"} <= set(items)
+    for row in rows:
+        cells = row.split(" | ")
+        assert len(cells) == 7, row  # no '|' inside a cell broke the row
+        assert any(f"**{v}**" in row for v in VERDICTS) and "`pvcell " in row
 
 
 def test_report_front_page_has_every_section(report):

@@ -1,0 +1,77 @@
+"""The results cache: keys, reuse, --fresh, atomic entries."""
+
+from dataclasses import dataclass
+
+from comparisons import cache
+from comparisons.cache import Cache, code_version, key, memo
+
+
+@dataclass(frozen=True)
+class Params:
+    mesh_size: float = 0.1
+    relaxation_time: float = float("inf")
+
+
+def test_key_depends_on_name_arguments_and_code_version():
+    base = key("run", Params())
+    assert key("run", Params()) == base
+    assert key("other", Params()) != base
+    assert key("run", Params(mesh_size=0.05)) != base
+    assert key("run", Params(), version="0" * 16) != base
+    # repr of floats: 0.1 and 0.1000000000000001 are different runs.
+    assert key("run", Params(mesh_size=0.1000000000000001)) != base
+
+
+def test_code_version_is_a_hash_of_the_source():
+    assert len(code_version()) == 16 and int(code_version(), 16) >= 0
+
+
+def _counting():
+    calls = []
+
+    @memo
+    def square(p: Params, power: int = 2) -> float:
+        calls.append(p)
+        return p.mesh_size**power
+
+    return square, calls
+
+
+def test_memo_reuses_a_stored_result_and_recomputes_with_fresh(tmp_path):
+    square, calls = _counting()
+    previous = cache.use(Cache(tmp_path))
+    try:
+        assert square(Params()) == square(Params()) and len(calls) == 1
+        assert square(Params(), power=3) != square(Params()) and len(calls) == 2
+        cache.use(Cache(tmp_path))  # a new process: the entry is on disk
+        square(Params())
+        assert len(calls) == 2 and cache.ACTIVE.hits == 1
+        cache.use(Cache(tmp_path, fresh=True))
+        square(Params())
+        assert len(calls) == 3 and cache.ACTIVE.hits == 0
+    finally:
+        cache.use(previous)
+
+
+def test_disabled_cache_always_computes(tmp_path):
+    square, calls = _counting()
+    previous = cache.use(Cache(None))
+    try:
+        square(Params())
+        square(Params())
+        assert len(calls) == 2 and not list(tmp_path.iterdir())
+    finally:
+        cache.use(previous)
+
+
+def test_an_unreadable_entry_is_recomputed(tmp_path):
+    square, calls = _counting()
+    previous = cache.use(Cache(tmp_path))
+    try:
+        square(Params())
+        (entry,) = tmp_path.glob("*.pickle")
+        entry.write_bytes(b"not a pickle")
+        assert square(Params()) == 0.1**2 and len(calls) == 2
+        assert not list(tmp_path.glob("*.partial"))  # every write was whole
+    finally:
+        cache.use(previous)
