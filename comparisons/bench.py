@@ -90,6 +90,25 @@ def channel_solve() -> Run:
     return run
 
 
+def channel_solve_refactor() -> Run:
+    """The simpler design beside :func:`channel_solve`: assemble and factorise the channel
+    system again for every new force set (what a solver without factorisation reuse pays
+    per step); the same value."""
+    from comparisons.scenes.channel_flow import ChannelFlowParams
+
+    p = ChannelFlowParams(load="ring")
+    points, forces = p.ring()
+    shifts = iter(np.linspace(0.0, 10.0, 10_000))
+
+    def run() -> tuple[float, int]:
+        system = p.stokeslets()
+        shifted = points + np.array([next(shifts), 0.0])
+        solution = system.solve(p.pressure_drop, shifted, forces)
+        return abs(system.mean_pressure_drop(solution) / p.pressure_drop - 1.0), 1
+
+    return run
+
+
 def four_transits() -> Run:
     """The four transits of Fig. 9 in a pool of two processes (the report's own runner); the
     value is the longest transit time (min), ``nan`` if a case does not pass."""
@@ -138,11 +157,15 @@ BENCHMARKS: dict[str, Benchmark] = {
                   error="front_x_final", doc="the same with the paper's Runge-Kutta-Fehlberg 4(5)"),
         Benchmark("channel-solve", channel_solve, error="pressure_drop_rel", max_seconds=5e-3, max_error=1e-9,
                   doc="channel, ~1,000 wall points: one new force set after the one-time factorisation"),
+        Benchmark("channel-solve-refactor", channel_solve_refactor, error="pressure_drop_rel", max_error=1e-9,
+                  doc="the same, assembling and factorising again for each force set (baseline)"),
     )
 }
 
 #: Speed-ups reported as the ratio of two benchmarks' medians: (name, slow, fast).
 RATIOS = (("compiled kernel speed-up", "expansion-paper-numpy", "expansion-paper"),
+          ("ros2 (dt 1e-3) over euler (dt 1e-5) at the same error", "expansion-paper", "expansion-ros2"),
+          ("factorisation reuse per force set", "channel-solve-refactor", "channel-solve"),
           ("bdf over rkf45 for the cell", "channel-cell-rkf45", "channel-cell-bdf"))
 
 

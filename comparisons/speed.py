@@ -50,7 +50,8 @@ def decade_targets(error, n: int = 4) -> list[float]:
     if error.size == 0:
         return []
     top, bottom = int(np.floor(np.log10(error.max()))), int(np.ceil(np.log10(error.min())))
-    exponents = list(range(top, bottom - 1, -1)) or [top]
+    # No power of ten between the extremes: the one just above them all, which every point reaches.
+    exponents = list(range(top, bottom - 1, -1)) or [bottom]
     step = max(1, int(np.ceil(len(exponents) / n)))
     return [10.0**e for e in exponents[::step]]
 

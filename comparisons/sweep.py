@@ -576,3 +576,51 @@ def _stop(executor: concurrent.futures.Executor) -> None:
             process.terminate()
     else:
         executor.shutdown(wait=False)  # the Dask executor cancels its futures
+
+
+def run_grid(scene: str, method: str, base: Any, grids: Mapping[str, Sequence[Any]], out: Path, *,
+             jobs: int = 1, fresh: bool = False) -> list[dict]:
+    """The sweep as a library call, for the report: every point of ``grids`` around ``base``.
+
+    Parameters
+    ----------
+    scene, method : str
+        A registered scene and one of its methods.
+    base : dataclass instance
+        The scene's parameters; the fields that differ from the defaults are
+        fixed for every point (as ``--set`` would).
+    grids : mapping of str to sequence
+        Grid values (numbers, strings or booleans), in order.
+    out : Path
+        The sweep folder: points already there (from an earlier report, under
+        the same code) are reused, as ``pvcell sweep`` reuses them.
+    jobs : int
+        Worker processes; 1 runs the points one after another in this process.
+    fresh : bool
+        Recompute every point.
+
+    Returns
+    -------
+    list of dict
+        The point records (:func:`run_point`) in grid order.
+    """
+    from dataclasses import fields as dataclass_fields
+
+    def text(value: Any) -> str:
+        return repr(value) if isinstance(value, float) else str(value)
+
+    defaults = type(base)()
+    fixed = {f.name: text(getattr(base, f.name)) for f in dataclass_fields(base)
+             if f.name not in grids and getattr(base, f.name) != getattr(defaults, f.name)}
+    plan = plan_sweep(scene, method, {k: [text(v) for v in values] for k, values in grids.items()}, fixed)
+    todo = [p for p in plan.points if fresh or not is_done(load_point(out, p))]
+    if todo:
+        # One job: a thread of this process (no spawn, no second numba load).
+        executor = (concurrent.futures.ThreadPoolExecutor(max_workers=1) if jobs <= 1
+                    else local_executor(jobs)(len(todo)))
+        with executor:
+            outcome = execute(plan, out, executor, todo)
+        if outcome.unfinished:
+            raise RuntimeError(f"sweep points did not complete: {outcome.unfinished[0]}")
+    records, _, _ = write_tables(plan, out)
+    return records

@@ -285,7 +285,7 @@ def _cost_points(quick: bool, base: CellChannelParams) -> list[CellChannelParams
 
 
 def _cost(out: Path, points: list[CellChannelParams], runs: list[dict]) -> str:
-    *points, reference_point = points
+    *points, _ = points  # the last point is the reference
     *runs, reference = runs
     t_end = points[0].t_end
     x_ref = reference["extra"]["front_x_final"] if "extra" in reference else math.nan
@@ -295,7 +295,7 @@ def _cost(out: Path, points: list[CellChannelParams], runs: list[dict]) -> str:
     for p, run in zip(points, runs):
         if "extra" not in run:
             values = [p.integrator, p.rtol, _outcome(run)] + [math.nan] * 8
-            rows.append([p.integrator, p.rtol, _outcome(run), "", "", "", "", "", ""])
+            rows.append([p.integrator, p.rtol, _outcome(run), "", "", "", "", ""])
         else:
             e = run["extra"]
             error = abs(e["front_x_final"] - x_ref)

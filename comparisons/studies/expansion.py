@@ -123,17 +123,33 @@ def _rel(field: np.ndarray, p: ExpansionParams) -> np.ndarray:
     return np.asarray(field) / p.u0
 
 
-def lagrangian_convergence(p: ExpansionParams, mesh_sizes, integrator: str, dt: float) -> dict[str, np.ndarray]:
-    """Errors at ``p.t_end`` of the particle method on each mesh, with sizes."""
-    runs = [run_lagrangian(replace(p, mesh_size=h, integrator=integrator, dt=dt, output_dt=p.t_end))
-            for h in mesh_sizes]
+def lagrangian_convergence(p: ExpansionParams, mesh_sizes, integrator: str, dt: float, *,
+                           jobs: int = 1) -> dict[str, np.ndarray]:
+    """Errors at ``p.t_end`` of the particle method on each mesh, with sizes.
+
+    The runs are a ``pvcell sweep`` over ``mesh_size`` (:func:`comparisons.sweep.run_grid`),
+    kept in the report cache's ``sweeps/`` folder, so a re-run reuses its points as the
+    command would; without a cache folder they go to a temporary one.
+    """
+    import tempfile
+
+    from comparisons import cache
+    from comparisons.sweep import run_grid
+
+    q = replace(p, integrator=integrator, dt=dt, output_dt=p.t_end)
+    with tempfile.TemporaryDirectory() as scratch:
+        folder = Path(cache.ACTIVE.folder) / "sweeps" if cache.ACTIVE.folder else Path(scratch)
+        # One folder per fixed setting, so that each sweep.csv is one study's table.
+        name = f"expansion-lagrangian-{cache.key('convergence', q)[:12]}"
+        records = run_grid("expansion", "lagrangian", q, {"mesh_size": list(mesh_sizes)}, folder / name,
+                           jobs=jobs, fresh=cache.ACTIVE.fresh)
+    failed = [r for r in records if r["status"] != "ok"]
+    if failed:
+        raise NumericalFailure(f"convergence run mesh_size = {failed[0]['grid']['mesh_size']}: {failed[0]['message']}")
     return {
         "mesh_size": np.array(mesh_sizes, dtype=float),
-        "n_nodes": np.array([r.size["n_nodes"] for r in runs]),
-        "mean_edge": np.array([r.size["mean_edge"] for r in runs]),
-        "min_edge": np.array([r.size["min_edge"] for r in runs]),
-        "U_r_L2_rel": np.array([r.errors["U_r_L2_rel"] for r in runs]),
-        "U_r_Linf_rel": np.array([r.errors["U_r_Linf_rel"] for r in runs]),
+        **{key: np.array([r["size"][key] for r in records]) for key in ("n_nodes", "mean_edge", "min_edge")},
+        **{key: np.array([r["errors"][key] for r in records]) for key in ("U_r_L2_rel", "U_r_Linf_rel")},
     }
 
 
@@ -418,10 +434,12 @@ def _lagrangian_convergence(out: Path, quick: bool) -> str:
     meshes = QUICK_CONVERGENCE_MESHES if quick else CONVERGENCE_MESHES
     dt = QUICK_CONVERGENCE_DT if quick else CONVERGENCE_DT
     keys = ("U_r_L2_rel", "U_r_Linf_rel")
-    data = lagrangian_convergence(p, meshes, CONVERGENCE_INTEGRATOR, dt)
+    jobs = 1 if quick else 2
+    data = lagrangian_convergence(p, meshes, CONVERGENCE_INTEGRATOR, dt, jobs=jobs)
     # The same meshes at U0/10: the particle method's nonlinearity against the linearised
     # series scales with the deformation U0 t/R, its discretisation error relative to U0 does not.
-    linear = lagrangian_convergence(replace(p, u0=p.u0 / LINEAR_U0_FACTOR), meshes, CONVERGENCE_INTEGRATOR, dt)
+    linear = lagrangian_convergence(replace(p, u0=p.u0 / LINEAR_U0_FACTOR), meshes, CONVERGENCE_INTEGRATOR, dt,
+                                    jobs=jobs)
     h = data["mean_edge"]
     orders = {k: fit_order(h, data[k]) for k in keys}
     linear_orders = {k: fit_order(h, linear[k]) for k in keys}

@@ -5,7 +5,7 @@ one the run raised (``NumericalFailure``), quoted as the user sees it:
 
 - the particle method's explicit step limit against mesh size (forward
   Euler and RK4), with the blow-up past it; the linearly implicit ros2
-  without such a limit;
+  and the FEM's BDF2 (at fifty times its default step) without such a limit;
 - the strain at which a triangle inverts, against λ_T (expansion at growing
   boundary speed, ros2 so that the step is not what fails);
 - the regularized Stokeslet walls: the blob sizes ε/h at which the stepped
@@ -31,7 +31,8 @@ import numpy as np
 from comparisons.cache import memo
 from comparisons.report import markdown_table, publish, save_table, section
 from comparisons.scenes.channel import CellChannelParams
-from comparisons.scenes.expansion import ExpansionParams, run_lagrangian as _run_expansion
+from comparisons.scenes.expansion import ExpansionParams, run_fem as _run_expansion_fem, \
+    run_lagrangian as _run_expansion
 from comparisons.studies import channel as cell_study
 from comparisons.studies import channel_flow as flow_study
 from comparisons.studies import expansion as expansion_study
@@ -45,8 +46,10 @@ INVERSION_U0 = (1.0, 1000.0)
 INVERSION_RTOL = 0.05
 #: The inversion runs: paper's disk, coarse mesh, ros2 with a step far inside its accuracy range.
 INVERSION_BASE = ExpansionParams(mesh_size=0.26, integrator="ros2", dt=1e-3)
+#: A step 100 times the FEM reference's default (two steps over the run).
+FEM_LARGE_DT = 0.05
 #: A stepped channel leaks when its flow rate is this far below the reference.
-LEAK_TOLERANCE = 0.01
+LEAK_TOLERANCE = 0.02
 #: The loose-tolerance study of the cell: the tests' coarse resolution, arrival and contact.
 CROSSING = CellChannelParams(mesh_size=3.0, wall_spacing=1.6, t_end=0.03, output_interval=0.01, relaxation_time=2.0)
 CROSSING_CASES = (("rkf45", 1e-2), ("rkf45", 1e-3), ("rkf45", 1e-4), ("bdf", 1e-2), ("bdf", 1e-3))
@@ -112,7 +115,17 @@ def _step_limits(quick: bool) -> tuple[list[list], list[list]]:
     status, message = expansion_outcome(replace(expansion_study.BASE, mesh_size=meshes[0], integrator="ros2", dt=dt))
     rows.append(["particle", "ros2", f"mesh_size {meshes[0]:g}", f"dt = {dt:g} runs ({status})",
                  "linearly implicit: no step limit (accuracy, not stability, bounds dt)"])
+    error = fem_step_error(replace(expansion_study.BASE, fem_dt=FEM_LARGE_DT, output_dt=FEM_LARGE_DT))
+    rows.append(["fem", "bdf2", f"fem_mesh_size {expansion_study.BASE.fem_mesh_size:g}",
+                 f"fem_dt = {FEM_LARGE_DT:g} ({round(expansion_study.BASE.t_end / FEM_LARGE_DT)} steps) runs, "
+                 f"U_r_L2_rel {error:.2e}", "A-stable: no step limit; the FEM fails only on bad input (exit 2)"])
     return rows, messages
+
+
+@memo
+def fem_step_error(p: ExpansionParams) -> float:
+    """U_r_L2_rel of the FEM reference at a large step: BDF2 has no stability limit to find."""
+    return float(_run_expansion_fem(p).errors["U_r_L2_rel"])
 
 
 def _inversion(out: Path, quick: bool) -> tuple[str, list[list]]:

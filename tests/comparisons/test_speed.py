@@ -43,3 +43,7 @@ def test_decade_targets_span_the_measured_errors():
     assert decade_targets([3e-2, 4e-4, 2e-5]) == [1e-2, 1e-3, 1e-4]
     assert decade_targets([np.nan, 0.0]) == []
     assert len(decade_targets(np.logspace(-1, -12, 12), n=4)) <= 4
+
+
+def test_decade_targets_within_one_decade_is_reachable():
+    assert decade_targets([3e-3, 5e-3]) == [1e-2]

@@ -180,3 +180,22 @@ def test_the_dask_executor_gives_the_same_table_as_the_local_pool(done, tmp_path
         assert sweep(*GRID, *COARSE, "--scheduler", cluster.scheduler_address, "--out", str(out)) == 0
     assert deterministic(rows(out)) == deterministic(rows(done[0]))
     assert (out / "convergence.csv").read_bytes() == (done[0] / "convergence.csv").read_bytes()
+
+
+def test_run_grid_matches_direct_runs_and_reuses_its_points(tmp_path):
+    from dataclasses import replace
+
+    from comparisons.scenes.expansion import ExpansionParams, run_lagrangian
+    from comparisons.sweep import run_grid
+
+    base = ExpansionParams(t_end=0.01, output_dt=0.01, dt=1e-4, u0=2e-3)
+    records = run_grid("expansion", "lagrangian", base, {"mesh_size": [0.4, 0.3]}, tmp_path)
+    assert [r["grid"]["mesh_size"] for r in records] == [0.4, 0.3]
+    for record in records:
+        direct = run_lagrangian(replace(base, mesh_size=record["grid"]["mesh_size"]))
+        # The same deterministic run in another thread: identical to the last bit.
+        assert record["errors"] == direct.errors and record["params"]["u0"] == 2e-3
+    stamps = {p: p.stat().st_mtime_ns for p in (tmp_path / "points").iterdir()}
+    again = run_grid("expansion", "lagrangian", base, {"mesh_size": [0.4, 0.3]}, tmp_path)
+    assert again == records
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "points").iterdir()} == stamps
