@@ -28,4 +28,4 @@ report: setup
 	$(BIN)/pvcell report --out $(REPORT)
 
 clean:
-	rm -rf $(VENV) $(REPORT) .pytest_cache .hypothesis
+	rm -rf $(VENV) $(REPORT) .pvcell-cache .pytest_cache .hypothesis

@@ -322,8 +322,10 @@ def _cost(out: Path, points: list[CellChannelParams], runs: list[dict]) -> str:
         caption=(f"Error of the cell's front position after {60 * t_end:g} s against the integration wall time, "
                  f"every scheme at rtol 1e-3 and the two main ones at 1e-4; the reference is bdf at rtol "
                  f"{COST_REFERENCE_RTOL:g} ({reference['extra']['integration_wall_s'] if 'extra' in reference else math.nan:.0f} s). "
-                 "One run each; a scheme that crossed a wall is absent. (Errors are floored at 1e-9 µm for "
-                 "the log axis.)"),
+                 "One run each; a scheme that crossed a wall is absent. Every scheme lands within 0.1 µm of "
+                 "the reference over a displacement of about 10 µm, so the step error is not what separates "
+                 "the four models of Fig. 9; differences far below the reference's own tolerance (about "
+                 "1e-4 µm) are luck, not accuracy. (Errors are floored at 1e-9 µm for the log axis.)"),
     )
     return (f"Cost of the first {60 * t_end:g} s of the λ_T = 2 min transit (the cell arriving at the entrance "
             "and touching the walls) for each adaptive scheme: wall time and right-hand-side "

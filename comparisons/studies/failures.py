@@ -138,7 +138,8 @@ def _inversion(out: Path, quick: bool) -> tuple[str, list[list]]:
                "u0_fail": [f["u0_fail"] for f in found], "strain_at_inversion": [f["strain"] for f in found]}
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     strain = np.array(columns["strain_at_inversion"], dtype=float)
-    ax.semilogx(times, strain, "o-")
+    ax.semilogx(times, strain, "o-", label="first triangle with J ≤ 0 (bisection in u0)")
+    ax.legend(fontsize=8)
     ax.set_xlabel("relaxation time λ_T (arb. time)")
     ax.set_ylabel("boundary strain u0 t / R at inversion")
     ax.set_title(f"expansion, mesh_size {INVERSION_BASE.mesh_size:g}, ros2 dt {INVERSION_BASE.dt:g}")
