@@ -68,45 +68,39 @@ def scene_run(scene: str, method: str, overrides: dict[str, Any] | None = None, 
     return make
 
 
-def channel_solve() -> Run:
-    """A new set of regularized forces in the default channel (~1,000 wall points), after
-    the one-time assembly and factorisation: the per-step cost of a cell in the channel
-    (the timing includes the constraint check, one pressure evaluation on 32 points).
-    Each run moves the ring, so every right-hand side is new; the value is the relative
-    residual of the pressure-drop constraint."""
+def _ring_solves(reuse: bool) -> Run:
+    """Solve the default channel (~1,000 wall points) for the ring load, moved on every run so
+    that each right-hand side is new; with ``reuse`` the system is assembled and factorised
+    once, untimed, else inside every run.  The value is the relative residual of the
+    pressure-drop constraint (the timing includes that check, one pressure evaluation on 32
+    points)."""
     from comparisons.scenes.channel_flow import ChannelFlowParams
 
     p = ChannelFlowParams(load="ring")
-    system = p.stokeslets()
+    built = p.stokeslets() if reuse else None
     points, forces = p.ring()
     shifts = iter(np.linspace(0.0, 10.0, 10_000))
 
     def run() -> tuple[float, int]:
-        shifted = points + np.array([next(shifts), 0.0])
-        solution = system.solve(p.pressure_drop, shifted, forces)
-        residual = abs(system.mean_pressure_drop(solution) / p.pressure_drop - 1.0)
-        return residual, 1
-
-    return run
-
-
-def channel_solve_refactor() -> Run:
-    """The simpler design beside :func:`channel_solve`: assemble and factorise the channel
-    system again for every new force set (what a solver without factorisation reuse pays
-    per step); the same value."""
-    from comparisons.scenes.channel_flow import ChannelFlowParams
-
-    p = ChannelFlowParams(load="ring")
-    points, forces = p.ring()
-    shifts = iter(np.linspace(0.0, 10.0, 10_000))
-
-    def run() -> tuple[float, int]:
-        system = p.stokeslets()
+        system = built if reuse else p.stokeslets()
         shifted = points + np.array([next(shifts), 0.0])
         solution = system.solve(p.pressure_drop, shifted, forces)
         return abs(system.mean_pressure_drop(solution) / p.pressure_drop - 1.0), 1
 
     return run
+
+
+def channel_solve() -> Run:
+    """A new set of regularized forces after the one-time assembly and factorisation: the
+    per-step cost of a cell in the channel."""
+    return _ring_solves(reuse=True)
+
+
+def channel_solve_refactor() -> Run:
+    """The simpler design beside :func:`channel_solve`: assemble and factorise the channel
+    system again for every new force set (what a solver without factorisation reuse pays
+    per step)."""
+    return _ring_solves(reuse=False)
 
 
 def four_transits() -> Run:

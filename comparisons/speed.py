@@ -13,6 +13,8 @@ from typing import Sequence
 
 import numpy as np
 
+from comparisons.report import markdown_table, publish
+
 
 def pareto_front(cost, error) -> np.ndarray:
     """Boolean mask of the points no other point beats: none has both lower-or-equal
@@ -62,8 +64,6 @@ def speed_chart(out: Path, name: str, groups: Sequence[str], labels: Sequence[st
     """Error against wall time (log-log), one colour per group, Pareto front marked, plus the
     fastest-for-target table; returns the Markdown (figure, CSV and both tables)."""
     import matplotlib.pyplot as plt
-
-    from comparisons.report import markdown_table, publish
 
     wall, error = np.asarray(wall, dtype=float), np.asarray(error, dtype=float)
     front = pareto_front(wall, error)
