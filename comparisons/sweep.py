@@ -271,6 +271,11 @@ def is_done(record: dict | None) -> bool:
     return record is not None and record.get("code_version") == code_version()
 
 
+def pending(plan: Plan, out: Path, fresh: bool = False) -> list[Point]:
+    """The points of ``plan`` still to run: those not :func:`is_done` in ``out`` (all with ``fresh``)."""
+    return [p for p in plan.points if fresh or not is_done(load_point(out, p))]
+
+
 def store_point(out: Path, point: Point, record: dict) -> None:
     """Write ``record`` as the point's file, whole or not at all."""
     text = json.dumps(record, indent=1, allow_nan=False) + "\n"
@@ -482,7 +487,7 @@ def sweep(plan: Plan, out: Path, make_executor: Callable[[int], concurrent.futur
 
     out = Path(out)
     start = time.perf_counter()
-    todo = [p for p in plan.points if fresh or not is_done(load_point(out, p))]
+    todo = pending(plan, out, fresh)
     done = len(plan.points) - len(todo)
     print(f"{plan.scene}/{plan.method}: {len(plan.points)} points, {len(todo)} new, {done} already done"
           f"{' (--fresh: recomputing all)' if fresh else ''}", flush=True)
@@ -613,7 +618,7 @@ def run_grid(scene: str, method: str, base: Any, grids: Mapping[str, Sequence[An
     fixed = {f.name: text(getattr(base, f.name)) for f in dataclass_fields(base)
              if f.name not in grids and getattr(base, f.name) != getattr(defaults, f.name)}
     plan = plan_sweep(scene, method, {k: [text(v) for v in values] for k, values in grids.items()}, fixed)
-    todo = [p for p in plan.points if fresh or not is_done(load_point(out, p))]
+    todo = pending(plan, out, fresh)
     if todo:
         # One job: a thread of this process (no spawn, no second numba load).
         executor = (concurrent.futures.ThreadPoolExecutor(max_workers=1) if jobs <= 1

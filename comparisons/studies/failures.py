@@ -101,13 +101,13 @@ def _step_limits(quick: bool) -> tuple[list[list], list[list]]:
     meshes = expansion_study.QUICK_STABILITY_MESHES if quick else expansion_study.STABILITY_MESHES
     rows, messages = [], []
     for name in expansion_study.STABILITY_INTEGRATORS:
-        for h in meshes:
-            limit = expansion_study.largest_stable_dt(replace(expansion_study.BASE, mesh_size=h), name)
+        limits = [expansion_study.largest_stable_dt(replace(expansion_study.BASE, mesh_size=h), name)
+                  for h in meshes]
+        for h, limit in zip(meshes, limits):
             rows.append(["particle", name, f"mesh_size {h:g} (shortest edge {limit.min_edge:.3g})",
                          f"largest stable dt {limit.stable:.3g}", f"{limit.ratio:.2f} × the predicted limit"])
-        h = meshes[0]
-        limit = expansion_study.largest_stable_dt(replace(expansion_study.BASE, mesh_size=h), name)
-        dt = 2.0 * limit.stable
+        # Past the limit on the coarsest mesh (cheapest): the blow-up and its message.
+        h, dt = meshes[0], 2.0 * limits[0].stable
         status, message = expansion_outcome(replace(expansion_study.BASE, mesh_size=h, integrator=name, dt=dt,
                                                     t_end=400 * dt, output_dt=40 * dt))
         messages.append([f"particle, {name}, dt = 2 × stable on mesh_size {h:g}", message or "(no failure)"])
