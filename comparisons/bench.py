@@ -103,6 +103,27 @@ def channel_solve_refactor() -> Run:
     return _ring_solves(reuse=False)
 
 
+def _cell(call: str, backend: str = "numba") -> Callable[[], Run]:
+    """One right-hand side (``call="rhs"``) or Jacobian (``"jacobian"``) of the paper's cell
+    (66 nodes, 1,068 wall points) at its start; ``backend`` sums the channel's Stokeslets
+    (:class:`lagrangian.stokeslets.ChannelStokeslets`).  The value is the largest entry."""
+
+    def make() -> Run:
+        from comparisons.scenes.channel import CellChannelParams, build
+
+        setup = build(CellChannelParams())
+        model, y = setup.model, setup.y0
+        model.channel.backend = backend
+        evaluate = model.jacobian if call == "jacobian" else model
+
+        def run() -> tuple[float, int]:
+            return float(np.abs(evaluate(0.0, y)).max()), 1
+
+        return run
+
+    return make
+
+
 def four_transits() -> Run:
     """The four transits of Fig. 9 in a pool of two processes (the report's own runner); the
     value is the longest transit time (min), ``nan`` if a case does not pass."""
@@ -149,6 +170,12 @@ BENCHMARKS: dict[str, Benchmark] = {
                   scene_run("channel", "lagrangian", {"t_end": 0.02, "output_interval": 0.004, "integrator": "rkf45"},
                             "front_x_final"),
                   error="front_x_final", doc="the same with the paper's Runge-Kutta-Fehlberg 4(5)"),
+        Benchmark("cell-rhs", _cell("rhs"), error="max_abs",
+                  doc="one right-hand side of the paper's cell: forces, channel solve, velocities (numba sums)"),
+        Benchmark("cell-rhs-numpy", _cell("rhs", "numpy"), error="max_abs",
+                  doc="the same with the numpy Stokeslet sums (baseline of the compiled exchange)"),
+        Benchmark("cell-jacobian", _cell("jacobian"), error="max_abs",
+                  doc="one bdf Jacobian of the paper's cell: grouped differences and the single-precision mobility"),
         Benchmark("channel-solve", channel_solve, error="pressure_drop_rel", max_seconds=5e-3, max_error=1e-9,
                   doc="channel, ~1,000 wall points: one new force set after the one-time factorisation"),
         Benchmark("channel-solve-refactor", channel_solve_refactor, error="pressure_drop_rel", max_error=1e-9,
@@ -160,7 +187,8 @@ BENCHMARKS: dict[str, Benchmark] = {
 RATIOS = (("compiled kernel speed-up", "expansion-paper-numpy", "expansion-paper"),
           ("ros2 (dt 1e-3) over euler (dt 1e-5) at the same error", "expansion-paper", "expansion-ros2"),
           ("factorisation reuse per force set", "channel-solve-refactor", "channel-solve"),
-          ("bdf over rkf45 for the cell", "channel-cell-rkf45", "channel-cell-bdf"))
+          ("bdf over rkf45 for the cell", "channel-cell-rkf45", "channel-cell-bdf"),
+          ("compiled Stokeslet exchange per cell right-hand side", "cell-rhs-numpy", "cell-rhs"))
 
 
 def run_benchmarks(names: list[str] | None = None, repeat: int = 5) -> tuple[list[dict], list[dict]]:

@@ -20,6 +20,7 @@ outlet lines.  Setting ``narrow_width = height`` gives a straight channel.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from matplotlib.path import Path
@@ -93,6 +94,26 @@ class ChannelGeometry:
     def straight(self) -> bool:
         return self.narrow_width == self.height
 
+    @cached_property
+    def _outline(self) -> tuple[np.ndarray, list[str]]:
+        # Built once per geometry: the cell's right-hand side asks for the walls at every
+        # evaluation, and rounding the corners was, uncached, a quarter of a transit's time.
+        vertices, kinds = self._build_outline()
+        vertices.setflags(write=False)
+        return vertices, kinds
+
+    @cached_property
+    def _walls(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        ends = np.roll(self._outline[0], -1, axis=0)
+        segments = np.array([(a, b) for a, b, k in zip(self._outline[0], ends, self._outline[1]) if k == WALL])
+        segments.setflags(write=False)
+        a, ab = segments[:, 0], segments[:, 1] - segments[:, 0]
+        return segments, a, ab, np.einsum("sk,sk->s", ab, ab)
+
+    @cached_property
+    def _path(self) -> Path:
+        return Path(self._outline[0])
+
     def outline(self) -> tuple[np.ndarray, list[str]]:
         """Counter-clockwise polygon of the channel and the kind of each edge.
 
@@ -104,6 +125,10 @@ class ChannelGeometry:
         kinds : list of str
             ``"wall"``, ``"inlet"`` or ``"outlet"`` for each edge.
         """
+        vertices, kinds = self._outline
+        return vertices.copy(), list(kinds)
+
+    def _build_outline(self) -> tuple[np.ndarray, list[str]]:
         R, h, L = self.half_height, 0.5 * self.narrow_width, self.narrow_length
         x0, x1 = self.x_inlet, self.x_outlet
         if self.straight:
@@ -119,9 +144,7 @@ class ChannelGeometry:
 
     def wall_segments(self) -> np.ndarray:
         """The solid walls (top, bottom and the step faces) as segments, shape ``(n, 2, 2)``."""
-        vertices, kinds = self.outline()
-        ends = np.roll(vertices, -1, axis=0)
-        return np.array([(a, b) for a, b, k in zip(vertices, ends, kinds) if k == WALL])
+        return self._walls[0].copy()
 
     def reentrant_corners(self) -> np.ndarray:
         """The four corners where the narrow section meets the steps (the flow's singular points)."""
@@ -151,8 +174,7 @@ class ChannelGeometry:
             # The rounded corners add fluid beside the steps: the exact polygon decides there.
             near = (np.abs(x) < self.corner_radius) | (np.abs(x - self.narrow_length) < self.corner_radius)
             if near.any():
-                vertices, _ = self.outline()
-                inside[near] = Path(vertices).contains_points(points[near]) & (x[near] > self.x_inlet)
+                inside[near] = self._path.contains_points(points[near]) & (x[near] > self.x_inlet)
         if margin > 0.0:
             inside &= self.wall_distance(points)[0] >= margin
         return inside
@@ -167,11 +189,9 @@ class ChannelGeometry:
         direction : ndarray, shape (n, 2)
         """
         points = np.atleast_2d(np.asarray(points, dtype=float))
-        segments = self.wall_segments()
-        a, b = segments[:, 0], segments[:, 1]
-        ab = b - a
+        _, a, ab, length2 = self._walls
         # Projection parameter of every point on every segment, clamped to the segment.
-        t = np.einsum("psk,sk->ps", points[:, None, :] - a[None], ab) / np.einsum("sk,sk->s", ab, ab)
+        t = np.einsum("psk,sk->ps", points[:, None, :] - a[None], ab) / length2
         nearest = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
         offset = points[:, None, :] - nearest
         dist = np.linalg.norm(offset, axis=-1)

@@ -34,6 +34,60 @@ from lagrangian.rates import NetworkRates
 from lagrangian.stokeslets import ChannelStokeslets
 
 
+class LastResult:
+    """``function`` of arrays that returns its last result again for equal arguments (read-only)."""
+
+    def __init__(self, function: Callable[..., np.ndarray]) -> None:
+        self.function, self._arguments, self._result = function, None, None
+
+    def __call__(self, *arguments: np.ndarray) -> np.ndarray:
+        if self._arguments is None or not all(
+                np.array_equal(a, b) for a, b in zip(arguments, self._arguments)):
+            self._result = self.function(*arguments)
+            self._result.setflags(write=False)
+            self._arguments = [np.array(a) for a in arguments]
+        return self._result
+
+
+def difference_groups(triangles: np.ndarray, n_nodes: int, loop: np.ndarray
+                      ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Nodes whose inputs can be differenced together, and each node's neighbourhood.
+
+    Every local force of the cell (the network's through its triangles, the
+    membrane's and the repulsion through the membrane's segments) at node
+    ``i`` depends only on the nodes of ``N[i]``, ``i`` and its neighbours.
+    Two nodes with no common neighbour (at graph distance 3 or more) reach
+    disjoint outputs, so one evaluation with both perturbed gives both
+    columns exactly: a distance-2 colouring of the mesh graph, here greedy in
+    node order (Curtis, Powell & Reid 1974; Gebremedhin, Manne & Pothen,
+    SIAM Rev. 47, 2005).  On the paper's 66-node disk it needs about 12
+    groups instead of 66.
+
+    Returns
+    -------
+    groups : list of ndarray of int
+        The nodes of each group.
+    neighbourhoods : list of ndarray of int
+        ``N[i]`` for every node, ``i`` included.
+    """
+    import scipy.sparse
+
+    edges = np.concatenate([triangles[:, [a, b]] for a, b in ((0, 1), (1, 2), (2, 0))]
+                           + [np.column_stack([loop, np.roll(loop, -1)])])
+    rows = np.concatenate([edges[:, 0], edges[:, 1], np.arange(n_nodes)])
+    cols = np.concatenate([edges[:, 1], edges[:, 0], np.arange(n_nodes)])
+    adjacency = scipy.sparse.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(n_nodes, n_nodes))
+    adjacency.sum_duplicates()
+    within_two = (adjacency @ adjacency).tocsr()
+    colour = np.full(n_nodes, -1)
+    for i in range(n_nodes):
+        taken = set(colour[within_two.indices[within_two.indptr[i]:within_two.indptr[i + 1]]])
+        colour[i] = next(c for c in range(n_nodes) if c not in taken)
+    groups = [np.flatnonzero(colour == c) for c in range(colour.max() + 1)]
+    neighbourhoods = [adjacency.indices[adjacency.indptr[i]:adjacency.indptr[i + 1]] for i in range(n_nodes)]
+    return groups, neighbourhoods
+
+
 def boundary_loop(points: np.ndarray, boundary: np.ndarray) -> np.ndarray:
     """The boundary nodes of a star-shaped mesh (a disk) in counter-clockwise order."""
     centre = points.mean(axis=0)
@@ -97,6 +151,7 @@ class CellModel:
     corner_radius: float = 0.0
     pierced_cause: str = "a wall corner passed between two membrane nodes: round the corners or refine the cell"
     likely_cause: str = "time step or tolerance too large for the membrane and repulsion stiffness"
+    _groups: tuple | None = field(default=None, init=False, repr=False)
 
     def fluid_forces(self, X: np.ndarray, s: np.ndarray, t: float = 0.0
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -106,21 +161,28 @@ class CellModel:
         # way to the solution: its forces are still defined (Eq. 9 divides by J², not log J),
         # so they are returned, and only an accepted state is judged, by ``check``.
         density, reference_rate, _ = self.rates(X, s)
-        forces = density * self.rates.kernel.node_areas(s)[:, None]
+        forces = density * self._node_areas(s)[:, None]
         boundary = X[self.loop]
         lengths = membrane.segment_lengths(s[self.loop]) if self.membrane_relaxes else self.membrane_lengths
-        forces[self.loop] += membrane.forces(boundary, lengths, self.gamma, self.k)
-        distance, direction = self.wall_distance(boundary)
-        forces[self.loop] += walls.repulsion_forces(
-            distance, direction, membrane.node_lengths(lengths), self.k_repulsive, self.delta_w
-        )
+        forces[self.loop] += self._membrane_forces(boundary, lengths)
         return forces, density, reference_rate
+
+    def _membrane_and_wall(self, boundary: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+        """Membrane (Eqs. 58-59) and wall (Eq. 60) forces on the membrane's nodes."""
+        distance, direction = self.wall_distance(boundary)
+        return membrane.forces(boundary, lengths, self.gamma, self.k) + walls.repulsion_forces(
+            distance, direction, membrane.node_lengths(lengths), self.k_repulsive, self.delta_w)
+
+    def __post_init__(self) -> None:
+        # Most columns of ``jacobian`` move an interior node (the membrane stays where it
+        # was) or a reference position (the areas stay): each part keeps its last result.
+        self._membrane_forces = LastResult(self._membrane_and_wall)
+        self._node_areas = LastResult(self.rates.kernel.node_areas)
 
     def evaluate(self, t: float, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Node velocities (Eqs. 62-63), the reference rate (Eq. 35) and the forces on the fluid."""
         forces, density, reference_rate = self.fluid_forces(X, s, t)
-        solution = self.channel.solve(self.pressure_drop, X, forces)
-        U = self.channel.velocity(solution, X)
+        U, _ = self.channel.velocity_at_forces(self.pressure_drop, X, forces)
         interior = np.ones(len(X), dtype=bool)
         interior[self.loop] = False
         U[interior] += density[interior] / self.xi
@@ -162,17 +224,23 @@ class CellModel:
                   + P_{int}\,\partial D/\partial y/\xi \\ \partial R/\partial y \end{pmatrix},
 
         the derivatives of the local forces by forward differences (no
-        channel solve: ``4n`` evaluations of :meth:`fluid_forces`).  It drops
-        the change of ``M`` and of the pressure-driven flow with the node
+        channel solve), in the groups of :func:`difference_groups`: one
+        evaluation of :meth:`fluid_forces` per group and component instead
+        of one per column, the same columns bit for bit; ``M`` in single
+        precision (:meth:`~lagrangian.stokeslets.ChannelStokeslets.mobility`,
+        5e-6 from double precision).  It drops the
+        change of ``M`` and of the pressure-driven flow with the node
         positions, which vary on the cell's size but also steeply with the
         gap of a membrane node at a wall.  Measured with BDF at rtol 1e-3:
 
-        * the whole λ_T = 2 min transit at the paper's resolution: 183 s
-          alone on the machine, 1125 steps, 6478 evaluations, 660 Jacobians
-          (transit 0.0850 min), against 881 s with two other runs sharing
-          the 2 cores (about 470 CPU-s), 332 steps and 55 049 evaluations
-          (202 Jacobians, 97 % of the evaluations) with the full
-          finite-difference Jacobian (transit 0.085 min);
+        * the whole λ_T = 2 min transit at the paper's resolution: 1246
+          steps, 7215 evaluations, 720 Jacobians (transit 0.0850 min),
+          against 332 steps and 55 049 evaluations (202 Jacobians, 97 % of
+          the evaluations) with the full finite-difference Jacobian
+          (transit 0.085 min).  Before the grouped differences, the shared
+          Stokeslet coefficients and the single-precision mobility, this
+          Jacobian's transit took 183 s alone on the machine and the full
+          one's about 470 CPU-s;
         * the first 1.8 s, two runs side by side: 145 steps and 147 s with
           the full Jacobian, 379 steps and 62 s with this one plus each
           node's own flow gradient, about the rate of steps of this one
@@ -189,20 +257,36 @@ class CellModel:
         n = len(X)
         v = y.ravel()
         base = np.concatenate([forces.ravel(), density.ravel(), rate.ravel()])
-        columns = np.empty((base.size, v.size))
+        columns = np.zeros((base.size, v.size))
         steps = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(v), 1.0)
-        for j in range(v.size):
-            w = v.copy()
-            w[j] += steps[j]
-            shifted = w.reshape(y.shape)
-            f, d, r = self.fluid_forces(shifted[0], shifted[1], t)
-            columns[:, j] = (np.concatenate([f.ravel(), d.ravel(), r.ravel()]) - base) / steps[j]
+        groups, outputs = self._difference_groups()
+        for nodes in groups:
+            for offset in (0, 1, 2 * n, 2 * n + 1):  # X_x, X_y, s_x, s_y of every node in the group
+                perturbed = offset + 2 * nodes
+                w = v.copy()
+                w[perturbed] += steps[perturbed]
+                shifted = w.reshape(y.shape)
+                f, d, r = self.fluid_forces(shifted[0], shifted[1], t)
+                change = np.concatenate([f.ravel(), d.ravel(), r.ravel()]) - base
+                for node, j in zip(nodes, perturbed):
+                    rows = outputs[node]
+                    columns[rows, j] = change[rows] / steps[j]
         dF, dD, dR = columns[: 2 * n], columns[2 * n: 4 * n], columns[4 * n:]
         interior = np.ones(n, dtype=bool)
         interior[self.loop] = False
-        dU = self.channel.mobility(X) @ dF
+        dU = self.channel.mobility(X, single=True) @ dF
         dU[np.repeat(interior, 2)] += dD[np.repeat(interior, 2)] / self.xi
         return np.vstack([dU, dR])
+
+    def _difference_groups(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        if self._groups is None:
+            n = self.rates.kernel.n_nodes
+            groups, neighbours = difference_groups(self.rates.kernel.triangles, n, self.loop)
+            # The outputs a node's inputs reach: its neighbours' forces, densities and rates.
+            outputs = [np.concatenate([block * 2 * n + 2 * nb + k for block in range(3) for k in (0, 1)])
+                       for nb in neighbours]
+            self._groups = (groups, outputs)
+        return self._groups
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         U, reference_rate = self.velocities(t, y[0], y[1])

@@ -1,25 +1,41 @@
-r"""Compiled (numba) kernel of the network rates: Eqs. 10-13 and 35 in one pass.
+r"""Compiled (numba) kernels: the network rates (Eqs. 10-13 and 35 in one pass) and the
+regularized-Stokeslet exchange between the channel and the cell.
 
+Network rates
+-------------
 The vectorised kernel (:class:`lagrangian.elasticity.ForceKernel` with
 :func:`lagrangian.relaxation.reference_rate`) is the readable reference: it
 builds a dozen small ``(n_triangles, ...)`` temporaries per call, and on the
 paper's 255-node disk numpy's per-call overhead, not arithmetic, is the cost
-(about 0.4 ms per step).  This kernel walks the triangles once and computes,
-for each, the reference shape-function gradients, ``A`` (Eq. 10), the law's
-``P`` (Eq. 12), its vertex forces (Eq. 11), its node-area share (Eq. 13) and
-its reference-area-weighted ``A^{-1}`` for the node-level Eq. 35 (the average
-documented in :mod:`lagrangian.relaxation`), and also flags the first
-triangle whose reference or current orientation is not positive.  The
-arithmetic is the reference kernel's, term for term; the tests hold the two to
-round-off.  ``pvcell bench`` measures the speed-up.
+(about 0.4 ms per step).  :func:`network_rates` walks the triangles once and
+computes, for each, the reference shape-function gradients, ``A`` (Eq. 10),
+the law's ``P`` (Eq. 12), its vertex forces (Eq. 11), its node-area share
+(Eq. 13) and its reference-area-weighted ``A^{-1}`` for the node-level
+Eq. 35 (the average documented in :mod:`lagrangian.relaxation`), and also
+flags the first triangle whose reference or current orientation is not
+positive.  The arithmetic is the reference kernel's, term for term; the
+tests hold the two to round-off.  ``pvcell bench`` measures the speed-up.
 
 Laws are selected by an integer code (:data:`LAW_CODES`) rather than passed
 as compiled functions so that the kernel can be cached on disk
 (``cache=True``): a first-class function argument would force a recompile in
 every process.
+
+Stokeslet exchange
+------------------
+Every right-hand side of the cell sends the cell's forces to the channel's
+~1,000 points and the channel's forces back to the cell's nodes
+(:meth:`lagrangian.stokeslets.ChannelStokeslets.velocity_at_forces`).
+:func:`stokeslet_sum` evaluates the first sum pair by pair, keeping each
+pair's two kernel coefficients; :func:`stokeslet_sum_back` reuses them for
+the second (the kernel is even in the offset).  numpy builds seven
+``(n_points, n_nodes)`` temporaries for the same sums
+(:func:`lagrangian.stokeslets.velocity`); the tests hold the two to round-off.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numba import njit
@@ -121,3 +137,88 @@ def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate)
         rate[m, 0] = c * (binv[m, 0] * dx + binv[m, 1] * dy)
         rate[m, 1] = c * (binv[m, 2] * dx + binv[m, 3] * dy)
     return bad
+
+
+@njit(cache=True)
+def stokeslet_sum(targets, sources, forces, epsilon, iso, dyad, out):
+    """``4πμ u`` at ``targets`` of regularized ``forces`` at ``sources`` (the kernel of
+    :mod:`lagrangian.stokeslets`), keeping the coefficients of every pair.
+
+    Parameters
+    ----------
+    targets : ndarray, shape (n_t, 2)
+    sources, forces : ndarray, shape (n_s, 2)
+    epsilon : float
+        Blob size.
+    iso, dyad : ndarray, shape (n_t, n_s)
+        Output: the isotropic and dyadic coefficients of each pair (times 4πμ).
+    out : ndarray, shape (n_t, 2)
+        Output: ``Σ_s iso f_s + dyad (f_s·x) x`` with ``x = target - source``.
+    """
+    e2 = epsilon * epsilon
+    for t in range(targets.shape[0]):
+        ux, uy = 0.0, 0.0
+        for k in range(sources.shape[0]):
+            dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
+            rho = math.sqrt(dx * dx + dy * dy + e2)
+            rpe = rho + epsilon
+            a = -(math.log(rpe) - epsilon * (rho + 2.0 * epsilon) / (rho * rpe))
+            b = (rho + 2.0 * epsilon) / (rho * rpe * rpe)
+            iso[t, k], dyad[t, k] = a, b
+            fx, fy = forces[k, 0], forces[k, 1]
+            along = b * (fx * dx + fy * dy)
+            ux += a * fx + along * dx
+            uy += a * fy + along * dy
+        out[t, 0], out[t, 1] = ux, uy
+
+
+@njit(cache=True)
+def stokeslet_sum_back(targets, sources, forces_at_targets, iso, dyad, out):
+    """The sum of :func:`stokeslet_sum` the other way: ``4πμ u`` at ``sources`` of forces at
+    ``targets``, from the coefficients that call kept.
+
+    Parameters
+    ----------
+    targets, sources : ndarray
+        The point sets of the :func:`stokeslet_sum` call that filled ``iso`` and ``dyad``.
+    forces_at_targets : ndarray, shape (n_t, 2)
+    iso, dyad : ndarray, shape (n_t, n_s)
+    out : ndarray, shape (n_s, 2)
+        Output.
+    """
+    out[:, :] = 0.0
+    for t in range(targets.shape[0]):
+        gx, gy = forces_at_targets[t, 0], forces_at_targets[t, 1]
+        for k in range(sources.shape[0]):
+            dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
+            a, b = iso[t, k], dyad[t, k]
+            along = b * (gx * dx + gy * dy)
+            out[k, 0] += a * gx + along * dx
+            out[k, 1] += a * gy + along * dy
+
+
+@njit(cache=True)
+def stokeslet_matrix(targets, sources, epsilon, scale, out):
+    """``out[2t + a, 2s + b] = scale (iso δ_ab + dyad x_a x_b)``: the matrix of
+    :func:`lagrangian.stokeslets.velocity_matrix` (with ``scale = 1/(4πμ)``), filled in place.
+
+    Parameters
+    ----------
+    targets : ndarray, shape (n_t, 2)
+    sources : ndarray, shape (n_s, 2)
+    epsilon, scale : float
+    out : ndarray, shape (2 n_t, 2 n_s)
+        Output, of any float type.
+    """
+    e2 = epsilon * epsilon
+    for t in range(targets.shape[0]):
+        for k in range(sources.shape[0]):
+            dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
+            rho = math.sqrt(dx * dx + dy * dy + e2)
+            rpe = rho + epsilon
+            a = -(math.log(rpe) - epsilon * (rho + 2.0 * epsilon) / (rho * rpe)) * scale
+            b = (rho + 2.0 * epsilon) / (rho * rpe * rpe) * scale
+            out[2 * t, 2 * k] = a + b * dx * dx
+            out[2 * t, 2 * k + 1] = b * dx * dy
+            out[2 * t + 1, 2 * k] = b * dx * dy
+            out[2 * t + 1, 2 * k + 1] = a + b * dy * dy

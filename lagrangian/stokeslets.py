@@ -51,6 +51,16 @@ it.)  Velocities induced by any other regularized forces (the cell) go to the
 right-hand side, as does their pressure.  The geometry-only matrix is
 factorised once (LU) and every new force set costs one pair of triangular
 solves.
+
+For an immersed structure that moves with the fluid (the cell), the velocity
+at its own points is all that is wanted:
+:meth:`ChannelStokeslets.velocity_at_forces` solves and evaluates in one
+call, and :meth:`ChannelStokeslets.mobility` gives the linear map from its
+forces to those velocities, for Jacobians.  With ``backend="numba"`` (the
+default) both sum the kernel with the compiled loops of
+:mod:`lagrangian.compiled`; ``"numpy"`` uses the vectorised functions here,
+the reference the tests hold them to.  ``pvcell bench --only cell-rhs
+--only cell-rhs-numpy`` measures the difference.
 """
 
 from __future__ import annotations
@@ -61,6 +71,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+
+BACKENDS = ("numba", "numpy")
 
 
 def blob(r2: np.ndarray, epsilon: float) -> np.ndarray:
@@ -113,6 +125,20 @@ def _coefficients(r2: np.ndarray, epsilon: float) -> tuple[np.ndarray, np.ndarra
     return iso, dyad
 
 
+def _sum_over_sources(x: np.ndarray, iso: np.ndarray, dyad: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """``4πμ u_t = Σ_s iso_ts f_s + dyad_ts (f_s·x_ts) x_ts`` for offsets ``x_ts`` (targets minus sources)."""
+    along = dyad * np.einsum("tsk,sk->ts", x, forces)
+    return iso @ forces + np.einsum("ts,tsk->tk", along, x)
+
+
+def _sum_over_targets(x: np.ndarray, iso: np.ndarray, dyad: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """The same sum the other way, forces at the targets and velocities at the sources: the
+    kernel is even in the offset, so the offsets and coefficients of one pair of point sets
+    serve both directions."""
+    along = dyad * np.einsum("tsk,tk->ts", x, forces)
+    return iso.T @ forces + np.einsum("ts,tsk->sk", along, x)
+
+
 def velocity(targets: np.ndarray, sources: np.ndarray, forces: np.ndarray, epsilon: float,
              mu: float) -> np.ndarray:
     """Velocity at ``targets`` of the regularized ``forces`` at ``sources``, shape ``(n_t, 2)``.
@@ -125,9 +151,7 @@ def velocity(targets: np.ndarray, sources: np.ndarray, forces: np.ndarray, epsil
     forces = np.asarray(forces, dtype=float).reshape(-1, 2)
     x = _offsets(targets, sources)
     iso, dyad = _coefficients(np.einsum("tsk,tsk->ts", x, x), epsilon)
-    along = dyad * np.einsum("tsk,sk->ts", x, forces)
-    u = iso @ forces + np.einsum("ts,tsk->tk", along, x)
-    return u / (4.0 * math.pi * mu)
+    return _sum_over_sources(x, iso, dyad, forces) / (4.0 * math.pi * mu)
 
 
 def pressure(targets: np.ndarray, sources: np.ndarray, forces: np.ndarray, epsilon: float) -> np.ndarray:
@@ -262,12 +286,16 @@ class ChannelStokeslets:
         Blob size of the external forces given to :meth:`solve` (``epsilon``
         by default): an immersed structure resolved at its own spacing (the
         cell's membrane) needs its own ``ε``, as the walls need theirs.
+    backend : {"numba", "numpy"}
+        How :meth:`velocity_at_forces` and :meth:`mobility` sum the kernel
+        (:mod:`lagrangian.compiled`, or the numpy functions of this module).
     """
 
     @classmethod
     def from_walls(cls, wall_segments: np.ndarray, x_inlet: float, x_outlet: float, half_height: float, *,
                    wall_spacing: float, epsilon: float, mu: float, pressure_inset: float,
-                   wall_offset: float = 0.0, force_epsilon: float | None = None) -> "ChannelStokeslets":
+                   wall_offset: float = 0.0, force_epsilon: float | None = None,
+                   backend: str = "numba") -> "ChannelStokeslets":
         """The channel with points every ``wall_spacing`` (at most) on each wall segment,
         moved ``wall_offset`` outward (:func:`offset_segments`), and across the inlet and
         outlet lines strictly inside ``|y| < R``; the mean pressures on Gauss lines
@@ -280,11 +308,16 @@ class ChannelStokeslets:
         outlet = np.column_stack([np.full_like(y, x_outlet), y])
         return cls(wall, inlet, outlet, half_height=R, epsilon=epsilon, mu=mu,
                    inlet_line=gauss_line(x_inlet, R, pressure_inset),
-                   outlet_line=gauss_line(x_outlet, R, -pressure_inset), force_epsilon=force_epsilon)
+                   outlet_line=gauss_line(x_outlet, R, -pressure_inset), force_epsilon=force_epsilon,
+                   backend=backend)
 
     def __init__(self, wall_points: np.ndarray, inlet_points: np.ndarray, outlet_points: np.ndarray, *,
                  half_height: float, epsilon: float, mu: float,
-                 inlet_line: PressureLine, outlet_line: PressureLine, force_epsilon: float | None = None) -> None:
+                 inlet_line: PressureLine, outlet_line: PressureLine, force_epsilon: float | None = None,
+                 backend: str = "numba") -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown backend '{backend}'; expected one of {', '.join(BACKENDS)}")
+        self.backend = backend
         start = time.perf_counter()
         self.points = np.concatenate([wall_points, inlet_points, outlet_points]).astype(float)
         self.n_wall, self.n_inlet, self.n_outlet = len(wall_points), len(inlet_points), len(outlet_points)
@@ -305,6 +338,7 @@ class ChannelStokeslets:
         self.assembly_s = time.perf_counter() - start
         start = time.perf_counter()
         self._lu = scipy.linalg.lu_factor(A, overwrite_a=True, check_finite=False)
+        self._lu_single = None  # the factors rounded to single precision, on first use (mobility)
         self.factorisation_s = time.perf_counter() - start
 
     @property
@@ -332,21 +366,90 @@ class ChannelStokeslets:
         return ChannelSolution(u_max=float(z[-1]), forces=z[:-1].reshape(-1, 2), force_points=force_points,
                                external_forces=forces, solve_s=time.perf_counter() - start)
 
-    def mobility(self, force_points: np.ndarray) -> np.ndarray:
+    def velocity_at_forces(self, pressure_drop: float, force_points: np.ndarray,
+                           forces: np.ndarray) -> tuple[np.ndarray, ChannelSolution]:
+        """The fluid velocity at the external forces' own points, shape ``(n, 2)``, and the solution.
+
+        The same numbers as ``velocity(solve(pressure_drop, X, F), X)`` (to round-off), for
+        less: the channel's points and ``X`` exchange velocities twice (the forces' flow at
+        the channel's points, for the right-hand side, then the channel's forces' flow back
+        at ``X``), and the regularized kernel is even in the offset, so one evaluation of
+        the offsets and coefficients serves both (with ``backend="numba"``, in
+        :func:`lagrangian.compiled.stokeslet_sum`).
+        """
+        start = time.perf_counter()
+        X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
+        F = np.ascontiguousarray(forces, dtype=float).reshape(-1, 2)
+        scale = 1.0 / (4.0 * math.pi * self.mu)
+        rhs = np.empty(self.n_unknowns)
+        if self.backend == "numba":
+            from lagrangian.compiled import stokeslet_sum, stokeslet_sum_back
+
+            iso, dyad = np.empty((len(self.points), len(X))), np.empty((len(self.points), len(X)))
+            at_points = np.empty((len(self.points), 2))
+            stokeslet_sum(self.points, X, F, self.force_epsilon, iso, dyad, at_points)
+        else:
+            x = _offsets(self.points, X)
+            r2 = np.einsum("tsk,tsk->ts", x, x)
+            iso, dyad = _coefficients(r2, self.force_epsilon)
+            at_points = _sum_over_sources(x, iso, dyad, F)
+        rhs[:-1] = -scale * at_points.ravel()
+        rhs[-1] = pressure_drop - self._pressure_row(X, self.force_epsilon) @ F.ravel()
+        z = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)
+        wall_forces = z[:-1].reshape(-1, 2)
+        if self.backend == "numba":
+            U = np.empty_like(X)
+            if self.epsilon == self.force_epsilon:
+                stokeslet_sum_back(self.points, X, wall_forces, iso, dyad, U)
+            else:  # the channel's own forces spread with their own ε: new coefficients
+                scratch = np.empty(iso.T.shape), np.empty(iso.T.shape)
+                stokeslet_sum(X, self.points, wall_forces, self.epsilon, *scratch, U)
+            U *= scale
+        elif self.epsilon == self.force_epsilon:
+            U = scale * _sum_over_targets(x, iso, dyad, wall_forces)
+        else:
+            U = velocity(X, self.points, wall_forces, self.epsilon, self.mu)
+        U += velocity(X, X, F, self.force_epsilon, self.mu)
+        solution = ChannelSolution(u_max=float(z[-1]), forces=wall_forces, force_points=X, external_forces=F,
+                                   solve_s=time.perf_counter() - start)
+        return U, solution
+
+    def mobility(self, force_points: np.ndarray, single: bool = False) -> np.ndarray:
         """The channel's mobility at ``force_points``: the matrix ``M``, shape ``(2n, 2n)``, with
         ``velocity(solve(0, X, F), X).ravel() = M F.ravel()`` for every force set ``F`` at ``X``.
 
         One triangular solve with ``2n`` right-hand sides (the walls' response to a unit force
         at each point in each direction) instead of ``2n`` solves: the Jacobian of anything that
-        moves with the fluid needs it.
+        moves with the fluid needs it.  ``single`` makes that solve in single precision, with the
+        factors rounded to it, for a Jacobian that needs only a few digits.  Measured on the
+        cell's channel (2,137 unknowns, condition number 5e5, 132 right-hand sides): 20 ms
+        against 28 ms, and a mobility 5e-6 (Frobenius norm) from the double-precision one.
+        (The explicit inverse in single precision, a faster product, was 3e-2 off: the wall's
+        response nearly cancels the free-space flow near a wall, and the inverse's rounding
+        does not cancel with it.)
         """
-        X = np.atleast_2d(np.asarray(force_points, dtype=float))
-        rhs = np.empty((self.n_unknowns, 2 * len(X)))
-        rhs[:-1] = -velocity_matrix(self.points, X, self.force_epsilon, self.mu)
+        X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
+        rhs = np.empty((self.n_unknowns, 2 * len(X)), dtype=np.float32 if single else float)
+        if self.backend == "numba":
+            from lagrangian.compiled import stokeslet_matrix
+
+            to_channel = np.empty((2 * len(self.points), 2 * len(X)))
+            stokeslet_matrix(self.points, X, self.force_epsilon, 1.0 / (4.0 * math.pi * self.mu), to_channel)
+        else:
+            to_channel = velocity_matrix(self.points, X, self.force_epsilon, self.mu)
+        rhs[:-1] = -to_channel
         rhs[-1] = -self._pressure_row(X, self.force_epsilon)
-        response = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)[:-1]
-        return (velocity_matrix(X, self.points, self.epsilon, self.mu) @ response
-                + velocity_matrix(X, X, self.force_epsilon, self.mu))
+        if single:
+            if self._lu_single is None:
+                self._lu_single = (self._lu[0].astype(np.float32), self._lu[1])
+            response = scipy.linalg.lu_solve(self._lu_single, rhs, check_finite=False)[:-1].astype(float)
+        else:
+            response = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)[:-1]
+        # The kernel is even in the offset and its 2x2 blocks symmetric: with one ε the
+        # matrix back from the channel's points is the transpose of the one to them.
+        back = to_channel.T if self.epsilon == self.force_epsilon else velocity_matrix(
+            X, self.points, self.epsilon, self.mu)
+        return back @ response + velocity_matrix(X, X, self.force_epsilon, self.mu)
 
     def velocity(self, solution: ChannelSolution, targets: np.ndarray) -> np.ndarray:
         """Fluid velocity at ``targets``, shape ``(n, 2)``."""

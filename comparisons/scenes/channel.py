@@ -21,12 +21,13 @@ The model (Section 4.1; defaults from Table 1):
 The right-hand side is :class:`lagrangian.cell.CellModel`; the time
 integration is adaptive (:mod:`lagrangian.adaptive`: ``rkf45`` is the
 paper's Fehlberg pair, ``bdf`` the stiff scheme chosen by measurement).
-``bdf`` is the default although, at the paper's resolution, ``rkf45``
-passes the λ_T = 2 min cell 1.6 times faster (132 s against 210 s, medians
-of three runs, transits 0.0853 and 0.0850 min): at the tests' coarse
-resolution (43 nodes, wall points 1.6 µm apart) ``rkf45`` and ``dopri54``
-carry a membrane node through the wall by t = 0.24 s and ``bdf`` does not;
-``ros34pw2`` did so at t = 0.5 s on the paper's mesh.
+``bdf`` is the default.  At the paper's resolution ``rkf45`` passes the
+λ_T = 2 min cell in about the same wall time (51.0 s against 49.4 s, medians
+of three runs alone on the machine; 16 418 against 7 215 evaluations,
+transits 0.0852 and 0.0850 min), but at the tests' coarse resolution (43
+nodes, wall points 1.6 µm apart) ``rkf45`` and ``dopri54`` carry a membrane
+node through the wall by t = 0.24 s and ``bdf`` does not; ``ros34pw2`` did
+so at t = 0.5 s on the paper's mesh.
 
 There is no exact solution.  The transit time is the time at which the rear
 of the cell (smallest ``x`` on the membrane) passes the end of the narrow
@@ -75,8 +76,9 @@ Choices the paper leaves open
 What the model gives (and the paper's Fig. 9 does not)
 ------------------------------------------------------
 With the defaults, ``pvcell run channel --set relaxation_time=2`` gives a
-transit of 0.0849 min and ``=inf`` 0.0858 min (5.1 s; 204 and 199 s of
-wall time, two runs side by side on the 2-core machine): once in, the cell
+transit of 0.0850 min and ``=inf`` 0.0854 min (5.1 s; 49 and 53 s of wall
+time, alone on the 2-core machine; before the speed-ups of the right-hand
+side, which change only round-off, 0.0849 and 0.0858 min): once in, the cell
 slides through the narrow section at about 11 µm/s, pressed on both walls
 (smallest gap 0.03 µm, inside δ_w).  Five seconds is a twentieth of the
 shortest relaxation time, so the network has no time to relax and the

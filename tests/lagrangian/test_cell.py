@@ -78,3 +78,45 @@ def test_the_cell_jacobian_has_the_stiffness_of_the_full_one(cell):
     assert np.linalg.norm(J - J_full) / np.linalg.norm(J_full) < 0.3
     stiffest, stiffest_full = np.linalg.eigvals(J).real.min(), np.linalg.eigvals(J_full).real.min()
     assert stiffest == pytest.approx(stiffest_full, rel=0.1)
+
+
+def test_difference_groups_share_no_neighbour(cell):
+    from lagrangian.cell import difference_groups
+
+    model, _, _ = cell
+    groups, neighbourhoods = difference_groups(model.rates.kernel.triangles, model.rates.kernel.n_nodes, model.loop)
+    assert sorted(np.concatenate(groups).tolist()) == list(range(model.rates.kernel.n_nodes))
+    for nodes in groups:
+        for a in nodes:
+            for b in nodes:
+                if a != b:
+                    assert not set(neighbourhoods[a]) & set(neighbourhoods[b])
+    # Far fewer evaluations than one per node (a disk's distance-2 colouring needs about
+    # the largest neighbourhood's size, ~8-13 groups).
+    assert len(groups) <= 0.6 * model.rates.kernel.n_nodes
+
+
+def test_grouped_differences_give_the_column_by_column_jacobian(cell):
+    """Bit for bit, with a membrane node inside the repulsion layer and a strained network."""
+    model, points, geometry = cell
+    rng = np.random.default_rng(4)
+    X = points + 0.2 * rng.normal(size=points.shape)
+    top = model.loop[np.argmax(X[model.loop, 1])]
+    X[top, 1] = geometry.half_height - 0.02  # 0.02 µm from the top wall: repulsion on
+    y = np.stack([X, points])
+    n = len(X)
+    forces, density, rate = model.fluid_forces(X, points)
+    base = np.concatenate([forces.ravel(), density.ravel(), rate.ravel()])
+    v = y.ravel()
+    steps = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(v), 1.0)
+    columns = np.empty((base.size, v.size))
+    for j in range(v.size):
+        w = v.copy()
+        w[j] += steps[j]
+        f, d, r = model.fluid_forces(*w.reshape(y.shape))
+        columns[:, j] = (np.concatenate([f.ravel(), d.ravel(), r.ravel()]) - base) / steps[j]
+    interior = np.repeat(~np.isin(np.arange(n), model.loop), 2)
+    dU = model.channel.mobility(X, single=True) @ columns[: 2 * n]
+    dU[interior] += columns[2 * n: 4 * n][interior] / model.xi
+    assert geometry.wall_distance(X[[top]])[0][0] < model.delta_w  # the repulsion is in it
+    np.testing.assert_array_equal(model.jacobian(0.0, y), np.vstack([dU, columns[4 * n:]]))

@@ -157,3 +157,58 @@ def test_points_on_an_arc_are_spread_by_arc_length():
     # Sixteen chords turning 5.6° each are one piece: ceil(1.5607 / 0.4) = 4 gaps, not 16.
     gaps = np.linalg.norm(np.diff(points, axis=0), axis=1)
     assert len(points) == 5 and gaps.max() <= 0.4 and np.ptp(gaps) < 1e-3
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+@pytest.mark.parametrize("force_epsilon", [0.125, 0.3])
+def test_velocity_at_forces_equals_a_solve_and_an_evaluation(straight, backend, force_epsilon):
+    channel = ChannelStokeslets(
+        straight.points[:straight.n_wall], straight.points[straight.n_wall:straight.n_wall + straight.n_inlet],
+        straight.points[straight.n_wall + straight.n_inlet:], half_height=5.0, epsilon=0.125, mu=0.5,
+        inlet_line=straight.inlet_line, outlet_line=straight.outlet_line, force_epsilon=force_epsilon,
+        backend=backend,
+    )
+    rng = np.random.default_rng(2)
+    X = np.column_stack([rng.uniform(5.0, 25.0, 9), rng.uniform(-4.9, 4.9, 9)])  # some near the walls
+    F = rng.normal(size=X.shape)
+    solution = channel.solve(40.0, X, F)
+    U, fused = channel.velocity_at_forces(40.0, X, F)
+    expected = channel.velocity(solution, X)
+    # The same sums in another order (and, with numba, another evaluation of the kernel):
+    # round-off, relative to the largest velocity.
+    np.testing.assert_allclose(U, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
+    assert fused.u_max == pytest.approx(solution.u_max, rel=1e-12)
+
+
+def test_an_unknown_stokeslet_backend_is_refused(straight):
+    with pytest.raises(ValueError, match="unknown backend 'fortran'"):
+        ChannelStokeslets(straight.points[:4], straight.points[4:6], straight.points[6:8], half_height=5.0,
+                          epsilon=0.125, mu=0.5, inlet_line=straight.inlet_line,
+                          outlet_line=straight.outlet_line, backend="fortran")
+
+
+def test_compiled_stokeslet_sums_equal_the_numpy_kernel():
+    from lagrangian.compiled import stokeslet_sum, stokeslet_sum_back
+
+    rng = np.random.default_rng(3)
+    targets, sources = rng.uniform(-2, 2, (40, 2)), rng.uniform(-2, 2, (7, 2))
+    forces, back = rng.normal(size=(7, 2)), rng.normal(size=(40, 2))
+    iso, dyad, out = np.empty((40, 7)), np.empty((40, 7)), np.empty((40, 2))
+    stokeslet_sum(targets, sources, forces, EPS, iso, dyad, out)
+    scale = 4.0 * math.pi * MU
+    # Term for term the numpy formulas: round-off.
+    np.testing.assert_allclose(out / scale, velocity(targets, sources, forces, EPS, MU), rtol=1e-12, atol=1e-14)
+    out_back = np.empty((7, 2))
+    stokeslet_sum_back(targets, sources, back, iso, dyad, out_back)
+    np.testing.assert_allclose(out_back / scale, velocity(sources, targets, back, EPS, MU), rtol=1e-12,
+                               atol=1e-14)
+
+
+def test_single_precision_mobility_keeps_the_digits_a_jacobian_needs(straight):
+    rng = np.random.default_rng(5)
+    X = np.column_stack([rng.uniform(5.0, 25.0, 12), rng.uniform(-4.5, 4.5, 12)])
+    double, single = straight.mobility(X), straight.mobility(X, single=True)
+    # Factors and right-hand sides rounded to float32 (eps 6e-8) times this channel's
+    # condition number; measured 3.3e-6 here. A Jacobian needs a few digits; a wrong solve
+    # would be off by order one.
+    assert np.linalg.norm(single - double) / np.linalg.norm(double) < 1e-4
