@@ -52,7 +52,16 @@ Choices the paper leaves open
     contact; R = 1.5 µm, the poroelastic cell passes (0.091 min) and the
     λ_T = 2 min one is carried 0.03 µm through the exit corner's arc at
     t = 5.2 s; R = 2 µm, both pass.  2 µm, the membrane's spacing, is the
-    smallest radius measured that the discrete membrane can wrap.
+    smallest radius measured that the discrete membrane can wrap.  Between
+    1 and 1.25 µm, where a cell caught at the entrance might have crept
+    through at a rate set by λ_T (``--set corner_radius=R --set t_end=10
+    --set output_interval=0.05``): at R = 1 µm the λ_T = 2 min cell lodges
+    too and, over 10 min, extrudes into the narrow section rather than
+    passing (front x from 9.3 to 14.3 µm, rear from -9.8 back to -10.9 µm);
+    at 1.05 µm both it and the poroelastic cell are carried 0.13 µm through
+    the narrow section's wall just past the corner at t = 0.56 s; at 1.1 µm
+    the λ_T = 2 min cell passes in 0.102 min, and at 1.25 µm both pass in
+    0.094 min.  No radius measured gives a transit of minutes.
 
 ``mesh_size = 2.3`` µm
     The paper's "62 points, average spacing 2.0 µm": gmsh gives 66 nodes and
