@@ -7,10 +7,11 @@ sensitivity to the discretisation, mesh quality over time, the cost of each
 integrator and the FEM check of the fluid solves.  Full runs go two at a
 time in a process pool (one BLAS thread each).
 
-The sensitivity study varies one discretisation choice at a time for the
-λ_T = 2 min cell only, with one finer mesh (137 nodes): a transit costs
-about 3 CPU-minutes at the paper's resolution, and several times that on
-finer meshes, which the report's budget does not hold.
+The sensitivity study varies one choice at a time (the discretisation,
+with two finer meshes of 123 and 195 nodes, and the details the paper
+leaves open) for the two extreme models, the poroelastic and the
+λ_T = 2 min cell, whose order is the paper's claim: a transit costs about
+50 CPU-seconds at the paper's resolution.
 """
 
 from __future__ import annotations
@@ -49,10 +50,16 @@ CORNER_T_END = 0.5  # min: a cell that passes does so in about 0.09 min, a lodge
 #: The models of the corner study: the two extremes.
 CORNER_CASES = (math.inf, 2.0)
 QUICK_CORNER_CASES = (2.0,)
-#: Sensitivity of the λ_T = 2 min transit: (parameter, value) away from the default, one at a time.
-SENSITIVITY = (("mesh_size", 1.6), ("cell_epsilon_ratio", 2.0), ("wall_spacing", 0.8), ("delta_w", 0.1),
-               ("rtol", 1e-4), ("membrane_relaxes", True))
+#: Sensitivity of the transits: (parameter, value) away from the default, one at a time: the
+#: discretisation (two finer meshes, the cell's ε, the wall spacing, δ_w, the tolerance), the
+#: membrane's reference, and the details the paper leaves open (the cell's start, the inlet's
+#: length, where the mean pressures are taken).
+SENSITIVITY = (("mesh_size", 1.6), ("mesh_size", 1.2), ("cell_epsilon_ratio", 2.0), ("wall_spacing", 0.8),
+               ("delta_w", 0.1), ("rtol", 1e-4), ("membrane_relaxes", True), ("x_start", -20.0),
+               ("inlet_length", 88.0), ("pressure_inset", 5.5))
 QUICK_SENSITIVITY = (("mesh_size", 2.5),)
+#: The models of the sensitivity study: the two extremes of Fig. 9, whose order is the claim.
+SENSITIVITY_CASES = (math.inf, 2.0)
 #: Integrators of the cost study, over the first simulated seconds of the λ_T = 2 min case.
 COST_INTEGRATORS = ("bdf", "rkf45", "dopri54", "ros34pw2")
 QUICK_COST_INTEGRATORS = ("bdf", "rkf45")
@@ -252,26 +259,46 @@ def _corner_study(out: Path, base: CellChannelParams, points: list[CellChannelPa
 
 
 def _sensitivity_points(quick: bool, base: CellChannelParams) -> list[CellChannelParams]:
-    return [replace(base, relaxation_time=2.0, **{name: value}) for name, value in _sensitivity_study(quick)]
+    return [replace(base, relaxation_time=lam, **{name: value})
+            for name, value in _sensitivity_study(quick) for lam in SENSITIVITY_CASES]
 
 
 def _sensitivity_study(quick: bool) -> tuple:
     return QUICK_SENSITIVITY if quick else SENSITIVITY
 
 
-def _sensitivity(out: Path, quick: bool, reference: dict, runs: list[dict]) -> str:
+def _sensitivity(out: Path, quick: bool, references: list[dict], runs: list[dict]) -> str:
+    """``references``: the default runs of :data:`SENSITIVITY_CASES`; ``runs``: the study's, in
+    the order of :func:`_sensitivity_points`."""
     study = _sensitivity_study(quick)
-    rows = [["(default)", "", _outcome(reference)]]
-    rows += [[name, value, _outcome(run)] for (name, value), run in zip(study, runs)]
-    table = save_table(out, "cell_sensitivity", {
-        "parameter": ["default"] + [name for name, _ in study], "value": [""] + [str(v) for _, v in study],
-        "transit_time_min": [transit_time(reference)] + [transit_time(run) for run in runs],
-        "outcome": [r[2] for r in rows],
-    })
-    return ("The λ_T = 2 min transit as each choice moves away from its default, one at a time "
-            "(`membrane_relaxes = true` lets the membrane's reference lengths follow its nodes' relaxing "
-            f"reference positions) (table: [{table}]({table})):\n\n"
-            + markdown_table(["parameter", "value", "outcome"], rows))
+    n = len(SENSITIVITY_CASES)
+    settings = [("(default)", "")] + list(study)
+    groups = [references] + [runs[i * n:(i + 1) * n] for i in range(len(study))]
+    rows, columns = [], {"parameter": [], "value": [], "ratio": [], "ordered": []}
+    columns.update({f"transit_min_{_slug(lam)}": [] for lam in SENSITIVITY_CASES})
+    for (name, value), group in zip(settings, groups):
+        times = [transit_time(run) for run in group]
+        ratio = times[0] / times[-1]
+        ordered = "yes" if times[0] > times[-1] else ("no" if times[0] <= times[-1] else "")
+        rows.append([name, value] + [_outcome(run) for run in group]
+                    + ["" if math.isnan(ratio) else f"{ratio:.3f}", ordered])
+        for key, item in (("parameter", name), ("value", str(value)), ("ratio", ratio), ("ordered", ordered)):
+            columns[key].append(item)
+        for lam, t in zip(SENSITIVITY_CASES, times):
+            columns[f"transit_min_{_slug(lam)}"].append(t)
+    table = save_table(out, "cell_sensitivity", columns)
+    labels = [_label(lam) for lam in SENSITIVITY_CASES]
+    return ("The transits of the two extreme models as each choice moves away from its default, one at a "
+            "time; the ratio is the poroelastic transit over the λ_T = 2 min one (the paper's is about 10), "
+            "and 'ordered' says whether the poroelastic cell is the slower.  `membrane_relaxes = true` lets "
+            "the membrane's reference lengths follow its nodes' relaxing reference positions; `x_start`, "
+            "`inlet_length` and `pressure_inset` are details the paper does not give "
+            f"(table: [{table}]({table})):\n\n"
+            + markdown_table(["parameter", "value"] + labels + ["ratio", "ordered"], rows))
+
+
+def _slug(relaxation_time: float) -> str:
+    return "poroelastic" if math.isinf(relaxation_time) else f"lambda_{relaxation_time:g}"
 
 
 def _cost_points(quick: bool, base: CellChannelParams) -> list[CellChannelParams]:
@@ -439,7 +466,7 @@ def build(out: Path, quick: bool) -> str:
     for key, group in studies.items():
         runs[key] = [next(results) for _ in group]
     case_runs = runs["cases"]
-    reference = next(r for r in case_runs if r["params"].relaxation_time == 2.0)
+    references = [next(r for r in case_runs if r["params"].relaxation_time == lam) for lam in SENSITIVITY_CASES]
     snapshots, snapshot_rows = _snapshots(out, case_runs, base)
     _claims(case_runs, snapshot_rows)
     settings = ("quick: 43-node cell, wall points every 1.6 µm, 0.24 s, two models" if quick else
@@ -453,7 +480,7 @@ def build(out: Path, quick: bool) -> str:
         "### The entrance corner decides the transit\n",
         _corner_study(out, base, studies["corners"], runs["corners"]),
         "### Sensitivity to the discretisation and to the membrane's reference\n",
-        _sensitivity(out, quick, reference, runs["sensitivity"]),
+        _sensitivity(out, quick, references, runs["sensitivity"]),
         "### Mesh quality over time\n", _mesh_quality(out, case_runs),
         "### Cost of each integrator\n", _cost(out, studies["cost"], runs["cost"]),
         "### FEM check of the fluid solve\n", _fem(out, quick, base),
