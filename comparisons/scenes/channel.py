@@ -97,9 +97,20 @@ the cell (190 Pa over 12.6 µm, against shear 2μV/h on 2 × 16 µm of wall),
 gives 4-5 µm/s, the same order: minutes-long transits need the cell held back a
 hundred times more than a thin film does, which in this model happens only
 when it is caught on a corner (R ≤ 1 µm above), where it does not move at
-all when poroelastic and creeps when it relaxes.  Which of the paper's
-unstated details holds its cell back is the open question the report's
-corner and sensitivity studies measure.
+all when poroelastic and creeps when it relaxes.
+
+The order of the two extremes is itself within the discretisation's
+reach.  The report's sensitivity study (``pvcell report``, both models at
+each setting, the full settings' output every 0.005 min) gives a
+poroelastic/λ_T = 2 min transit ratio of 1.011 at the defaults and from
+0.983 to 1.025 as one choice at a time leaves them: both finer meshes
+(``mesh_size`` 1.6 and 1.2: 0.983 and 0.999) and ``delta_w = 0.1`` (0.998)
+reverse it; ε doubled, half as many wall points, rtol 1e-4, a relaxing
+membrane, a start at x = -20 µm, an inlet twice as long and the mean
+pressures taken 5.5 µm in (the details the paper leaves open) keep it, at
+1.004-1.025.  The transit itself moves from 0.063 min (δ_w = 0.1) to
+0.17 min (ε doubled), never toward minutes.  Which of the paper's unstated
+details holds its cell back remains open: none of those measured does.
 
 Method ``fem``
 --------------

@@ -267,6 +267,13 @@ def _sensitivity_study(quick: bool) -> tuple:
     return QUICK_SENSITIVITY if quick else SENSITIVITY
 
 
+def _sensitivity_ratios(quick: bool, runs: list[dict]) -> list[tuple[str, object, float]]:
+    """``(parameter, value, first case's transit / last case's)`` of each setting of the study."""
+    n = len(SENSITIVITY_CASES)
+    return [(name, value, transit_time(runs[i * n]) / transit_time(runs[i * n + n - 1]))
+            for i, (name, value) in enumerate(_sensitivity_study(quick))]
+
+
 def _sensitivity(out: Path, quick: bool, references: list[dict], runs: list[dict]) -> str:
     """``references``: the default runs of :data:`SENSITIVITY_CASES`; ``runs``: the study's, in
     the order of :func:`_sensitivity_points`."""
@@ -427,16 +434,27 @@ def _transit_gifs(out: Path, runs: list[dict], base: CellChannelParams) -> str:
             "with `vtk/walls.vtu`) shows the same in ParaView.\n\n" + "\n".join(parts))
 
 
-def _claims(runs: list[dict], snapshot_rows: list[list]) -> None:
-    """Fig. 9 and Section 4.4's transit times, for the report's summary table."""
+def _claims(runs: list[dict], snapshot_rows: list[list], sensitivity: list[tuple[str, object, float]] = ()
+            ) -> None:
+    """Fig. 9 and Section 4.4's transit times, for the report's summary table.
+
+    ``sensitivity``: ``(parameter, value, poroelastic / λ_T = 2 min transit ratio)`` of each
+    setting of the sensitivity study.  The order holds only in part if a setting reverses it.
+    """
     times = {run["params"].relaxation_time: transit_time(run) for run in runs}
     if not all(lam in times for lam in CASES):
         return  # quick mode runs two cases: the claims are the full report's
     ordered = times[math.inf] > times[17.0] > times[5.0] > times[2.0]
     listing = ", ".join(f"{times[lam]:.4g}" for lam in CASES)
     command = "pvcell run channel --set relaxation_time=inf|17|5|2"
+    ratios = [r for _, _, r in sensitivity if not math.isnan(r)]
+    reversed_by = [f"{name} = {value}" for name, value, r in sensitivity if r <= 1.0]
+    spread = f"; across the sensitivity study poroelastic/λ_T = 2 from {min(ratios):.3f} to {max(ratios):.3f}" \
+        if ratios else ""
+    verdict = ("holds in part" if reversed_by else "holds") if ordered else "does not hold"
     claim("Fig. 9", "transit time falls with λ_T: poroelastic > 17 > 5 > 2 min", "ordered",
-          f"{listing} min (poroelastic, 17, 5, 2)", command, ordered)
+          f"{listing} min (poroelastic, 17, 5, 2){spread}"
+          + (f", reversed at {', '.join(reversed_by)}" if reversed_by else ""), command, verdict)
     claim("Section 4.4", "the poroelastic cell takes about 30 min", "≈ 30 min", f"{times[math.inf]:.3g} min",
           "pvcell run channel --set relaxation_time=inf", 15.0 <= times[math.inf] <= 60.0)
     ratio = times[math.inf] / times[2.0]
@@ -468,7 +486,7 @@ def build(out: Path, quick: bool) -> str:
     case_runs = runs["cases"]
     references = [next(r for r in case_runs if r["params"].relaxation_time == lam) for lam in SENSITIVITY_CASES]
     snapshots, snapshot_rows = _snapshots(out, case_runs, base)
-    _claims(case_runs, snapshot_rows)
+    _claims(case_runs, snapshot_rows, _sensitivity_ratios(quick, runs["sensitivity"]))
     settings = ("quick: 43-node cell, wall points every 1.6 µm, 0.24 s, two models" if quick else
                 "full: 66-node cell (the paper's 62 points), wall points every 0.4 µm, up to 60 min")
     parts = [

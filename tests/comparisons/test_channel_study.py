@@ -34,3 +34,15 @@ def test_a_fast_poroelastic_transit_with_the_right_order_fails_the_times_but_not
 
 def test_no_claims_from_quick_mode_s_two_cases():
     assert _verdicts({math.inf: 0.1, 2.0: 0.1}) == {}
+
+
+def test_an_order_that_a_finer_mesh_reverses_holds_only_in_part():
+    CLAIMS.clear()
+    times = {math.inf: 0.0859, 17.0: 0.0851, 5.0: 0.0850, 2.0: 0.0849}
+    channel._claims(_runs(times), [], [("mesh_size", 1.6, 0.983), ("rtol", 1e-4, 1.005)])
+    order = next(c for c in CLAIMS if "falls with" in c.statement)
+    assert order.verdict == "holds in part"
+    assert "reversed at mesh_size = 1.6" in order.measured and "rtol" not in order.measured.split("reversed")[1]
+    CLAIMS.clear()
+    channel._claims(_runs(times), [], [("rtol", 1e-4, 1.005)])
+    assert next(c for c in CLAIMS if "falls with" in c.statement).verdict == "holds"
