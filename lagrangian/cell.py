@@ -151,7 +151,19 @@ class CellModel:
     corner_radius: float = 0.0
     pierced_cause: str = "a wall corner passed between two membrane nodes: round the corners or refine the cell"
     likely_cause: str = "time step or tolerance too large for the membrane and repulsion stiffness"
-    _groups: tuple | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # Most columns of ``jacobian`` move an interior node (the membrane stays where it
+        # was) or a reference position (the areas stay): each part keeps its last result.
+        self._membrane_forces = LastResult(self._membrane_and_wall)
+        self._node_areas = LastResult(self.rates.kernel.node_areas)
+        n = self.rates.kernel.n_nodes
+        self._interior = np.ones(n, dtype=bool)
+        self._interior[self.loop] = False
+        self._groups, neighbourhoods = difference_groups(self.rates.kernel.triangles, n, self.loop)
+        # The outputs a node's inputs reach: its neighbours' forces, densities and rates.
+        self._reached = [np.concatenate([block * 2 * n + 2 * nb + k for block in range(3) for k in (0, 1)])
+                         for nb in neighbourhoods]
 
     def fluid_forces(self, X: np.ndarray, s: np.ndarray, t: float = 0.0
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -173,19 +185,11 @@ class CellModel:
         return membrane.forces(boundary, lengths, self.gamma, self.k) + walls.repulsion_forces(
             distance, direction, membrane.node_lengths(lengths), self.k_repulsive, self.delta_w)
 
-    def __post_init__(self) -> None:
-        # Most columns of ``jacobian`` move an interior node (the membrane stays where it
-        # was) or a reference position (the areas stay): each part keeps its last result.
-        self._membrane_forces = LastResult(self._membrane_and_wall)
-        self._node_areas = LastResult(self.rates.kernel.node_areas)
-
     def evaluate(self, t: float, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Node velocities (Eqs. 62-63), the reference rate (Eq. 35) and the forces on the fluid."""
         forces, density, reference_rate = self.fluid_forces(X, s, t)
         U, _ = self.channel.velocity_at_forces(self.pressure_drop, X, forces)
-        interior = np.ones(len(X), dtype=bool)
-        interior[self.loop] = False
-        U[interior] += density[interior] / self.xi
+        U[self._interior] += density[self._interior] / self.xi
         return U, reference_rate, forces
 
     def velocities(self, t: float, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -259,8 +263,7 @@ class CellModel:
         base = np.concatenate([forces.ravel(), density.ravel(), rate.ravel()])
         columns = np.zeros((base.size, v.size))
         steps = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(v), 1.0)
-        groups, outputs = self._difference_groups()
-        for nodes in groups:
+        for nodes in self._groups:
             for offset in (0, 1, 2 * n, 2 * n + 1):  # X_x, X_y, s_x, s_y of every node in the group
                 perturbed = offset + 2 * nodes
                 w = v.copy()
@@ -269,24 +272,13 @@ class CellModel:
                 f, d, r = self.fluid_forces(shifted[0], shifted[1], t)
                 change = np.concatenate([f.ravel(), d.ravel(), r.ravel()]) - base
                 for node, j in zip(nodes, perturbed):
-                    rows = outputs[node]
+                    rows = self._reached[node]
                     columns[rows, j] = change[rows] / steps[j]
         dF, dD, dR = columns[: 2 * n], columns[2 * n: 4 * n], columns[4 * n:]
-        interior = np.ones(n, dtype=bool)
-        interior[self.loop] = False
         dU = self.channel.mobility(X, single=True) @ dF
-        dU[np.repeat(interior, 2)] += dD[np.repeat(interior, 2)] / self.xi
+        interior = np.repeat(self._interior, 2)
+        dU[interior] += dD[interior] / self.xi
         return np.vstack([dU, dR])
-
-    def _difference_groups(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        if self._groups is None:
-            n = self.rates.kernel.n_nodes
-            groups, neighbours = difference_groups(self.rates.kernel.triangles, n, self.loop)
-            # The outputs a node's inputs reach: its neighbours' forces, densities and rates.
-            outputs = [np.concatenate([block * 2 * n + 2 * nb + k for block in range(3) for k in (0, 1)])
-                       for nb in neighbours]
-            self._groups = (groups, outputs)
-        return self._groups
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         U, reference_rate = self.velocities(t, y[0], y[1])
