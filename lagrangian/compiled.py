@@ -139,6 +139,16 @@ def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate)
     return bad
 
 
+@njit(cache=True, inline="always")
+def _stokeslet_coefficients(r2, epsilon):
+    """The isotropic and dyadic coefficients (times 4πμ) at squared distance ``r2``: the
+    formulas of ``lagrangian.stokeslets._coefficients``."""
+    rho = math.sqrt(r2 + epsilon * epsilon)
+    rpe = rho + epsilon
+    iso = -(math.log(rpe) - epsilon * (rho + 2.0 * epsilon) / (rho * rpe))
+    return iso, (rho + 2.0 * epsilon) / (rho * rpe * rpe)
+
+
 @njit(cache=True)
 def stokeslet_sum(targets, sources, forces, epsilon, iso, dyad, out):
     """``4πμ u`` at ``targets`` of regularized ``forces`` at ``sources`` (the kernel of
@@ -155,15 +165,11 @@ def stokeslet_sum(targets, sources, forces, epsilon, iso, dyad, out):
     out : ndarray, shape (n_t, 2)
         Output: ``Σ_s iso f_s + dyad (f_s·x) x`` with ``x = target - source``.
     """
-    e2 = epsilon * epsilon
     for t in range(targets.shape[0]):
         ux, uy = 0.0, 0.0
         for k in range(sources.shape[0]):
             dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
-            rho = math.sqrt(dx * dx + dy * dy + e2)
-            rpe = rho + epsilon
-            a = -(math.log(rpe) - epsilon * (rho + 2.0 * epsilon) / (rho * rpe))
-            b = (rho + 2.0 * epsilon) / (rho * rpe * rpe)
+            a, b = _stokeslet_coefficients(dx * dx + dy * dy, epsilon)
             iso[t, k], dyad[t, k] = a, b
             fx, fy = forces[k, 0], forces[k, 1]
             along = b * (fx * dx + fy * dy)
@@ -210,14 +216,11 @@ def stokeslet_matrix(targets, sources, epsilon, scale, out):
     out : ndarray, shape (2 n_t, 2 n_s)
         Output, of any float type.
     """
-    e2 = epsilon * epsilon
     for t in range(targets.shape[0]):
         for k in range(sources.shape[0]):
             dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
-            rho = math.sqrt(dx * dx + dy * dy + e2)
-            rpe = rho + epsilon
-            a = -(math.log(rpe) - epsilon * (rho + 2.0 * epsilon) / (rho * rpe)) * scale
-            b = (rho + 2.0 * epsilon) / (rho * rpe * rpe) * scale
+            a, b = _stokeslet_coefficients(dx * dx + dy * dy, epsilon)
+            a, b = a * scale, b * scale
             out[2 * t, 2 * k] = a + b * dx * dx
             out[2 * t, 2 * k + 1] = b * dx * dy
             out[2 * t + 1, 2 * k] = b * dx * dy

@@ -267,26 +267,32 @@ def _sensitivity_study(quick: bool) -> tuple:
     return QUICK_SENSITIVITY if quick else SENSITIVITY
 
 
-def _sensitivity_ratios(quick: bool, runs: list[dict]) -> list[tuple[str, object, float]]:
-    """``(parameter, value, first case's transit / last case's)`` of each setting of the study."""
+def _sensitivity_groups(quick: bool, runs: list[dict]) -> list[tuple[str, object, list[dict]]]:
+    """``(parameter, value, runs of SENSITIVITY_CASES)`` of each setting, from the runs in the
+    order of :func:`_sensitivity_points`."""
     n = len(SENSITIVITY_CASES)
-    return [(name, value, transit_time(runs[i * n]) / transit_time(runs[i * n + n - 1]))
-            for i, (name, value) in enumerate(_sensitivity_study(quick))]
+    return [(name, value, runs[i * n:(i + 1) * n]) for i, (name, value) in enumerate(_sensitivity_study(quick))]
+
+
+def _transit_ratio(group: list[dict]) -> float:
+    """First case's transit over the last one's (poroelastic over λ_T = 2 min); nan without both."""
+    return transit_time(group[0]) / transit_time(group[-1])
+
+
+def _sensitivity_ratios(quick: bool, runs: list[dict]) -> list[tuple[str, object, float]]:
+    """``(parameter, value, poroelastic / λ_T = 2 min transit)`` of each setting of the study."""
+    return [(name, value, _transit_ratio(group)) for name, value, group in _sensitivity_groups(quick, runs)]
 
 
 def _sensitivity(out: Path, quick: bool, references: list[dict], runs: list[dict]) -> str:
     """``references``: the default runs of :data:`SENSITIVITY_CASES`; ``runs``: the study's, in
     the order of :func:`_sensitivity_points`."""
-    study = _sensitivity_study(quick)
-    n = len(SENSITIVITY_CASES)
-    settings = [("(default)", "")] + list(study)
-    groups = [references] + [runs[i * n:(i + 1) * n] for i in range(len(study))]
     rows, columns = [], {"parameter": [], "value": [], "ratio": [], "ordered": []}
     columns.update({f"transit_min_{_slug(lam)}": [] for lam in SENSITIVITY_CASES})
-    for (name, value), group in zip(settings, groups):
+    for name, value, group in [("(default)", "", references)] + _sensitivity_groups(quick, runs):
         times = [transit_time(run) for run in group]
-        ratio = times[0] / times[-1]
-        ordered = "yes" if times[0] > times[-1] else ("no" if times[0] <= times[-1] else "")
+        ratio = _transit_ratio(group)
+        ordered = "yes" if ratio > 1.0 else ("no" if ratio <= 1.0 else "")
         rows.append([name, value] + [_outcome(run) for run in group]
                     + ["" if math.isnan(ratio) else f"{ratio:.3f}", ordered])
         for key, item in (("parameter", name), ("value", str(value)), ("ratio", ratio), ("ordered", ordered)):
