@@ -40,10 +40,12 @@ import math
 import numpy as np
 from numba import njit
 
-from lagrangian.elasticity import CompressibleNeoHookean, IncompressibleNeoHookean, JScaledNeoHookean
+from lagrangian.elasticity import (
+    CompressibleNeoHookean, IncompressibleNeoHookean, JScaledNeoHookean, StandardNeoHookean,
+)
 
 #: Integer code of each law class understood by :func:`network_rates`.
-LAW_CODES = {JScaledNeoHookean: 0, IncompressibleNeoHookean: 1, CompressibleNeoHookean: 2}
+LAW_CODES = {JScaledNeoHookean: 0, IncompressibleNeoHookean: 1, CompressibleNeoHookean: 2, StandardNeoHookean: 3}
 
 
 @njit(cache=True, inline="always")
@@ -54,11 +56,14 @@ def _first_piola(code, a11, a12, a21, a22, G, K):
         return G * J * a11, G * J * a12, G * J * a21, G * J * a22
     if code == 1:  # P = G A
         return G * a11, G * a12, G * a21, G * a22
-    # Eq. 9: P = G/J^2 A + (K (J - 1) - G tr(A A^T)/J^3) cof(A)
     J = a11 * a22 - a12 * a21
     tr = a11 * a11 + a12 * a12 + a21 * a21 + a22 * a22
-    c = K * (J - 1.0) - G * tr / J**3
-    g = G / J**2
+    if code == 2:  # Eq. 9: P = G/J^2 A + (K (J - 1) - G tr(A A^T)/J^3) cof(A)
+        c = K * (J - 1.0) - G * tr / J**3
+        g = G / J**2
+    else:  # standard: P = G/J A + (K (J - 1) - G tr(A A^T)/(2 J^2)) cof(A)
+        c = K * (J - 1.0) - 0.5 * G * tr / J**2
+        g = G / J
     return g * a11 + c * a22, g * a12 - c * a21, g * a21 - c * a12, g * a22 + c * a11
 
 

@@ -23,8 +23,12 @@ energy ``W`` these forces are minus the gradient of the discrete energy
 
 Laws
 ----
-* :class:`CompressibleNeoHookean`, Eq. 9:
-  :math:`W = \tfrac G2(\operatorname{tr}(\mathcal A\mathcal A^T)/J^2 - 2) + \tfrac K2 (J-1)^2`.
+* :class:`CompressibleNeoHookean`, Eq. 9 as printed:
+  :math:`W = \tfrac G2(\operatorname{tr}(\mathcal A\mathcal A^T)/J^2 - 2) + \tfrac K2 (J-1)^2`,
+  prestressed at rest (``P(I) = -G I``).
+* :class:`StandardNeoHookean`, the usual 2D compressible neo-Hookean:
+  :math:`W = \tfrac G2(\operatorname{tr}(\mathcal A\mathcal A^T)/J - 2) + \tfrac K2 (J-1)^2`,
+  stress-free at rest (``P(I) = 0``).
 * :class:`IncompressibleNeoHookean`, Eq. 20: :math:`\mathcal P = G\mathcal A`,
   with :math:`\sigma = G\mathcal A\mathcal A^T` (Eqs. 14-15).
 * :class:`JScaledNeoHookean`, Section 3.2.1: :math:`\mathcal P = JG\mathcal A`,
@@ -51,6 +55,7 @@ __all__ = [
     "IncompressibleNeoHookean",
     "JScaledNeoHookean",
     "LAWS",
+    "StandardNeoHookean",
     "deformation_gradient",
     "inverse",
     "jacobians",
@@ -174,6 +179,68 @@ class CompressibleNeoHookean:
 
 
 @dataclass(frozen=True)
+class StandardNeoHookean:
+    r"""The usual 2D compressible neo-Hookean material: Eq. 9 with ``J`` in place of ``J**2``.
+
+    .. math:: W = \frac G2\left(\frac{\operatorname{tr}(\mathcal A\mathcal A^T)}{J} - 2\right)
+              + \frac K2 (J-1)^2,
+    .. math:: \mathcal P = \frac{G}{J}\,\mathcal A
+              + \Big(K (J-1) - \frac{G \operatorname{tr}(\mathcal A\mathcal A^T)}{2J^2}\Big)\operatorname{cof}\mathcal A.
+
+    In 2D, ``tr(C)/J`` is the isochoric invariant (``tr C / J >= 2`` with
+    equality only for a rotation times a dilation), so the shear term
+    measures shape change alone and the bulk term volume change alone.  At
+    rest ``W(I) = 0`` *and* ``P(I) = G I - G I + 0 = 0``: the identity is a
+    stress-free state, which a relaxing reference can reach.  Compare
+    :class:`CompressibleNeoHookean` (the paper's Eq. 9 as printed), whose
+    ``P(I) = -G I`` no relaxation removes.  Linearised about the identity,
+    ``δP = G (H + H^T - tr(H) I) + K tr(H) I`` with ``H = δA``: with
+    ``K = G`` this is ``G (H + H^T)``, whose divergence ``G (Δu + ∇∇·u)``
+    is that of ``P = J G A`` (:class:`JScaledNeoHookean`), the operator of
+    Eq. A.8.
+
+    Its strain energy density is non-negative, so the paper's reading of
+    Fig. 9 (positive ``W`` compression, negative ``W`` expansion) cannot hold
+    for it: that sign remark fits only the paper's ``J**2`` form, whose ``W``
+    is negative under pure dilation ``A = a I`` with ``a > 1`` when
+    ``K (a^2-1)^2 < 2 G (1 - 1/a^2)``.
+
+    Parameters
+    ----------
+    shear_modulus : float
+        ``G``.
+    bulk_modulus : float
+        ``K``.
+    """
+
+    shear_modulus: float
+    bulk_modulus: float
+    name: ClassVar[str] = "standard-neo-hookean"
+    has_energy: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        _require_nonnegative(shear_modulus=self.shear_modulus, bulk_modulus=self.bulk_modulus)
+
+    def energy_density(self, A: np.ndarray) -> np.ndarray:
+        """Strain energy density ``W(A)``, shape ``A.shape[:-2]``."""
+        J = jacobians(A)
+        G, K = self.shear_modulus, self.bulk_modulus
+        return 0.5 * G * (_trace_finger(A) / J - 2.0) + 0.5 * K * (J - 1.0) ** 2
+
+    def first_piola(self, A: np.ndarray) -> np.ndarray:
+        """First Piola-Kirchhoff stress ``P = dW/dA`` (Eq. 12), shape ``(..., 2, 2)``."""
+        J = jacobians(A)[..., None, None]
+        trC = _trace_finger(A)[..., None, None]
+        G, K = self.shear_modulus, self.bulk_modulus
+        return G / J * A + (K * (J - 1.0) - 0.5 * G * trC / J**2) * _cofactor(A)
+
+    def cauchy(self, A: np.ndarray) -> np.ndarray:
+        """Cauchy stress ``sigma = P A^T / J`` (Eq. 19 inverted), shape ``(..., 2, 2)``."""
+        J = jacobians(A)[..., None, None]
+        return self.first_piola(A) @ np.swapaxes(A, -1, -2) / J
+
+
+@dataclass(frozen=True)
 class IncompressibleNeoHookean:
     r"""Incompressible neo-Hookean material in Piola form, Eq. 20: ``P = G A``.
 
@@ -252,7 +319,8 @@ class JScaledNeoHookean:
 
 
 LAWS: dict[str, type] = {
-    law.name: law for law in (CompressibleNeoHookean, IncompressibleNeoHookean, JScaledNeoHookean)
+    law.name: law for law in (CompressibleNeoHookean, StandardNeoHookean, IncompressibleNeoHookean,
+                             JScaledNeoHookean)
 }
 """Law classes by their ``name``, for picking a law from the command line."""
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from comparisons import meshing
-from lagrangian.elasticity import LAWS, CompressibleNeoHookean, ForceKernel
+from lagrangian.elasticity import LAWS, CompressibleNeoHookean, ForceKernel, StandardNeoHookean
 from lagrangian.rates import NetworkRates
 
 
@@ -20,7 +20,7 @@ def disk():
 
 def _law(name):
     cls = LAWS[name]
-    return cls(1.3, 2.1) if cls is CompressibleNeoHookean else cls(1.3)
+    return cls(1.3, 2.1) if cls in (CompressibleNeoHookean, StandardNeoHookean) else cls(1.3)
 
 
 def _deformed(points, seed=0):

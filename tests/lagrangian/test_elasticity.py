@@ -13,6 +13,7 @@ from lagrangian.elasticity import (
     ForceKernel,
     IncompressibleNeoHookean,
     JScaledNeoHookean,
+    StandardNeoHookean,
     deformation_gradient,
     jacobians,
     reference_gradients,
@@ -28,7 +29,7 @@ ENERGY_LAWS = [name for name, cls in LAWS.items() if cls.has_energy]
 
 def make_law(name: str, G: float = 1.3, K: float = 2.1):
     cls = LAWS[name]
-    return cls(G, K) if cls is CompressibleNeoHookean else cls(G)
+    return cls(G, K) if cls in (CompressibleNeoHookean, StandardNeoHookean) else cls(G)
 
 
 def rotation(theta: float) -> np.ndarray:
@@ -216,7 +217,9 @@ def test_j_scaled_tangent_is_not_symmetric():
 def test_triangle_forces_have_zero_net_force_and_torque(name, pair, G, K):
     s, X = pair
     forces = ForceKernel(ONE_TRIANGLE, 3).triangle_forces(X, s, make_law(name, G, K))[0]
-    scale = np.abs(forces).max() * np.abs(X).max()
+    # Roundoff scales with the stress terms that cancel, not with their sum: a stress-free
+    # law at a rigid motion has forces of roundoff size while each term is ~ (G + K) |s|.
+    scale = max(np.abs(forces).max(), (G + K) * np.abs(s).max()) * np.abs(X).max()
     net_force = forces.sum(axis=0)
     net_torque = np.sum(X[:, 0] * forces[:, 1] - X[:, 1] * forces[:, 0])
     # Both vanish identically (sum of shape gradients is 0; the torque is the
@@ -352,12 +355,25 @@ def test_piola_at_identity(G, K):
     np.testing.assert_allclose(CompressibleNeoHookean(G, K).first_piola(np.eye(2)), -G * np.eye(2), atol=1e-14 * G)
     np.testing.assert_allclose(IncompressibleNeoHookean(G).first_piola(np.eye(2)), G * np.eye(2), atol=1e-14 * G)
     np.testing.assert_allclose(JScaledNeoHookean(G).first_piola(np.eye(2)), G * np.eye(2), atol=1e-14 * G)
+    # The standard form (tr/J) is stress-free at rest: G I - (G tr I / 2) I = 0.
+    np.testing.assert_allclose(StandardNeoHookean(G, K).first_piola(np.eye(2)), np.zeros((2, 2)), atol=1e-14 * G)
+
+
+@SETTINGS
+@given(G=moduli, K=moduli, theta=st.floats(-np.pi, np.pi), a=st.floats(0.5, 2.0))
+def test_standard_law_is_stress_free_under_rotation_and_its_energy_measures_shape_and_volume(G, K, theta, a):
+    # A rotation stores nothing; a pure dilation a I stores only K/2 (a^2 - 1)^2 (tr C / J = 2).
+    law = StandardNeoHookean(G, K)
+    Q = rotation(theta)
+    np.testing.assert_allclose(law.first_piola(Q), np.zeros((2, 2)), atol=1e-13 * (G + K))
+    np.testing.assert_allclose(law.energy_density(a * Q), 0.5 * K * (a * a - 1.0) ** 2, rtol=1e-12, atol=1e-13 * G)
 
 
 def test_laws_are_registered_by_name():
-    assert set(LAWS) == {"neo-hookean", "incompressible", "j-scaled"}
+    names = ("neo-hookean", "standard-neo-hookean", "incompressible", "j-scaled")
+    assert set(LAWS) == set(names)
     assert all(cls.name == name for name, cls in LAWS.items())
-    assert [LAWS[n].has_energy for n in ("neo-hookean", "incompressible", "j-scaled")] == [True, True, False]
+    assert [LAWS[n].has_energy for n in names] == [True, True, True, False]
 
 
 # ---------------------------------------------------------------- 6. stiffness at rest
