@@ -5,32 +5,35 @@ from __future__ import annotations
 import numpy as np
 
 from comparisons.registry import Frame
-from lagrangian.elasticity import ConstitutiveLaw, ForceKernel, deformation_gradient, jacobians
+from lagrangian.elasticity import ConstitutiveLaw, jacobians
+from lagrangian.relaxation import Relaxation
 
 
 def particle_frame(
-    t: float, X: np.ndarray, X0: np.ndarray, s: np.ndarray, U: np.ndarray,
-    kernel: ForceKernel, law: ConstitutiveLaw, xi: float, force: np.ndarray | None = None,
+    t: float, X: np.ndarray, X0: np.ndarray, reference: np.ndarray, U: np.ndarray,
+    relaxation: Relaxation, law: ConstitutiveLaw, xi: float, force: np.ndarray | None = None,
 ) -> Frame:
-    """The frame of a particle state: positions ``X`` (initial ``X0``), reference ``s``, velocity ``U``.
+    """The frame of a particle state: positions ``X`` (initial ``X0``), ``reference``, velocity ``U``.
 
-    Point data: displacement, velocity, reference position, elastic force
-    density (Eq. 13) and the drag velocity ``F_elastic/ξ``; cell data:
-    deformation gradient (Eq. 10), Cauchy stress, ``J`` and the law's strain
-    energy density.  ``force`` is the elastic force density when the caller
-    already has it.
+    Point data: displacement, velocity, elastic force density (Eq. 13), the
+    drag velocity ``F_elastic/ξ`` and, for the node-level relaxation, the
+    reference position; cell data: deformation gradient (Eq. 10), Cauchy
+    stress, ``J``, the law's strain energy density and the reference area
+    ``dA0(T)`` (which every relaxation strategy has).  ``force`` is the
+    elastic force density when the caller already has it.
     """
-    A = deformation_gradient(X, s, kernel.triangles)
+    grad_N, area0 = relaxation.geometry(reference)
+    A = relaxation.deformation_gradient(X, reference)
     if force is None:
-        force = kernel.force_density(X, s, law)
+        force = relaxation.kernel.force_density_from(X, grad_N, area0, law)
+    point_data = {"displacement": X - X0, "velocity": U, "elastic_force_density": force,
+                  "drag_velocity": force / xi}
+    if not relaxation.per_triangle:
+        point_data["reference_position"] = reference
     return Frame(
-        t=t, points=X, triangles=kernel.triangles,
-        point_data={
-            "displacement": X - X0, "velocity": U, "reference_position": s,
-            "elastic_force_density": force, "drag_velocity": force / xi,
-        },
+        t=t, points=X, triangles=relaxation.triangles, point_data=point_data,
         cell_data={
             "deformation_gradient": A, "cauchy_stress": law.cauchy(A), "J": jacobians(A),
-            "strain_energy_density": law.energy_density(A),
+            "strain_energy_density": law.energy_density(A), "reference_area": area0,
         },
     )

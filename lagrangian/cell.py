@@ -1,7 +1,10 @@
 r"""The cell in the channel: the right-hand side of Eqs. 56-63 with Eq. 35 (paper Section 4.1).
 
-State: the cytoskeleton's node positions ``X`` and reference positions ``s``
-(one triangle mesh; its boundary loop is the membrane-cortex, Section 4.1).
+State: the cytoskeleton's node positions ``X`` and its reference (one
+triangle mesh; its boundary loop is the membrane-cortex, Section 4.1): the
+reference positions ``s`` for the paper's node-level Eq. 35, or one reference
+per triangle for ``element`` and ``ucm`` (:mod:`lagrangian.relaxation`, whose
+strategy packs the two into the integrators' state).
 Forces on the fluid, all as regularized Stokeslets at the nodes (Eq. 56):
 
 * the network's drag on the fluid, equal to its elastic force (Eq. 37): the
@@ -13,9 +16,10 @@ Forces on the fluid, all as regularized Stokeslets at the nodes (Eq. 56):
 With the fluid velocity ``u`` at the nodes from one channel solve
 (:class:`lagrangian.stokeslets.ChannelStokeslets`), boundary nodes move with
 the fluid (Eq. 62), interior nodes with ``u + F_elastic/ξ`` (Eq. 63), and the
-reference positions relax by Eq. 35 at every node.  The membrane keeps its
-initial reference lengths, or, with ``membrane_relaxes``, takes those of its
-nodes' relaxing reference positions.
+reference relaxes by the network's strategy.  The membrane keeps its
+initial reference lengths, or, with ``membrane_relaxes`` (node-level
+relaxation only: the per-triangle references have no node positions), takes
+those of its nodes' relaxing reference positions.
 
 Units: µm, s, pN per µm of depth; ``ξ`` in pN·s/µm⁴ (= μ/κ), moduli in Pa.
 The ``channel`` scene (:mod:`comparisons.scenes.channel`) runs it.
@@ -27,10 +31,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse
 
 from lagrangian import membrane, walls
-from lagrangian.diagnostics import check_mesh
-from lagrangian.rates import NetworkRates
+from lagrangian.rates import NetworkRates, column_groups, grouped_differences, state_sparsity
 from lagrangian.stokeslets import ChannelStokeslets
 
 
@@ -47,45 +51,6 @@ class LastResult:
             self._result.setflags(write=False)
             self._arguments = [np.array(a) for a in arguments]
         return self._result
-
-
-def difference_groups(triangles: np.ndarray, n_nodes: int, loop: np.ndarray
-                      ) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Nodes whose inputs can be differenced together, and each node's neighbourhood.
-
-    Every local force of the cell (the network's through its triangles, the
-    membrane's and the repulsion through the membrane's segments) at node
-    ``i`` depends only on the nodes of ``N[i]``, ``i`` and its neighbours.
-    Two nodes with no common neighbour (at graph distance 3 or more) reach
-    disjoint outputs, so one evaluation with both perturbed gives both
-    columns exactly: a distance-2 colouring of the mesh graph, here greedy in
-    node order (Curtis, Powell & Reid 1974; Gebremedhin, Manne & Pothen,
-    SIAM Rev. 47, 2005).  On the paper's 66-node disk it needs about 12
-    groups instead of 66.
-
-    Returns
-    -------
-    groups : list of ndarray of int
-        The nodes of each group.
-    neighbourhoods : list of ndarray of int
-        ``N[i]`` for every node, ``i`` included.
-    """
-    import scipy.sparse
-
-    edges = np.concatenate([triangles[:, [a, b]] for a, b in ((0, 1), (1, 2), (2, 0))]
-                           + [np.column_stack([loop, np.roll(loop, -1)])])
-    rows = np.concatenate([edges[:, 0], edges[:, 1], np.arange(n_nodes)])
-    cols = np.concatenate([edges[:, 1], edges[:, 0], np.arange(n_nodes)])
-    adjacency = scipy.sparse.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(n_nodes, n_nodes))
-    adjacency.sum_duplicates()
-    within_two = (adjacency @ adjacency).tocsr()
-    colour = np.full(n_nodes, -1)
-    for i in range(n_nodes):
-        taken = set(colour[within_two.indices[within_two.indptr[i]:within_two.indptr[i + 1]]])
-        colour[i] = next(c for c in range(n_nodes) if c not in taken)
-    groups = [np.flatnonzero(colour == c) for c in range(colour.max() + 1)]
-    neighbourhoods = [adjacency.indices[adjacency.indptr[i]:adjacency.indptr[i + 1]] for i in range(n_nodes)]
-    return groups, neighbourhoods
 
 
 def boundary_loop(points: np.ndarray, boundary: np.ndarray) -> np.ndarray:
@@ -153,22 +118,30 @@ class CellModel:
     likely_cause: str = "time step or tolerance too large for the membrane and repulsion stiffness"
 
     def __post_init__(self) -> None:
+        relaxation = self.rates.relaxation
+        if self.membrane_relaxes and relaxation.per_triangle:
+            raise ValueError(f"membrane_relaxes needs node reference positions; relaxation "
+                             f"'{relaxation.name}' keeps one reference per triangle")
         # Most columns of ``jacobian`` move an interior node (the membrane stays where it
-        # was) or a reference position (the areas stay): each part keeps its last result.
+        # was) or a reference (the areas stay): each part keeps its last result.
         self._membrane_forces = LastResult(self._membrane_and_wall)
-        self._node_areas = LastResult(self.rates.kernel.node_areas)
+        self._node_areas = LastResult(relaxation.node_areas)
         n = self.rates.kernel.n_nodes
         self._interior = np.ones(n, dtype=bool)
         self._interior[self.loop] = False
-        self._groups, neighbourhoods = difference_groups(self.rates.kernel.triangles, n, self.loop)
-        # The outputs a node's inputs reach: its neighbours' forces, densities and rates.
-        self._reached = [np.concatenate([block * 2 * n + 2 * nb + k for block in range(3) for k in (0, 1)])
-                         for nb in neighbourhoods]
+        # The local forces' reach (the network's triangles and the membrane's segments) for
+        # the grouped differences of ``jacobian``: forces and densities at the nodes, then rates.
+        ring = np.column_stack([self.loop, np.roll(self.loop, -1)])
+        links = scipy.sparse.csr_matrix((np.ones(2 * len(ring)), (ring.ravel(), ring[:, ::-1].ravel())),
+                                        shape=(n, n))
+        reach = state_sparsity(relaxation, links)
+        self._pattern = scipy.sparse.vstack([reach[: 2 * n], reach[: 2 * n], reach[2 * n:]], format="csc")
+        self._groups = column_groups(self._pattern)
 
     def fluid_forces(self, X: np.ndarray, s: np.ndarray, t: float = 0.0
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Forces on the fluid at every node (pN/µm), the network's elastic force density and
-        its Eq. 35 reference rate (one kernel pass gives both)."""
+        its reference's rate (one kernel pass gives both); ``s`` is the reference."""
         # A trial state of an implicit step (a Newton iterate) may invert a triangle on its
         # way to the solution: its forces are still defined (Eq. 9 divides by J², not log J),
         # so they are returned, and only an accepted state is judged, by ``check``.
@@ -207,8 +180,8 @@ class CellModel:
             outside the channel, or a wall corner inside the cell, naming the
             time, the place and the likely cause.
         """
-        X, s = y[0], y[1]
-        check_mesh(t, X, s, self.rates.kernel.triangles, self.likely_cause)
+        X, reference = self.rates.relaxation.unpack(y)
+        self.rates.relaxation.check(t, X, reference, self.likely_cause)
         boundary = X[self.loop]
         distance, _ = self.wall_distance(boundary)
         walls.check_inside(t, boundary, self.contains(boundary), nodes=self.loop, distance=distance,
@@ -228,9 +201,13 @@ class CellModel:
                   + P_{int}\,\partial D/\partial y/\xi \\ \partial R/\partial y \end{pmatrix},
 
         the derivatives of the local forces by forward differences (no
-        channel solve), in the groups of :func:`difference_groups`: one
-        evaluation of :meth:`fluid_forces` per group and component instead
-        of one per column, the same columns bit for bit; ``M`` in single
+        channel solve), grouped (:func:`lagrangian.rates.grouped_differences`):
+        every local force at node ``i`` depends only on ``i``'s neighbours in
+        the mesh and along the membrane and on the references of their
+        triangles, so columns that reach disjoint outputs share one
+        evaluation of :meth:`fluid_forces` (a greedy colouring, about 40
+        evaluations on the paper's 66-node cell instead of 264), the same
+        columns bit for bit; ``M`` in single
         precision (:meth:`~lagrangian.stokeslets.ChannelStokeslets.mobility`,
         5e-6 from double precision).  It drops the
         change of ``M`` and of the pressure-driven flow with the node
@@ -256,24 +233,14 @@ class CellModel:
           jump across the 0.05 µm repulsion layer, and the smaller steps of
           this Jacobian are, here, what keeps the membrane out of the wall.
         """
-        X, s = y[0], y[1]
-        forces, density, rate = self.fluid_forces(X, s, t)
+        relaxation = self.rates.relaxation
+        X, reference = relaxation.unpack(y)
         n = len(X)
-        v = y.ravel()
-        base = np.concatenate([forces.ravel(), density.ravel(), rate.ravel()])
-        columns = np.zeros((base.size, v.size))
-        steps = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(v), 1.0)
-        for nodes in self._groups:
-            for offset in (0, 1, 2 * n, 2 * n + 1):  # X_x, X_y, s_x, s_y of every node in the group
-                perturbed = offset + 2 * nodes
-                w = v.copy()
-                w[perturbed] += steps[perturbed]
-                shifted = w.reshape(y.shape)
-                f, d, r = self.fluid_forces(shifted[0], shifted[1], t)
-                change = np.concatenate([f.ravel(), d.ravel(), r.ravel()]) - base
-                for node, j in zip(nodes, perturbed):
-                    rows = self._reached[node]
-                    columns[rows, j] = change[rows] / steps[j]
+
+        def local(v: np.ndarray) -> np.ndarray:
+            return np.concatenate([np.ravel(part) for part in self.fluid_forces(*relaxation.unpack(v), t)])
+
+        columns = grouped_differences(local, y, self._pattern, self._groups)
         dF, dD, dR = columns[: 2 * n], columns[2 * n: 4 * n], columns[4 * n:]
         dU = self.channel.mobility(X, single=True) @ dF
         interior = np.repeat(self._interior, 2)
@@ -281,5 +248,6 @@ class CellModel:
         return np.vstack([dU, dR])
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
-        U, reference_rate = self.velocities(t, y[0], y[1])
-        return np.stack([U, reference_rate])
+        relaxation = self.rates.relaxation
+        U, reference_rate = self.velocities(t, *relaxation.unpack(y))
+        return relaxation.pack(U, reference_rate)

@@ -67,9 +67,34 @@ def _first_piola(code, a11, a12, a21, a22, G, K):
     return g * a11 + c * a22, g * a12 - c * a21, g * a21 - c * a12, g * a22 + c * a11
 
 
+@njit(cache=True, inline="always")
+def _add_triangle(X, i, j, k, g1x, g1y, g2x, g2y, det, code, G, K, force, area):
+    """Eqs. 10-13 for one triangle given its reference gradients ``g1, g2`` and ``det = 2 dA0``:
+    add its vertex forces to ``force`` and its node-area shares to ``area``; return ``A``."""
+    g0x, g0y = -g1x - g2x, -g1y - g2y
+    a11 = X[i, 0] * g0x + X[j, 0] * g1x + X[k, 0] * g2x
+    a12 = X[i, 0] * g0y + X[j, 0] * g1y + X[k, 0] * g2y
+    a21 = X[i, 1] * g0x + X[j, 1] * g1x + X[k, 1] * g2x
+    a22 = X[i, 1] * g0y + X[j, 1] * g1y + X[k, 1] * g2y
+    p11, p12, p21, p22 = _first_piola(code, a11, a12, a21, a22, G, K)
+    a0 = 0.5 * det
+    # Eq. 11: F_T^(m) = -dA0 P grad N_m.
+    force[i, 0] -= a0 * (p11 * g0x + p12 * g0y)
+    force[i, 1] -= a0 * (p21 * g0x + p22 * g0y)
+    force[j, 0] -= a0 * (p11 * g1x + p12 * g1y)
+    force[j, 1] -= a0 * (p21 * g1x + p22 * g1y)
+    force[k, 0] -= a0 * (p11 * g2x + p12 * g2y)
+    force[k, 1] -= a0 * (p21 * g2x + p22 * g2y)
+    third = a0 / 3.0
+    area[i] += third
+    area[j] += third
+    area[k] += third
+    return a11, a12, a21, a22
+
+
 @njit(cache=True)
 def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate):
-    """Elastic force density (Eq. 13) and reference rate (Eq. 35) at every node.
+    """Elastic force density (Eq. 13) and node-level reference rate (Eq. 35) at every node.
 
     Parameters
     ----------
@@ -102,32 +127,14 @@ def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate)
         e1x, e1y = s[j, 0] - s[i, 0], s[j, 1] - s[i, 1]
         e2x, e2y = s[k, 0] - s[i, 0], s[k, 1] - s[i, 1]
         det = e1x * e2y - e1y * e2x
-        g1x, g1y = e2y / det, -e2x / det
-        g2x, g2y = -e1y / det, e1x / det
-        g0x, g0y = -g1x - g2x, -g1y - g2y
-        a11 = X[i, 0] * g0x + X[j, 0] * g1x + X[k, 0] * g2x
-        a12 = X[i, 0] * g0y + X[j, 0] * g1y + X[k, 0] * g2y
-        a21 = X[i, 1] * g0x + X[j, 1] * g1x + X[k, 1] * g2x
-        a22 = X[i, 1] * g0y + X[j, 1] * g1y + X[k, 1] * g2y
+        a11, a12, a21, a22 = _add_triangle(X, i, j, k, e2y / det, -e2x / det, -e1y / det, e1x / det, det,
+                                           code, G, K, force, area)
         J = a11 * a22 - a12 * a21
         # J det is twice the current signed area; written so NaN also flags.
         if bad < 0 and not (det > 0.0 and J * det > 0.0):
             bad = T
-        p11, p12, p21, p22 = _first_piola(code, a11, a12, a21, a22, G, K)
-        a0 = 0.5 * det
-        # Eq. 11: F_T^(m) = -dA0 P grad N_m.
-        force[i, 0] -= a0 * (p11 * g0x + p12 * g0y)
-        force[i, 1] -= a0 * (p21 * g0x + p22 * g0y)
-        force[j, 0] -= a0 * (p11 * g1x + p12 * g1y)
-        force[j, 1] -= a0 * (p21 * g1x + p22 * g1y)
-        force[k, 0] -= a0 * (p11 * g2x + p12 * g2y)
-        force[k, 1] -= a0 * (p21 * g2x + p22 * g2y)
-        third = a0 / 3.0
-        area[i] += third
-        area[j] += third
-        area[k] += third
         if inv_relaxation_time > 0.0:
-            w = a0 / J  # dA0 A^{-1} = dA0 cof(A)^T / J
+            w = 0.5 * det / J  # dA0 A^{-1} = dA0 cof(A)^T / J
             for m in (i, j, k):
                 binv[m, 0] += w * a22
                 binv[m, 1] -= w * a12
@@ -141,6 +148,85 @@ def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate)
         dx, dy = X[m, 0] - s[m, 0], X[m, 1] - s[m, 1]
         rate[m, 0] = c * (binv[m, 0] * dx + binv[m, 1] * dy)
         rate[m, 1] = c * (binv[m, 2] * dx + binv[m, 3] * dy)
+    return bad
+
+
+@njit(cache=True)
+def network_rates_per_triangle(X, R, triangles, code, G, K, inv_relaxation_time, ucm, force, rate):
+    """Force density (Eq. 13) and the per-triangle reference rate of ``element`` or ``ucm``.
+
+    The references and their rates are those of :mod:`lagrangian.relaxation`:
+    ``element`` keeps the reference edge matrix ``S_T`` and relaxes it by
+    ``(I - A^{-1}) S / λ_T``; ``ucm`` keeps ``H_T = (S^T S)^{-1}``, relaxes it
+    by ``(E^{-1} E^{-T} - H) / λ_T`` and takes the forces from the Cholesky
+    factor ``S`` of ``H^{-1}``.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n_nodes, 2)
+    R : ndarray, shape (n_triangles, 2, 2)
+        ``S_T`` (``ucm`` false) or ``H_T`` (``ucm`` true).
+    triangles, code, G, K, inv_relaxation_time
+        As :func:`network_rates`.
+    ucm : bool
+    force : ndarray, shape (n_nodes, 2)
+    rate : ndarray, shape (n_triangles, 2, 2)
+        Outputs, overwritten.
+
+    Returns
+    -------
+    int
+        As :func:`network_rates`; a metric ``H`` that is not positive
+        definite gives a NaN factor and is flagged too.
+    """
+    n_nodes = X.shape[0]
+    area = np.zeros(n_nodes)
+    force[:, :] = 0.0
+    bad = -1
+    for T in range(triangles.shape[0]):
+        i, j, k = triangles[T, 0], triangles[T, 1], triangles[T, 2]
+        if ucm:
+            h11, h12, h22 = R[T, 0, 0], 0.5 * (R[T, 0, 1] + R[T, 1, 0]), R[T, 1, 1]
+            dh = h11 * h22 - h12 * h12
+            m11, m12, m22 = h22 / dh, -h12 / dh, h11 / dh  # H^{-1}
+            s11 = math.sqrt(m11) if m11 > 0.0 else math.nan
+            s12 = m12 / s11
+            c2 = m22 - s12 * s12
+            s22 = math.sqrt(c2) if c2 > 0.0 else math.nan
+            s21 = 0.0
+        else:
+            s11, s12, s21, s22 = R[T, 0, 0], R[T, 0, 1], R[T, 1, 0], R[T, 1, 1]
+        # Columns of S are the reference edges e1 = (s11, s21), e2 = (s12, s22).
+        det = s11 * s22 - s21 * s12
+        a11, a12, a21, a22 = _add_triangle(X, i, j, k, s22 / det, -s12 / det, -s21 / det, s11 / det, det,
+                                           code, G, K, force, area)
+        J = a11 * a22 - a12 * a21
+        if bad < 0 and not (det > 0.0 and J * det > 0.0):
+            bad = T
+        if inv_relaxation_time == 0.0:
+            rate[T, :, :] = 0.0
+        elif ucm:
+            e1x, e1y = X[j, 0] - X[i, 0], X[j, 1] - X[i, 1]
+            e2x, e2y = X[k, 0] - X[i, 0], X[k, 1] - X[i, 1]
+            de = e1x * e2y - e2x * e1y
+            # E^{-1} = [[e2y, -e2x], [-e1y, e1x]] / det E; rate = (E^{-1} E^{-T} - H) / λ_T.
+            q11 = (e2y * e2y + e2x * e2x) / (de * de)
+            q12 = -(e2y * e1y + e2x * e1x) / (de * de)
+            q22 = (e1y * e1y + e1x * e1x) / (de * de)
+            rate[T, 0, 0] = inv_relaxation_time * (q11 - R[T, 0, 0])
+            rate[T, 0, 1] = inv_relaxation_time * (q12 - R[T, 0, 1])
+            rate[T, 1, 0] = inv_relaxation_time * (q12 - R[T, 1, 0])
+            rate[T, 1, 1] = inv_relaxation_time * (q22 - R[T, 1, 1])
+        else:
+            # (I - A^{-1}) S / λ_T with A^{-1} = [[a22, -a12], [-a21, a11]] / J.
+            b11, b12, b21, b22 = a22 / J, -a12 / J, -a21 / J, a11 / J
+            rate[T, 0, 0] = inv_relaxation_time * (s11 - (b11 * s11 + b12 * s21))
+            rate[T, 0, 1] = inv_relaxation_time * (s12 - (b11 * s12 + b12 * s22))
+            rate[T, 1, 0] = inv_relaxation_time * (s21 - (b21 * s11 + b22 * s21))
+            rate[T, 1, 1] = inv_relaxation_time * (s22 - (b21 * s12 + b22 * s22))
+    for m in range(n_nodes):
+        force[m, 0] /= area[m]
+        force[m, 1] /= area[m]
     return bad
 
 

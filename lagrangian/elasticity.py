@@ -57,6 +57,8 @@ __all__ = [
     "LAWS",
     "StandardNeoHookean",
     "deformation_gradient",
+    "edge_matrices",
+    "gradients_from_edges",
     "inverse",
     "jacobians",
     "reference_gradients",
@@ -358,12 +360,39 @@ def reference_gradients(s: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarra
         triangles, negative for clockwise ones (which would flip the sign of
         that triangle's force and energy, so meshes must be counter-clockwise).
     """
-    s_tri = np.asarray(s, dtype=float)[triangles]
-    e1 = s_tri[:, 1] - s_tri[:, 0]
-    e2 = s_tri[:, 2] - s_tri[:, 0]
+    return gradients_from_edges(edge_matrices(s, triangles))
+
+
+def edge_matrices(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Edge matrix ``D = (e1 e2)`` of every triangle, ``e_i = p^(i) - p^(0)`` as columns (Eq. 10).
+
+    Returns
+    -------
+    ndarray, shape (n_triangles, 2, 2)
+        ``D[T, :, i]`` is edge ``i + 1`` of triangle ``T``; ``A = D_X D_s^{-1}``.
+    """
+    p = np.asarray(points, dtype=float)[triangles]
+    return np.stack([p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]], axis=-1)
+
+
+def gradients_from_edges(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shape-function gradients and signed areas of triangles given by reference edge matrices.
+
+    Parameters
+    ----------
+    S : ndarray, shape (n_triangles, 2, 2)
+        Reference edge matrices (:func:`edge_matrices`), one per triangle:
+        the triangles need not share nodes in the reference configuration.
+
+    Returns
+    -------
+    grad_N, area0
+        As :func:`reference_gradients`.
+    """
+    e1, e2 = S[..., 0], S[..., 1]
     det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    # Rows of D_s^{-1}, D_s = (e1 e2): the gradients of N_1 and N_2; the three
-    # gradients sum to zero because the shape functions sum to one.
+    # Rows of S^{-1}: the gradients of N_1 and N_2; the three gradients sum to
+    # zero because the shape functions sum to one.
     grad_1 = np.stack([e2[:, 1], -e2[:, 0]], axis=-1) / det[:, None]
     grad_2 = np.stack([-e1[:, 1], e1[:, 0]], axis=-1) / det[:, None]
     grad_N = np.stack([-grad_1 - grad_2, grad_1, grad_2], axis=1)
@@ -455,16 +484,23 @@ class ForceKernel:
 
     def node_areas(self, s: np.ndarray) -> np.ndarray:
         """Node areas ``dA_k``: one third of the reference areas of the triangles at ``k`` (Eq. 13)."""
-        _, area0 = reference_gradients(s, self.triangles)
-        return self.incidence @ np.repeat(area0 / 3.0, 3)
+        return self.areas_from(reference_gradients(s, self.triangles)[1])
 
     def force_density(self, X: np.ndarray, s: np.ndarray, law: ConstitutiveLaw) -> np.ndarray:
         """Lagrangian elastic force density, Eq. 13, shape ``(n_nodes, 2)``."""
         # One reference-geometry evaluation serves both the forces and the node areas:
         # this is the hot path of every particle time step.
-        grad_N, area0 = reference_gradients(s, self.triangles)
+        return self.force_density_from(X, *reference_gradients(s, self.triangles), law)
+
+    def force_density_from(self, X: np.ndarray, grad_N: np.ndarray, area0: np.ndarray,
+                           law: ConstitutiveLaw) -> np.ndarray:
+        """Eq. 13 from the reference geometry of each triangle (:func:`gradients_from_edges`)."""
         forces = self.incidence @ self._triangle_forces(X, grad_N, area0, law).reshape(-1, 2)
-        return forces / (self.incidence @ np.repeat(area0 / 3.0, 3))[:, None]
+        return forces / self.areas_from(area0)[:, None]
+
+    def areas_from(self, area0: np.ndarray) -> np.ndarray:
+        """Node areas ``dA_k`` from the triangles' reference areas (Eq. 13)."""
+        return self.incidence @ np.repeat(area0 / 3.0, 3)
 
     def node_average(self, values: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """Weighted mean, at each node, of per-triangle ``values`` over the triangles at the node.

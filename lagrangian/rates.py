@@ -1,13 +1,19 @@
-"""The rates of a free network: elastic force density (Eq. 13) and reference rate (Eq. 35).
+"""The rates of a free network: elastic force density (Eq. 13) and the reference's rate.
 
-One object per mesh and law, with two interchangeable backends:
+One object per mesh, law and relaxation strategy (:mod:`lagrangian.relaxation`:
+``node`` is the paper's Eq. 35, ``element`` Eq. 22 per triangle, ``ucm`` the
+upper-convected Maxwell model per triangle), with two interchangeable backends:
 
 ``numba``
-    The fused, compiled kernel of :mod:`lagrangian.compiled` (the default).
+    The fused, compiled kernels of :mod:`lagrangian.compiled` (the default).
 ``numpy``
-    :class:`lagrangian.elasticity.ForceKernel` and
-    :func:`lagrangian.relaxation.reference_rate`: the readable reference the
-    compiled kernel is tested against, and the baseline of ``pvcell bench``.
+    :class:`lagrangian.elasticity.ForceKernel` and the strategy's own rate:
+    the readable reference the compiled kernels are tested against, and the
+    baseline of ``pvcell bench``.
+
+The strategy (:attr:`NetworkRates.relaxation`) owns the state's layout:
+callers build states with ``relaxation.initial_state`` and read them with
+``relaxation.unpack``.
 """
 
 from __future__ import annotations
@@ -19,13 +25,13 @@ import scipy.sparse as sp
 
 from lagrangian.diagnostics import signed_areas
 from lagrangian.elasticity import ConstitutiveLaw, ForceKernel
-from lagrangian.relaxation import reference_rate
+from lagrangian.relaxation import RELAXATIONS, Relaxation
 
 BACKENDS = ("numba", "numpy")
 
 
 class NetworkRates:
-    """Force density and reference rate of a network at every node.
+    """Force density and reference rate of a network at every node (or triangle).
 
     Parameters
     ----------
@@ -36,13 +42,18 @@ class NetworkRates:
     relaxation_time : float
         ``λ_T``; ``inf`` freezes the reference configuration.
     backend : {"numba", "numpy"}
+    relaxation : str
+        Name of the strategy in :data:`lagrangian.relaxation.RELAXATIONS`.
     """
 
     def __init__(self, kernel: ForceKernel, law: ConstitutiveLaw, relaxation_time: float,
-                 backend: str = "numba") -> None:
+                 backend: str = "numba", relaxation: str = "node") -> None:
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend '{backend}'; expected one of {', '.join(BACKENDS)}")
+        if relaxation not in RELAXATIONS:
+            raise ValueError(f"unknown relaxation '{relaxation}'; expected one of {', '.join(RELAXATIONS)}")
         self.kernel, self.law, self.relaxation_time, self.backend = kernel, law, relaxation_time, backend
+        self.relaxation: Relaxation = RELAXATIONS[relaxation](kernel)
         if backend == "numba":
             from lagrangian.compiled import LAW_CODES  # numba compiles on first use only
 
@@ -50,33 +61,39 @@ class NetworkRates:
             self._moduli = (float(law.shear_modulus), float(getattr(law, "bulk_modulus", 0.0)))
             self._inv_lambda = 0.0 if math.isinf(relaxation_time) else 1.0 / relaxation_time
 
-    def __call__(self, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-        """``(force_density, ds_dt, bad)`` at positions ``X`` and reference ``s``.
+    def __call__(self, X: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """``(force_density, reference_rate, bad)`` at positions ``X`` and ``reference``.
 
         ``bad`` is the index of a triangle whose reference or current area is
         not positive (or not finite), -1 when every triangle is sound; the
         caller turns it into a :class:`~lagrangian.diagnostics.NumericalFailure`
         with the time and the likely cause.
         """
+        relaxation = self.relaxation
         if self.backend == "numba":
-            from lagrangian.compiled import network_rates
+            from lagrangian.compiled import network_rates, network_rates_per_triangle
 
-            force, rate = np.empty_like(X), np.empty_like(s)
-            bad = network_rates(X, s, self.kernel.triangles, self._code, *self._moduli,
-                                self._inv_lambda, force, rate)
+            force, rate = np.empty_like(X), np.empty_like(reference)
+            if relaxation.per_triangle:
+                bad = network_rates_per_triangle(X, reference, self.kernel.triangles, self._code, *self._moduli,
+                                                 self._inv_lambda, relaxation.name == "ucm", force, rate)
+            else:
+                bad = network_rates(X, reference, self.kernel.triangles, self._code, *self._moduli,
+                                    self._inv_lambda, force, rate)
             return force, rate, int(bad)
         triangles = self.kernel.triangles
-        sound = (signed_areas(s, triangles) > 0) & (signed_areas(X, triangles) > 0)
+        grad_N, area0 = relaxation.geometry(reference)
+        sound = (area0 > 0) & (signed_areas(X, triangles) > 0)
         bad = -1 if sound.all() else int(np.flatnonzero(~sound)[0])
-        force = self.kernel.force_density(X, s, self.law)
-        return force, reference_rate(X, s, self.kernel, self.relaxation_time), bad
+        force = self.kernel.force_density_from(X, grad_N, area0, self.law)
+        return force, relaxation.rate(X, reference, self.relaxation_time), bad
 
     def jacobian_at_rest(self, s: np.ndarray, xi: float, prescribed: np.ndarray) -> sp.csr_matrix:
-        r"""Jacobian of ``d(X, s)/dt`` at rest (``X = s``), for the linearly implicit schemes.
+        r"""Jacobian of the state's rate at rest (``X = s``), for the linearly implicit schemes.
 
-        With the state ``y = (X, s)`` flattened as ``np.stack([X, s]).ravel()``
-        and ``K`` the law's stiffness (:meth:`ForceKernel.stiffness`), ``M`` the
-        node areas,
+        For ``node``, with the state ``y = (X, s)`` flattened as
+        ``np.stack([X, s]).ravel()``, ``K`` the law's stiffness
+        (:meth:`ForceKernel.stiffness`) and ``M`` the node areas,
 
         .. math:: W = \begin{pmatrix} P\,M^{-1}K/\xi & -P\,M^{-1}K/\xi \\
                   I/\lambda_T & -I/\lambda_T \end{pmatrix},
@@ -88,6 +105,11 @@ class NetworkRates:
         Eq. 35 at rest has ``A = I``.  The W-methods keep their order for any
         ``W``; this one is exact for the linearised problem.
 
+        For the per-triangle strategies the same blocks are taken by grouped
+        forward differences of the rates at rest (:func:`grouped_differences`
+        with the mesh's sparsity): exact to the difference error, prestress
+        terms included, at a few dozen rate evaluations.
+
         Parameters
         ----------
         s : ndarray, shape (n_nodes, 2)
@@ -97,10 +119,93 @@ class NetworkRates:
         prescribed : ndarray of bool, shape (n_nodes,)
             Nodes whose velocity is given.
         """
-        n = 2 * self.kernel.n_nodes
         free = np.repeat(~np.asarray(prescribed, dtype=bool), 2).astype(float)
+        if self.relaxation.per_triangle:
+            return self._differenced_jacobian(s, xi, free)
+        n = 2 * self.kernel.n_nodes
         scale = free / (xi * np.repeat(self.kernel.node_areas(s), 2))
         elastic = sp.diags(scale) @ self.kernel.stiffness(s, self.law)
         rate = 0.0 if math.isinf(self.relaxation_time) else 1.0 / self.relaxation_time
         relax = rate * sp.identity(n)
         return sp.bmat([[elastic, -elastic], [relax, -relax]], format="csr")
+
+    def _differenced_jacobian(self, s: np.ndarray, xi: float, free: np.ndarray) -> sp.csr_matrix:
+        relaxation = self.relaxation
+        y0 = relaxation.initial_state(s)
+
+        def f(y: np.ndarray) -> np.ndarray:
+            X, reference = relaxation.unpack(y)
+            force, rate, _ = self(X, reference)
+            return relaxation.pack(free.reshape(-1, 2) * force / xi, rate)
+
+        pattern = state_sparsity(relaxation)
+        return sp.csr_matrix(grouped_differences(f, y0, pattern, column_groups(pattern)))
+
+
+def state_sparsity(relaxation: Relaxation, extra_node_links: sp.spmatrix | None = None) -> sp.csr_matrix:
+    """Which entries of a network's packed rate can change with which entries of its packed state.
+
+    With ``T`` the triangle-node incidence and ``Z`` the reference units'
+    support (:meth:`~lagrangian.relaxation.Relaxation.support`), node forces
+    depend on the positions of ``TᵀT`` and the references of ``TᵀZᵀ``; the
+    reference rates on the positions of ``Z T`` and the references of
+    ``Z Zᵀ``.  ``extra_node_links`` (nodes × nodes) adds couplings of other
+    node forces, such as the membrane's along its loop.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix of bool, shape (packed size, packed size)
+    """
+    n_tri, n = len(relaxation.triangles), relaxation.n_nodes
+    T = sp.csr_matrix((np.ones(3 * n_tri), (np.repeat(np.arange(n_tri), 3), relaxation.triangles.ravel())),
+                      shape=(n_tri, n))
+    Z = relaxation.support()
+    node_node = T.T @ T
+    if extra_node_links is not None:
+        node_node = node_node + extra_node_links
+    unit = int(np.prod(relaxation.reference_shape[1:]))
+    blocks = [[sp.kron(node_node, np.ones((2, 2))), sp.kron(T.T @ Z.T, np.ones((2, unit)))],
+              [sp.kron(Z @ T, np.ones((unit, 2))), sp.kron(Z @ Z.T, np.ones((unit, unit)))]]
+    pattern = sp.bmat(blocks, format="csr")
+    pattern.data[:] = 1.0
+    return pattern.astype(bool)
+
+
+def column_groups(pattern: sp.spmatrix) -> list[np.ndarray]:
+    """Columns that share no row of ``pattern``: a greedy colouring of its column intersection
+    graph (Curtis, Powell & Reid 1974), so one difference gives every column of a group."""
+    pattern = sp.csc_matrix(pattern, dtype=float)
+    overlap = (pattern.T @ pattern).tocsr()
+    colour = np.full(pattern.shape[1], -1)
+    for j in range(pattern.shape[1]):
+        taken = set(colour[overlap.indices[overlap.indptr[j]:overlap.indptr[j + 1]]])
+        colour[j] = next(c for c in range(pattern.shape[1]) if c not in taken)
+    return [np.flatnonzero(colour == c) for c in range(colour.max() + 1)]
+
+
+def grouped_differences(f, y: np.ndarray, pattern: sp.spmatrix, groups: list[np.ndarray],
+                        base: np.ndarray | None = None) -> np.ndarray:
+    """Forward-difference Jacobian of ``f`` at ``y`` (flat), one evaluation per column group.
+
+    ``f(y)`` returns a flat array; ``pattern`` (rows × columns) bounds where
+    each column can reach, and the columns of a group reach disjoint rows
+    (:func:`column_groups`), so each entry equals its column-by-column
+    difference.  Steps are ``sqrt(eps) max(|y_j|, 1)``.
+
+    Returns
+    -------
+    ndarray, shape (f(y).size, y.size)
+    """
+    pattern = sp.csc_matrix(pattern)
+    v = np.ravel(y).astype(float)
+    f0 = np.ravel(f(v)) if base is None else base
+    columns = np.zeros((f0.size, v.size))
+    steps = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(v), 1.0)
+    for group in groups:
+        w = v.copy()
+        w[group] += steps[group]
+        change = np.ravel(f(w)) - f0
+        for j in group:
+            rows = pattern.indices[pattern.indptr[j]:pattern.indptr[j + 1]]
+            columns[rows, j] = change[rows] / steps[j]
+    return columns

@@ -138,8 +138,9 @@ from comparisons.scenes.channel_flow import FEM_GRADING_DISTANCE, ChannelParams
 from lagrangian import membrane
 from lagrangian.adaptive import ADAPTIVE, integrate_adaptive
 from lagrangian.cell import CellModel, boundary_loop
-from lagrangian.elasticity import CompressibleNeoHookean, ForceKernel, deformation_gradient, jacobians
+from lagrangian.elasticity import CompressibleNeoHookean, ForceKernel, StandardNeoHookean, jacobians
 from lagrangian.rates import NetworkRates
+from lagrangian.relaxation import RELAXATION_DOC, RELAXATIONS
 
 INTEGRATORS = ("bdf", "rkf45", "dopri54", "ros34pw2")
 SECONDS_PER_MINUTE = 60.0
@@ -169,7 +170,12 @@ class CellChannelParams(ChannelParams):
                                 positive=True)
     gamma: float = param(400.0, unit="pN/µm", doc="membrane resting tension γ (Table 1)")
     membrane_stiffness: float = param(1600.0, unit="pN/µm", doc="membrane stiffness k (Table 1)")
-    membrane_relaxes: bool = param(False, doc="membrane reference lengths relax with their nodes (module doc)")
+    membrane_relaxes: bool = param(False, doc="membrane reference lengths relax with their nodes (module doc; "
+                                              "relaxation=node only)")
+    relaxation: str = param("node", doc=RELAXATION_DOC, choices=tuple(RELAXATIONS))
+    law: str = param("paper", choices=("paper", "standard"),
+                     doc="paper: Eq. 9 as printed (tr C/J², prestressed P(I) = -G I); standard: tr C/J, "
+                         "stress-free at rest (lagrangian.elasticity)")
     k_repulsive: float = param(19e3, unit="pN/µm³", doc="wall repulsion stiffness (Table 1, module doc)")
     delta_w: float = param(0.05, unit="µm", doc="wall repulsion range δ_w (Table 1)", positive=True)
     cell_epsilon_ratio: float = param(1.0, doc="blob size of the cell's forces over the walls' ε", positive=True)
@@ -213,6 +219,14 @@ class CellChannelParams(ChannelParams):
             raise InputError(f"mesh_size = {self.mesh_size} µm is larger than the cell radius {self.radius} µm")
         if self.output_interval > self.t_end:
             raise InputError(f"output_interval = {self.output_interval} min is longer than t_end = {self.t_end}")
+        if self.membrane_relaxes and RELAXATIONS[self.relaxation].per_triangle:
+            raise InputError(f"membrane_relaxes needs node reference positions: use relaxation=node, not "
+                             f"'{self.relaxation}' (one reference per triangle)")
+
+    def material(self) -> CompressibleNeoHookean | StandardNeoHookean:
+        """The cytoskeleton's law: ``law=paper`` (Eq. 9 as printed) or ``standard`` (field doc)."""
+        cls = StandardNeoHookean if self.law == "standard" else CompressibleNeoHookean
+        return cls(self.shear_modulus, self.bulk_modulus)
 
 
 @dataclass
@@ -222,7 +236,11 @@ class CellSetup:
     model: CellModel
     y0: np.ndarray
     triangles: np.ndarray
-    law: CompressibleNeoHookean
+    law: CompressibleNeoHookean | StandardNeoHookean
+
+    @property
+    def n_nodes(self) -> int:
+        return self.model.rates.kernel.n_nodes
 
 
 def build(p: CellChannelParams) -> CellSetup:
@@ -230,11 +248,12 @@ def build(p: CellChannelParams) -> CellSetup:
     mesh = meshing.disk(p.radius, p.mesh_size)
     points = mesh.points + np.array([p.x_start, 0.0])
     loop = boundary_loop(points, mesh.boundary)
-    law = CompressibleNeoHookean(p.shear_modulus, p.bulk_modulus)
-    relaxation = p.relaxation_time * SECONDS_PER_MINUTE  # inf stays inf
+    law = p.material()
+    relaxation_time = p.relaxation_time * SECONDS_PER_MINUTE  # inf stays inf
     g = p.geometry
+    rates = NetworkRates(ForceKernel(mesh.triangles, mesh.n_nodes), law, relaxation_time, relaxation=p.relaxation)
     model = CellModel(
-        rates=NetworkRates(ForceKernel(mesh.triangles, mesh.n_nodes), law, relaxation),
+        rates=rates,
         loop=loop, membrane_lengths=membrane.segment_lengths(points[loop]), xi=p.xi,
         gamma=p.gamma, k=p.membrane_stiffness, k_repulsive=p.k_repulsive, delta_w=p.delta_w,
         channel=p.stokeslets(force_epsilon=p.cell_epsilon), pressure_drop=p.pressure_drop,
@@ -242,7 +261,7 @@ def build(p: CellChannelParams) -> CellSetup:
         wall_vertices=np.unique(g.wall_segments().reshape(-1, 2), axis=0),
         pierce_tolerance=p.delta_w, corner_radius=p.corner_radius,
     )
-    return CellSetup(model, np.stack([points, points]), mesh.triangles, law)
+    return CellSetup(model, rates.relaxation.initial_state(points), mesh.triangles, law)
 
 
 def aspect_ratios(X: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -261,10 +280,11 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
 
     Returns the trajectory (dict of lists), the frames, the adaptive
     statistics, the wall time and, every ``snapshot_every`` outputs (0: none),
-    the states ``(t, X, s)`` for the FEM check.
+    the states ``(t, X, reference)`` for the FEM check.
     """
     setup = build(p)
     model, triangles, law = setup.model, setup.triangles, setup.law
+    relaxation = model.rates.relaxation
     loop = model.loop
     t_out = np.arange(0.0, p.t_end + 0.5 * p.output_interval, p.output_interval) * SECONDS_PER_MINUTE
     keys = ("t_min", "rear_x", "front_x", "min_gap", "max_strain_energy", "min_J", "max_aspect_ratio")
@@ -274,9 +294,9 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
     last = {}
 
     def record(t: float, y: np.ndarray) -> None:
-        X, s = y[0], y[1]
+        X, s = relaxation.unpack(y)
         last.update(t=t, y=y.copy())
-        A = deformation_gradient(X, s, triangles)
+        A = relaxation.deformation_gradient(X, s)
         W, J = law.energy_density(A), jacobians(A)
         gap, _ = model.wall_distance(X[loop])
         row = (t / SECONDS_PER_MINUTE, X[loop, 0].min(), X[loop, 0].max(), gap.min(), W.max(), J.min(),
@@ -287,14 +307,15 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
             U, _, forces = model.evaluate(t, X, s)
             out_frames.append(Frame(t=t / SECONDS_PER_MINUTE, points=X.copy(), triangles=triangles,
                                     point_data={"velocity": U, "force": forces},
-                                    cell_data={"strain_energy_density": W, "J": J}))
+                                    cell_data={"strain_energy_density": W, "J": J,
+                                               "reference_area": relaxation.reference_areas(s)}))
         if snapshot_every and (len(trajectory["t_min"]) - 1) % snapshot_every == 0:
             snapshots.append((t, X.copy(), s.copy()))
         if progress is not None:
             progress(t / SECONDS_PER_MINUTE)
 
     def passed(t: float, y: np.ndarray) -> bool:
-        return bool(y[0][loop, 0].min() >= p.transit_x)
+        return bool(relaxation.unpack(y)[0][loop, 0].min() >= p.transit_x)
 
     start = time.perf_counter()
     try:
@@ -305,9 +326,10 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
         )
     except NumericalFailure as failure:
         # Keep the last accepted output state with the failure, for the CLI to save beside the run.
-        X, s = last["y"]
+        X, s = relaxation.unpack(last["y"])
         failure.last_state = Frame(t=last["t"] / SECONDS_PER_MINUTE, points=X, triangles=triangles,
-                                   cell_data={"J": jacobians(deformation_gradient(X, s, triangles))})
+                                   cell_data={"J": jacobians(relaxation.deformation_gradient(X, s)),
+                                              "reference_area": relaxation.reference_areas(s)})
         raise
     wall = time.perf_counter() - start
     return setup, trajectory, out_frames, stats, wall, snapshots
@@ -343,7 +365,7 @@ def run_lagrangian(p: CellChannelParams, *, frames: bool = False, progress=None)
     setup, trajectory, out_frames, stats, wall, _ = transit(p, frames=frames, progress=progress)
     return RunResult(
         series={"t": np.array(trajectory["t_min"]), "rear_x": np.array(trajectory["rear_x"])},
-        errors={}, n_steps=stats.n_accepted, size={"n_nodes": len(setup.y0[0])}, frames=out_frames,
+        errors={}, n_steps=stats.n_accepted, size={"n_nodes": setup.n_nodes}, frames=out_frames,
         extra=_contract(p, trajectory, stats, wall), polylines=_walls(p) if frames else {},
     )
 
@@ -397,7 +419,7 @@ def run_fem(p: CellChannelParams, *, frames: bool = False, progress=None) -> Run
               "u_nodes_l2_rel": max(c["u_nodes_l2_rel"] for c in checks)}
     return RunResult(
         series={"t": np.array(trajectory["t_min"]), "rear_x": np.array(trajectory["rear_x"])},
-        errors=errors, n_steps=stats.n_accepted, size={"n_nodes": len(setup.y0[0])}, frames=out_frames,
+        errors=errors, n_steps=stats.n_accepted, size={"n_nodes": setup.n_nodes}, frames=out_frames,
         extra={**_contract(p, trajectory, stats, wall), "fem_checks": checks},
         polylines=_walls(p) if frames else {},
     )

@@ -70,10 +70,11 @@ from comparisons import meshing
 from comparisons.params import InputError, param, require_below
 from comparisons.frames import particle_frame
 from comparisons.registry import Frame, RunResult, Scene, register
-from lagrangian.diagnostics import NumericalFailure, check_mesh
-from lagrangian.elasticity import ForceKernel, JScaledNeoHookean
+from lagrangian.diagnostics import NumericalFailure
+from lagrangian.elasticity import ForceKernel, JScaledNeoHookean, StandardNeoHookean
 from lagrangian.integrators import INTEGRATORS, integrate, output_times
 from lagrangian.rates import BACKENDS, NetworkRates
+from lagrangian.relaxation import RELAXATION_DOC, RELAXATIONS
 from lagrangian.stability import predicted_dt_limit
 from pvfem.analytic import ExpansionSolution
 from pvfem.coupled import GRAD_DIV_RATIO, VISCOSITY, solve_coupled_expansion
@@ -107,6 +108,12 @@ class ExpansionParams:
         "numba", doc="network-rate kernel: compiled, or the vectorised numpy reference",
         choices=BACKENDS, methods=("lagrangian",),
     )
+    relaxation: str = param("node", doc=RELAXATION_DOC, choices=tuple(RELAXATIONS), methods=("lagrangian",))
+    law: str = param(
+        "paper", choices=("paper", "standard"), methods=("lagrangian",),
+        doc="paper: P = J G A (Section 3.2.1, prestressed P(I) = G I); standard: the stress-free "
+            "compressible neo-Hookean with K = G, the same linearisation (lagrangian.elasticity)",
+    )
     fem_mesh_size: float = param(
         0.07, unit="arb. length", positive=True, methods=("fem",),
         doc="gmsh target edge length of the curved P2 mesh (0.07 reaches U_r_L2_rel 6e-6 at t = 0.1)",
@@ -134,6 +141,12 @@ class ExpansionParams:
             except ValueError as error:
                 raise InputError(f"output_dt = {self.output_dt} does not fit the FEM time grid: {error}") from None
 
+    def material(self):
+        """The network's law: ``law=paper`` or ``standard`` (field doc)."""
+        if self.law == "standard":
+            return StandardNeoHookean(self.shear_modulus, self.shear_modulus)
+        return JScaledNeoHookean(self.shear_modulus)
+
     def exact(self) -> ExpansionSolution:
         return ExpansionSolution(
             radius=self.radius, xi=self.xi, relaxation_time=self.relaxation_time,
@@ -153,32 +166,33 @@ def _snapshots(t_out, r0, U_r) -> list[dict]:
 
 
 def run_lagrangian(p: ExpansionParams, *, frames: bool = False, progress=None) -> RunResult:
-    """The paper's particle method for the expansion (Eqs. 6, 11–13, 35)."""
+    """The paper's particle method for the expansion (Eqs. 6, 11–13, 35 or its per-triangle forms)."""
     mesh = meshing.disk(p.radius, p.mesh_size)
     kernel = ForceKernel(mesh.triangles, mesh.n_nodes)
-    law = JScaledNeoHookean(p.shear_modulus)
-    rates = NetworkRates(kernel, law, p.relaxation_time, p.backend)
+    law = p.material()
+    rates = NetworkRates(kernel, law, p.relaxation_time, p.backend, relaxation=p.relaxation)
+    relaxation = rates.relaxation
     X0 = mesh.points
     boundary = np.zeros(mesh.n_nodes, dtype=bool)
     boundary[mesh.boundary] = True
     boundary_velocity = p.u0 * X0[boundary] / np.linalg.norm(X0[boundary], axis=1)[:, None]
     scheme = INTEGRATORS[p.integrator]
 
-    def evaluate(t: float, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(t: float, X: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Velocity, reference rate and force density; stops on an unsound mesh."""
-        force, rate, bad = rates(X, s)
+        force, rate, bad = rates(X, reference)
         if bad >= 0:
             # The cause is worked out only now: the limit takes a stability-interval search.
             cause = _likely_cause(p, scheme, law, mesh)
-            check_mesh(t, X, s, mesh.triangles, cause)  # raises, naming the node or triangle
+            relaxation.check(t, X, reference, cause)  # raises, naming the node or triangle
             raise NumericalFailure(f"triangle {bad} degenerate at t = {t:.6g}; likely cause: {cause}")
         U = force / p.xi
         U[boundary] = boundary_velocity
         return U, rate, force
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
-        U, rate, _ = evaluate(t, y[0], y[1])
-        return np.stack([U, rate])
+        U, rate, _ = evaluate(t, *relaxation.unpack(y))
+        return relaxation.pack(U, rate)
 
     jacobian = rates.jacobian_at_rest(X0, p.xi, boundary) if scheme.needs_jacobian else None
     t_out = output_times(p.t_end, p.output_dt)
@@ -186,18 +200,19 @@ def run_lagrangian(p: ExpansionParams, *, frames: bool = False, progress=None) -
     r0, e_r = _polar(X0)
 
     def record(t: float, y: np.ndarray) -> None:
-        X, s = y
-        U, _, force = evaluate(t, X, s)
+        X, reference = relaxation.unpack(y)
+        U, _, force = evaluate(t, X, reference)
         if t == 0:  # U0 holds for t > 0 (Eq. 55); at rest nothing moves yet.
             U = np.zeros_like(X)
         radial.append(np.einsum("ni,ni->n", U, e_r))
         if frames:
-            out_frames.append(particle_frame(t, X, X0, s, U, kernel, law, p.xi, force=force))
+            out_frames.append(particle_frame(t, X, X0, reference, U, relaxation, law, p.xi, force=force))
         if progress is not None:
             progress(t)
 
     # Every stage's rate evaluation checks the mesh it is given (``evaluate``): no separate check.
-    n_steps = integrate(rhs, np.stack([X0, X0]), t_out, p.dt, scheme, jacobian=jacobian, on_output=record)
+    n_steps = integrate(rhs, relaxation.initial_state(X0), t_out, p.dt, scheme, jacobian=jacobian,
+                        on_output=record)
     radial = np.array(radial)
     exact = p.exact().velocity(r0, float(t_out[-1]))
     weights = kernel.node_areas(X0)

@@ -33,9 +33,16 @@ Methods
 -------
 ``lagrangian``
     Nodes move exactly by Eq. 39 (the motion is prescribed); the reference
-    positions relax by Eq. 35 at the nodes (:mod:`lagrangian.relaxation`),
-    advanced by the chosen fixed-step integrator.  Series are area-weighted
-    means over triangles, weighted by current area.
+    relaxes by the chosen strategy (``relaxation``, :mod:`lagrangian.relaxation`):
+    ``node`` is the paper's Eq. 35 at the nodes, ``element`` Eq. 22 exactly per
+    triangle, ``ucm`` the upper-convected Maxwell model (Eq. 17) per triangle,
+    advanced by the chosen fixed-step integrator.  Under a uniform ``∇U``
+    all three are exact in space: ``node`` and ``element`` give Eq. 46,
+    ``ucm`` the UCM stress of :mod:`pvfem.shear` (``model=ucm``), up to the
+    time error.  Series are area-weighted means over triangles, weighted by
+    current area; for ``ucm`` the reference is a metric, whose ``A`` is
+    defined only up to a rotation, so its ``A`` series are NaN and only the
+    stress is compared.
 ``fem``
     The prescribed velocity interpolated into P2 on a scikit-fem mesh of the
     same square; the pointwise constitutive ODEs of ``model`` (Eq. 22,
@@ -54,10 +61,10 @@ from comparisons import meshing
 from comparisons.params import param, require_below
 from comparisons.frames import particle_frame
 from comparisons.registry import Frame, RunResult, Scene, register
-from lagrangian.diagnostics import check_mesh, signed_areas
-from lagrangian.elasticity import ForceKernel, IncompressibleNeoHookean, deformation_gradient, jacobians
+from lagrangian.diagnostics import signed_areas
+from lagrangian.elasticity import ForceKernel, IncompressibleNeoHookean, jacobians
 from lagrangian.integrators import EXPLICIT, integrate, output_times
-from lagrangian.relaxation import reference_rate
+from lagrangian.relaxation import RELAXATION_DOC, RELAXATIONS
 from pvfem.shear import MODELS, solve_shear
 
 
@@ -86,6 +93,7 @@ class ShearParams:
     model: str = param(
         "relaxation", doc="constitutive model: Eq. 22, Eq. 50 or Eq. 18", choices=MODELS, methods=("fem",)
     )
+    relaxation: str = param("node", doc=RELAXATION_DOC, choices=tuple(RELAXATIONS), methods=("lagrangian",))
 
     def validate(self, method: str) -> None:
         require_below(self, method, ("dt", "output_dt"), "t_end")
@@ -130,9 +138,10 @@ def _shear_displacement(y: np.ndarray, t: float, p: ShearParams) -> np.ndarray:
 
 
 def run_lagrangian(p: ShearParams, *, frames: bool = False, progress=None) -> RunResult:
-    """The paper's particle method under the prescribed shear (Eqs. 35, 39)."""
+    """The particle method under the prescribed shear (Eq. 39), the reference relaxing by ``p.relaxation``."""
     mesh = meshing.square(p.length, p.mesh_size)
     kernel = ForceKernel(mesh.triangles, mesh.n_nodes)
+    relaxation = RELAXATIONS[p.relaxation](kernel)
     law = IncompressibleNeoHookean(p.shear_modulus)  # σ = G A Aᵀ, Eqs. 14 and 20
     X0 = mesh.points
     w = 2 * math.pi * p.omega
@@ -143,23 +152,23 @@ def run_lagrangian(p: ShearParams, *, frames: bool = False, progress=None) -> Ru
         X[:, 0] += _shear_displacement(X0[:, 1], t, p)
         return X
 
-    def rhs(t: float, s: np.ndarray) -> np.ndarray:
-        return reference_rate(position(t), s, kernel, p.relaxation_time)
+    def rhs(t: float, reference: np.ndarray) -> np.ndarray:
+        return relaxation.rate(position(t), reference, p.relaxation_time)
 
     cause = (
         f"time step too large for '{p.integrator}' relative to the relaxation time "
         f"(dt/relaxation_time = {p.dt / p.relaxation_time:.3g}); reduce dt"
     )
 
-    def check(t: float, s: np.ndarray) -> None:
-        check_mesh(t, position(t), s, mesh.triangles, cause)
+    def check(t: float, reference: np.ndarray) -> None:
+        relaxation.check(t, position(t), reference, cause)
 
     t_out = output_times(p.t_end, p.output_dt)
     A_mean, sigma_mean, out_frames = [], [], []
 
-    def record(t: float, s: np.ndarray) -> None:
+    def record(t: float, reference: np.ndarray) -> None:
         X = position(t)
-        A = deformation_gradient(X, s, mesh.triangles)
+        A = relaxation.deformation_gradient(X, reference)
         sigma = law.cauchy(A)
         current_area = signed_areas(X, mesh.triangles)
         weights = current_area / current_area.sum()
@@ -168,17 +177,22 @@ def run_lagrangian(p: ShearParams, *, frames: bool = False, progress=None) -> Ru
         if frames:
             U = np.zeros_like(X)
             U[:, 0] = p.gamma * X0[:, 1] * math.cos(w * t)
-            out_frames.append(particle_frame(t, X, X0, s, U, kernel, law, p.xi))
+            out_frames.append(particle_frame(t, X, X0, reference, U, relaxation, law, p.xi))
         if progress is not None:
             progress(t)
 
-    n_steps = integrate(rhs, X0.copy(), t_out, p.dt, scheme, on_output=record, check=check)
+    n_steps = integrate(rhs, relaxation.initial(X0), t_out, p.dt, scheme, on_output=record, check=check)
     A_mean, sigma_mean = np.array(A_mean), np.array(sigma_mean)
     exact = exact_A12(t_out, p.gamma, p.omega, p.relaxation_time)
-    errors = {"A12_max_rel": _max_rel(A_mean[:, 0, 1], exact)} if np.any(exact) else {}
+    errors: dict[str, float] = {}
+    if np.any(exact):
+        # σ12 = G A12 of Eq. 46 holds for Eq. 22 and for UCM alike (module doc).
+        errors["sigma12_max_rel"] = _max_rel(sigma_mean[:, 0, 1], p.shear_modulus * exact)
+        if p.relaxation != "ucm":
+            errors["A12_max_rel"] = _max_rel(A_mean[:, 0, 1], exact)
     return RunResult(
-        series=_series(t_out, A_mean, sigma_mean), errors=errors, n_steps=n_steps,
-        size={"n_nodes": mesh.n_nodes}, frames=out_frames,
+        series=_series(t_out, A_mean if p.relaxation != "ucm" else None, sigma_mean), errors=errors,
+        n_steps=n_steps, size={"n_nodes": mesh.n_nodes}, frames=out_frames,
     )
 
 

@@ -42,7 +42,7 @@ def test_the_contract_has_equal_length_trajectory_lists_and_step_statistics(coar
     assert result.extra["transit_time_min"] is None and "short of 51" in result.extra["transit_reason"]
     assert 0 < result.extra["dt_min"] <= result.extra["dt_mean"]
     assert len(result.frames) == len(result.extra["trajectory"]["t_min"])
-    assert set(result.frames[0].cell_data) == {"strain_energy_density", "J"}
+    assert set(result.frames[0].cell_data) == {"strain_energy_density", "J", "reference_area"}
     assert result.polylines["walls"].shape[1:] == (2, 2)
 
 

@@ -80,32 +80,46 @@ def test_the_cell_jacobian_has_the_stiffness_of_the_full_one(cell):
     assert stiffest == pytest.approx(stiffest_full, rel=0.1)
 
 
-def test_difference_groups_share_no_neighbour(cell):
-    from lagrangian.cell import difference_groups
+def _with_relaxation(cell, name):
+    from dataclasses import replace
 
-    model, _, _ = cell
-    groups, neighbourhoods = difference_groups(model.rates.kernel.triangles, model.rates.kernel.n_nodes, model.loop)
-    assert sorted(np.concatenate(groups).tolist()) == list(range(model.rates.kernel.n_nodes))
-    for nodes in groups:
-        for a in nodes:
-            for b in nodes:
-                if a != b:
-                    assert not set(neighbourhoods[a]) & set(neighbourhoods[b])
-    # Far fewer evaluations than one per node (a disk's distance-2 colouring needs about
-    # the largest neighbourhood's size, ~8-13 groups).
-    assert len(groups) <= 0.6 * model.rates.kernel.n_nodes
+    from lagrangian.rates import NetworkRates
 
-
-def test_grouped_differences_give_the_column_by_column_jacobian(cell):
-    """Bit for bit, with a membrane node inside the repulsion layer and a strained network."""
     model, points, geometry = cell
+    rates = model.rates
+    rates = NetworkRates(rates.kernel, rates.law, rates.relaxation_time, relaxation=name)
+    return replace(model, rates=rates), points, geometry
+
+
+@pytest.mark.parametrize("relaxation", ["node", "element", "ucm"])
+def test_difference_groups_reach_disjoint_outputs(cell, relaxation):
+    model, _, _ = _with_relaxation(cell, relaxation)
+    pattern = model._pattern.tocsc()
+    columns = np.concatenate(model._groups)
+    assert sorted(columns.tolist()) == list(range(pattern.shape[1]))
+    for group in model._groups:
+        reached = np.concatenate([pattern.indices[pattern.indptr[j]:pattern.indptr[j + 1]] for j in group])
+        assert len(reached) == len(set(reached.tolist()))  # no row reached twice within a group
+    # A greedy colouring needs at most one colour more than the largest number of columns
+    # a column overlaps with; on this 28-node disk that is well below one evaluation per
+    # column (the bound of the node-by-node grouping this replaced: 0.6 of them).
+    overlap = (pattern.T.astype(float) @ pattern.astype(float)).tocsr()
+    assert len(model._groups) <= np.diff(overlap.indptr).max()
+    assert len(model._groups) <= 0.6 * pattern.shape[1]
+
+
+@pytest.mark.parametrize("relaxation", ["node", "element", "ucm"])
+def test_grouped_differences_give_the_column_by_column_jacobian(cell, relaxation):
+    """Bit for bit, with a membrane node inside the repulsion layer and a strained network."""
+    model, points, geometry = _with_relaxation(cell, relaxation)
+    layout = model.rates.relaxation
     rng = np.random.default_rng(4)
     X = points + 0.2 * rng.normal(size=points.shape)
     top = model.loop[np.argmax(X[model.loop, 1])]
     X[top, 1] = geometry.half_height - 0.02  # 0.02 µm from the top wall: repulsion on
-    y = np.stack([X, points])
+    y = layout.pack(X, layout.initial(points))
     n = len(X)
-    forces, density, rate = model.fluid_forces(X, points)
+    forces, density, rate = model.fluid_forces(*layout.unpack(y))
     base = np.concatenate([forces.ravel(), density.ravel(), rate.ravel()])
     v = y.ravel()
     steps = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(v), 1.0)
@@ -113,7 +127,7 @@ def test_grouped_differences_give_the_column_by_column_jacobian(cell):
     for j in range(v.size):
         w = v.copy()
         w[j] += steps[j]
-        f, d, r = model.fluid_forces(*w.reshape(y.shape))
+        f, d, r = model.fluid_forces(*layout.unpack(w))
         columns[:, j] = (np.concatenate([f.ravel(), d.ravel(), r.ravel()]) - base) / steps[j]
     interior = np.repeat(~np.isin(np.arange(n), model.loop), 2)
     dU = model.channel.mobility(X, single=True) @ columns[: 2 * n]

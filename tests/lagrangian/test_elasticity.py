@@ -298,10 +298,12 @@ def test_uniform_stress_exerts_no_force_on_interior_nodes(seed, F):
     s, triangles = grid_mesh(nx, ny, jitter=0.15, rng=np.random.default_rng(seed))
     kernel = ForceKernel(triangles, len(s))
     for name in LAWS:
-        forces = kernel.node_forces(s @ F.T, s, make_law(name))
+        law = make_law(name)
+        forces = kernel.node_forces(s @ F.T, s, law)
         # Roundoff only, against boundary forces of order G * cell size ~ 0.3.
         assert np.abs(forces[interior_nodes(nx, ny)]).max() < 1e-12
-        assert np.abs(forces).max() > 1e-3  # the boundary does carry the traction
+        if np.abs(law.first_piola(F)).max() > 0.1:  # a stress-free F (a rotation, standard law) has none
+            assert np.abs(forces).max() > 1e-3  # the boundary does carry the traction
 
 
 def test_jacobians_are_determinants():
