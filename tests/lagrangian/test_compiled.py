@@ -10,6 +10,7 @@ import pytest
 from comparisons import meshing
 from lagrangian.elasticity import LAWS, CompressibleNeoHookean, ForceKernel, StandardNeoHookean
 from lagrangian.rates import NetworkRates
+from lagrangian.relaxation import RELAXATIONS
 
 
 @pytest.fixture(scope="module")
@@ -30,20 +31,36 @@ def _deformed(points, seed=0):
     return X, s
 
 
+@pytest.mark.parametrize("relaxation", list(RELAXATIONS))
 @pytest.mark.parametrize("name", list(LAWS))
 @pytest.mark.parametrize("relaxation_time", [0.05, math.inf])
-def test_compiled_rates_equal_the_numpy_reference(disk, name, relaxation_time):
+def test_compiled_rates_equal_the_numpy_reference(disk, name, relaxation_time, relaxation):
     mesh, kernel = disk
     X, s = _deformed(mesh.points)
     law = _law(name)
-    force, rate, bad = NetworkRates(kernel, law, relaxation_time, "numba")(X, s)
-    force_ref, rate_ref, bad_ref = NetworkRates(kernel, law, relaxation_time, "numpy")(X, s)
+    compiled = NetworkRates(kernel, law, relaxation_time, "numba", relaxation=relaxation)
+    reference = NetworkRates(kernel, law, relaxation_time, "numpy", relaxation=relaxation)
+    s = compiled.relaxation.initial(s)  # the reference of each strategy, from perturbed positions
+    force, rate, bad = compiled(X, s)
+    force_ref, rate_ref, bad_ref = reference(X, s)
     # Same arithmetic in another order: round-off of a sum over <= 8 triangles, relative to the largest value.
     np.testing.assert_allclose(force, force_ref, rtol=0, atol=1e-13 * np.abs(force_ref).max())
     np.testing.assert_allclose(rate, rate_ref, rtol=0, atol=1e-13 * max(np.abs(rate_ref).max(), 1.0))
     assert bad == bad_ref == -1
     if math.isinf(relaxation_time):
         assert np.all(rate == 0.0)
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_a_metric_that_is_not_positive_definite_is_flagged(disk, backend):
+    # ucm's reference is H = (S^T S)^{-1}; an indefinite H has no real factor S.
+    mesh, kernel = disk
+    rates = NetworkRates(kernel, _law("j-scaled"), 0.05, backend, relaxation="ucm")
+    H = rates.relaxation.initial(mesh.points)
+    H[4] = np.diag([1.0, -1.0])
+    with np.errstate(invalid="ignore"):
+        _, _, bad = rates(mesh.points, H)
+    assert bad == 4
 
 
 @pytest.mark.parametrize("backend", ["numba", "numpy"])

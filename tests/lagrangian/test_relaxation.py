@@ -92,3 +92,134 @@ def test_unknown_average_is_rejected(mesh):
     kernel = ForceKernel(mesh.triangles, mesh.n_nodes)
     with pytest.raises(ValueError, match="unknown average"):
         reference_rate(mesh.points, mesh.points, kernel, 1.0, "median")
+
+
+# ------------------------------------------------------- per-triangle strategies (element, ucm)
+
+
+def _motion(X0: np.ndarray, t: float) -> np.ndarray:
+    """A smooth non-uniform motion: every triangle has its own velocity gradient."""
+    x, y = X0[:, 0], X0[:, 1]
+    return np.column_stack([x + 0.3 * t * y * y + 0.1 * math.sin(t) * x,
+                            y + 0.2 * t * x * y - 0.15 * t * y])
+
+
+def _edges(X: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    from lagrangian.elasticity import edge_matrices
+
+    return edge_matrices(X, triangles)
+
+
+def _exact_per_triangle(mesh, law_rate, A0, t_end):
+    """Integrate, triangle by triangle, an ODE in ``A`` driven by that triangle's own
+    ``L_T = dE/dt E^{-1}`` (the piecewise-linear motion), to 1e-12."""
+    h = 1e-6
+    out = []
+    for T in range(len(mesh.triangles)):
+        tri = mesh.triangles[[T]]
+
+        def rhs(t, a, tri=tri):
+            E = _edges(_motion(mesh.points, t), tri)[0]
+            dE = (_edges(_motion(mesh.points, t + h), tri)[0] - _edges(_motion(mesh.points, t - h), tri)[0]) / (2 * h)
+            return law_rate(a.reshape(2, 2), dE @ np.linalg.inv(E)).ravel()
+
+        ref = solve_ivp(rhs, (0, t_end), A0.ravel(), method="DOP853", rtol=1e-12, atol=1e-14)
+        out.append(ref.y[:, -1].reshape(2, 2))
+    return np.array(out)
+
+
+def _run(mesh, name, X_of_t, t_end, dt=1e-3):
+    from lagrangian.relaxation import RELAXATIONS
+
+    relaxation = RELAXATIONS[name](ForceKernel(mesh.triangles, mesh.n_nodes))
+    final = {}
+    integrate(lambda t, r: relaxation.rate(X_of_t(t), r, LAMBDA), relaxation.initial(mesh.points),
+              np.array([0.0, t_end]), dt, INTEGRATORS["rk4"], on_output=lambda t, r: final.update(r=r))
+    return relaxation, final["r"]
+
+
+def test_element_relaxation_is_eq22_on_every_triangle_of_a_non_uniform_motion():
+    mesh = meshing.disk(1.0, 0.5)
+    t_end = 1.0
+    relaxation, S = _run(mesh, "element", lambda t: _motion(mesh.points, t), t_end)
+    A = relaxation.deformation_gradient(_motion(mesh.points, t_end), S)
+    exact = _exact_per_triangle(mesh, lambda A, L: L @ A + (np.eye(2) - A) / LAMBDA, np.eye(2), t_end)
+    # Exact per triangle: only RK4's error at dt = 1e-3 (~1e-12) and the central
+    # difference for L_T (~1e-10) remain.  The node-level Eq. 35 misses by ~1e-2 here.
+    np.testing.assert_allclose(A, exact, atol=1e-8)
+    assert np.abs(exact - np.eye(2)).max() > 0.1  # a real, non-uniform deformation
+    assert np.ptp(exact[:, 0, 1]) > 0.05
+
+
+def test_ucm_relaxation_is_the_upper_convected_maxwell_model_on_every_triangle():
+    mesh = meshing.disk(1.0, 0.5)
+    t_end = 1.0
+    relaxation, H = _run(mesh, "ucm", lambda t: _motion(mesh.points, t), t_end)
+    A = relaxation.deformation_gradient(_motion(mesh.points, t_end), H)
+    C = A @ np.swapaxes(A, 1, 2)
+    # Eq. 17: dC/dt = L C + C L^T + (I - C)/λ, C(0) = I.
+    exact = _exact_per_triangle(mesh, lambda C, L: L @ C + C @ L.T + (np.eye(2) - C) / LAMBDA, np.eye(2), t_end)
+    np.testing.assert_allclose(C, exact, atol=1e-8)  # same error budget as the element test
+
+
+def test_the_force_of_ucm_does_not_depend_on_the_factor_of_its_metric():
+    """Any S with S^T S = H^{-1} gives the same forces: S and R S (R a rotation) here."""
+    from lagrangian.elasticity import LAWS, CompressibleNeoHookean, StandardNeoHookean, gradients_from_edges
+    from lagrangian.relaxation import cholesky_factors
+
+    mesh = meshing.disk(1.0, 0.4)
+    kernel = ForceKernel(mesh.triangles, mesh.n_nodes)
+    rng = np.random.default_rng(3)
+    X = mesh.points @ np.array([[1.1, 0.2], [-0.1, 0.9]]).T + 0.01 * rng.standard_normal(mesh.points.shape)
+    H = np.linalg.inv(np.swapaxes(S0 := _edges(mesh.points + 0.02 * rng.standard_normal(mesh.points.shape),
+                                                mesh.triangles), 1, 2) @ S0)
+    S = cholesky_factors(H)
+    np.testing.assert_allclose(np.swapaxes(S, 1, 2) @ S, np.linalg.inv(H), rtol=1e-12)
+    angles = rng.uniform(-np.pi, np.pi, len(S))
+    R = np.stack([np.stack([np.cos(angles), -np.sin(angles)], -1), np.stack([np.sin(angles), np.cos(angles)], -1)], 1)
+    for name, cls in LAWS.items():
+        law = cls(1.3, 2.1) if cls in (CompressibleNeoHookean, StandardNeoHookean) else cls(1.3)
+        f = kernel.force_density_from(X, *gradients_from_edges(S), law)
+        f_rotated = kernel.force_density_from(X, *gradients_from_edges(R @ S), law)
+        # Isotropy: P(A R^T) = P(A) R^T and grad N' = R grad N; round-off only.
+        np.testing.assert_allclose(f_rotated, f, rtol=0, atol=1e-11 * np.abs(f).max(), err_msg=name)
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), travel=st.floats(-100.0, 100.0), turns=st.floats(-3.0, 3.0),
+       direction=st.floats(-np.pi, np.pi))
+def test_per_triangle_relaxations_do_not_depend_on_where_the_network_is(seed, travel, turns, direction):
+    """A deformed network held in shape while it moves rigidly (up to 100 µm, any rotation)
+    ends in the same state as the one held still: element under translation (it is not
+    objective), ucm under translation and rotation.  The node-level Eq. 35 does not
+    (module doc; measured in the report's frame-independence section)."""
+    mesh = meshing.disk(8.0, 4.0)
+    rng = np.random.default_rng(seed)
+    X_def = mesh.points @ (np.eye(2) + 0.2 * rng.uniform(-1, 1, (2, 2))).T
+    X_def = X_def + 0.3 * rng.uniform(-1, 1, X_def.shape)
+    t_end, lam = 1.0, LAMBDA
+    shift = travel * np.array([math.cos(direction), math.sin(direction)])
+
+    def rotation(t):
+        c, s = math.cos(turns * t), math.sin(turns * t)
+        return np.array([[c, -s], [s, c]])
+
+    still = {name: _run(mesh, name, lambda t: X_def, t_end, dt=0.05) for name in ("element", "ucm")}
+    moves = {"element": lambda t: X_def + t * shift,
+             "ucm": lambda t: X_def @ rotation(t).T + t * shift}
+    for name, X_of_t in moves.items():
+        relaxation, reference = _run(mesh, name, X_of_t, t_end, dt=0.05)
+        A = relaxation.deformation_gradient(X_of_t(t_end), reference)
+        A_still = still[name][0].deformation_gradient(X_def, still[name][1])
+        if name == "element":
+            measured, expected = A, A_still
+        else:  # the right Cauchy-Green tensor A^T A is what a rigid motion cannot change
+            measured, expected = np.swapaxes(A, 1, 2) @ A, np.swapaxes(A_still, 1, 2) @ A_still
+        # The rates see only E^{-1} E^{-T} (ucm) or E (element), unchanged by the motion up to
+        # the round-off of subtracting positions ~100 µm apart: ~1e-14 relative.
+        np.testing.assert_allclose(measured, expected, rtol=0, atol=1e-10 * np.abs(expected).max(), err_msg=name)
+        assert np.abs(expected - np.eye(2)).max() > 1e-2  # the state is deformed, the test can fail
