@@ -26,6 +26,35 @@ def test_code_version_is_a_hash_of_the_source():
     assert len(code_version()) == 16 and int(code_version(), 16) >= 0
 
 
+def test_code_version_changes_when_a_source_file_is_edited(tmp_path, monkeypatch):
+    """The property the cache relies on: any edit to the packages' source gives a new version."""
+    import shutil
+
+    for package in cache._PACKAGES:
+        shutil.copytree(cache._ROOT / package, tmp_path / package,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(cache, "_ROOT", tmp_path)
+    code_version.cache_clear()
+    try:
+        before = code_version()
+        code_version.cache_clear()
+        assert code_version() == before  # the same source hashes the same
+        for package in cache._PACKAGES:  # an edit (one byte) in any of the three packages counts
+            source = sorted((tmp_path / package).rglob("*.py"))[-1]
+            original = source.read_bytes()
+            source.write_bytes(original + b"#")
+            code_version.cache_clear()
+            assert code_version() != before, package
+            source.write_bytes(original)
+        code_version.cache_clear()
+        assert code_version() == before
+        (tmp_path / "lagrangian" / "new_module.py").write_text("")  # a new file counts too
+        code_version.cache_clear()
+        assert code_version() != before
+    finally:
+        code_version.cache_clear()  # the next caller hashes the real tree again
+
+
 def _counting():
     calls = []
 
@@ -53,8 +82,11 @@ def test_memo_reuses_a_stored_result_and_recomputes_with_fresh(tmp_path):
         cache.use(previous)
 
 
-def test_disabled_cache_always_computes(tmp_path):
+def test_disabled_cache_always_computes(tmp_path, monkeypatch):
     square, calls = _counting()
+    # A disabled cache writes nowhere: not even in the working folder (a folder of None read as
+    # "." or "" would put its entries here).
+    monkeypatch.chdir(tmp_path)
     previous = cache.use(Cache(None))
     try:
         square(Params())
