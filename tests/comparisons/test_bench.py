@@ -2,8 +2,12 @@
 
 import json
 
-from comparisons.bench import BENCHMARKS, RATIOS, format_rows, run_benchmarks
+import pytest
+
+from comparisons import bench
+from comparisons.bench import BENCHMARKS, RATIOS, Benchmark, format_rows, run_benchmarks
 from comparisons.cli import main
+from comparisons.scenes.expansion import ExpansionParams, run_lagrangian as run_expansion
 
 
 def test_every_ratio_names_two_registered_benchmarks():
@@ -15,19 +19,73 @@ def test_bench_reports_the_error_and_checks_it_against_the_target():
     rows, ratios = run_benchmarks(["expansion-ros2"], repeat=1)
     (row,) = rows
     assert row["name"] == "expansion-ros2" and row["n_steps"] == 100
-    # ros2 at dt = 1e-3 on the paper mesh: the same 6e-4 as the paper's Euler (space error).
-    assert 5e-4 < row["value"] < 7e-4 and row["error_ok"] is True
+    # The value is the space error of the paper mesh against the series (Eq. 31): the same scene at a
+    # quarter of the step gives it within ros2's time error at dt = 1e-3 (second order; measured
+    # 1.1 %, hence 3 %). A benchmark reporting another error, or running another setting, misses it.
+    finer = run_expansion(ExpansionParams(integrator="ros2", dt=2.5e-4)).errors["U_r_L2_rel"]
+    assert row["value"] == pytest.approx(finer, rel=0.03)
+    # Regression value (not derived): measured 5.90e-4 on the fixed gmsh mesh (the paper's Euler at
+    # dt = 1e-5 gives 5.97e-4, its "6e-4"); about ±20 %.
+    assert 0.8 * 5.9e-4 < row["value"] < 1.2 * 5.9e-4 and row["error_ok"] is True
     assert row["min_s"] <= row["median_s"] <= row["max_s"]
-    assert row["error_ratio"] == row["value"] / row["max_error"] and row["time_ratio"] is None
+    assert row["time_ratio"] is None  # no time target
     assert ratios == []  # only one side of the speed-up ran
 
 
-def test_bench_prints_every_target_with_the_measured_over_target_ratio():
+class FakeClock:
+    """``perf_counter`` that advances only when a fake benchmark runs, by scripted durations."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def perf_counter(self):
+        return self.now
+
+    def run(self, durations, value):
+        durations = iter(durations)
+
+        def make():
+            def run():
+                self.now += next(durations)
+                return value, 7
+
+            return run
+
+        return make
+
+
+def test_bench_ratios_and_targets_from_known_times_and_errors(monkeypatch):
+    """Times and errors scripted, so every ratio is known by hand (not recomputed by the code's formula)."""
+    clock = FakeClock()
+    # Durations: the untimed warm-up first, then the three timed runs (median 3, min 2, max 4 s).
+    fakes = {
+        "slow": Benchmark("slow", clock.run([100.0, 2.0, 4.0, 3.0], 3e-4), max_seconds=6.0, max_error=1e-3),
+        "fast": Benchmark("fast", clock.run([100.0, 0.5, 0.25, 1.0], 2e-4), max_seconds=0.4, max_error=1e-4),
+    }
+    monkeypatch.setattr(bench, "BENCHMARKS", fakes)
+    monkeypatch.setattr(bench, "RATIOS", (("fake speed-up", "slow", "fast"),))
+    monkeypatch.setattr(bench, "time", clock)
+    rows, ratios = run_benchmarks(["slow", "fast"], repeat=3)
+    slow, fast = rows
+    assert (slow["median_s"], slow["min_s"], slow["max_s"]) == (3.0, 2.0, 4.0)
+    # 3 s of 6 s and 3e-4 of 1e-3: both met; 0.5 s of 0.4 s and 2e-4 of 1e-4: both missed.
+    assert slow["time_ratio"] == pytest.approx(0.5) and slow["time_ok"] is True
+    assert slow["error_ratio"] == pytest.approx(0.3) and slow["error_ok"] is True
+    assert fast["time_ratio"] == pytest.approx(1.25) and fast["time_ok"] is False
+    assert fast["error_ratio"] == pytest.approx(2.0) and fast["error_ok"] is False
+    # The speed-up is the ratio of the medians, 3 s / 0.5 s.
+    assert ratios == [{"name": "fake speed-up", "slow": "slow", "fast": "fast", "ratio": pytest.approx(6.0)}]
+    text = format_rows(rows, ratios).splitlines()
+    assert "(target <= 0.001, measured/target 0.3 ok)" in text[1]
+    assert "(target <= 6 s, measured/target 0.50 ok)" in text[1]
+    assert "(target <= 0.0001, measured/target 2 MISSED)" in text[2]
+    assert "(target <= 0.4 s, measured/target 1.25 MISSED)" in text[2]
+    assert text[3].startswith("fake speed-up: 6.0x (slow / fast")
+
+
+def test_bench_prints_every_target():
     rows, ratios = run_benchmarks(["expansion-ros2", "expansion-fem"], repeat=1)
     text = format_rows(rows, ratios)
-    fem = next(line for line in text.splitlines() if line.startswith("expansion-fem"))
-    ratio = rows[1]["median_s"] / rows[1]["max_seconds"]
-    assert f"measured/target {ratio:.2f}" in fem
     assert text.count("measured/target") == 3  # ros2: error; fem: error and time
 
 
