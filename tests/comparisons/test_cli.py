@@ -180,8 +180,10 @@ def test_scenes_lists_every_parameter_with_unit_and_meaning(capsys):
             assert spec.metadata["doc"] in out
 
 
-def test_a_steady_scene_shows_a_progress_line_without_a_total(monkeypatch, tmp_path):
+def test_a_steady_scene_shows_a_progress_line_without_a_total(monkeypatch, tmp_path, capsys):
     """channel-flow has no t_end: the bar must not format a missing total (it crashed once)."""
+    import re
+
     import tqdm
 
     class Immediate(tqdm.tqdm):
@@ -192,3 +194,8 @@ def test_a_steady_scene_shows_a_progress_line_without_a_total(monkeypatch, tmp_p
     monkeypatch.setattr(tqdm, "tqdm", Immediate)
     assert main(["run", "channel-flow", "--set", "wall_spacing=1.6", "--no-vtk", "--out", str(tmp_path / "cf")]) == 0
     assert (tmp_path / "cf" / "result.json").exists()
+    err = capsys.readouterr().err
+    # The bar was drawn on stderr, as the steady layout: the run's name and the elapsed time only,
+    # no count against a total.
+    assert re.search(r"channel-flow/lagrangian: \d\d:\d\d", err), err
+    assert "t=" not in err and "/None" not in err
