@@ -55,11 +55,18 @@ def test_a_short_run_moves_the_cell_downstream_inside_the_channel(cell):
     stats = integrate_adaptive(model, np.stack([points, points]), np.array([0.0, 0.2]), scheme="bdf",
                                rtol=1e-3, atol=1e-3, dt_min=1e-9, on_output=lambda t, y: final.update(y=y))
     X = final["y"][0]
-    # Measured 7.1 µm (about 35 µm/s, the mean flow speed of the upstream section, where
-    # the centreline runs at 1.5 u_max = 52 µm/s): the band excludes a cell at rest or
-    # one carried at a wrong order of magnitude.
+    # Independent estimate: a cell centred on the axis is carried at about the axial speed of the
+    # undisturbed flow. For this channel and pressure drop that is u_max = 34.73 µm/s at the
+    # inlet (the amplitude of its Poiseuille profile; the Taylor-Hood FEM, converged to 5e-7,
+    # comparisons/scenes/channel_flow.py), so 0.2 s carry it about 6.9 µm. The estimate is good
+    # to about 10 %: averaged over the disk, the profile 1 - y²/R² is 3 % slower (a²/4R²), and the
+    # flow speeds up toward the step (the FEM's axis speed is 37.9 µm/s at x = -22, the cell's
+    # centre, and 47 at x = -14, its front); the band is ±30 %. Measured 7.10 µm. A cell at
+    # rest, or one driven by a third of the pressure drop (measured 2.24 µm), falls outside. The
+    # mean shift of a free cell does not depend on the drag ξ (ξ/3: still inside).
+    estimate = 34.73 * 0.2
     shift = X[:, 0].mean() - points[:, 0].mean()
-    assert 1.0 < shift < 20.0
+    assert abs(shift / estimate - 1.0) < 0.3, shift
     assert np.all(geometry.contains(X[model.loop]))
     assert stats.n_accepted > 0
 
