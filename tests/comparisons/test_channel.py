@@ -27,10 +27,21 @@ def coarse_run():
 def test_a_short_run_moves_the_cell_downstream_and_keeps_it_inside(coarse_run):
     p, result = coarse_run
     trajectory = result.extra["trajectory"]
-    # Measured: the front reaches x = 8.0 µm from -2 in 0.6 s, riding the upstream flow into the
-    # narrow section; the band excludes a cell at rest and one carried at a wrong order of magnitude.
+    # Independent estimate for the first sample (0.12 s, before the membrane comes within δ_w of a
+    # wall: the smallest gap is then 1.26 µm): the rear, a membrane node on the axis, moves with the
+    # fluid (Eq. 62), which there is nearly the undisturbed flow. A tracer on the axis of that flow
+    # (Taylor-Hood FEM of the channel with these 2 µm corners, default mesh: 41.9 µm/s at x = -17.9,
+    # rising toward the step) covers 5.44 µm from x = -17.86 in 0.12 s. The cell ahead of the rear
+    # slows it (it fills most of the entrance); the band is ±30 %. Measured 4.89 µm; a third of the
+    # pressure drop, or a cell at rest, falls outside.
+    rear_advance = trajectory["rear_x"][1] - trajectory["rear_x"][0]
+    assert trajectory["min_gap"][1] > 10 * p.delta_w  # still free: the estimate applies
+    assert abs(rear_advance / 5.44 - 1.0) < 0.3, rear_advance
+    # Over the whole 0.6 s the front enters the narrow section pressed on both walls, where no
+    # estimate is at hand. Regression value (not derived): measured 15.05 µm (from x = -2 to 13.05)
+    # on this fixed coarse mesh; about ±20 %.
     advance = trajectory["front_x"][-1] - trajectory["front_x"][0]
-    assert 2.0 < advance < 30.0
+    assert abs(advance / 15.05 - 1.0) < 0.2, advance
     assert min(trajectory["min_gap"][1:]) > 0.0  # every sampled membrane node inside the channel
     assert min(trajectory["min_J"]) > 0.0
 
