@@ -294,18 +294,28 @@ def sequence(graded: bool, sizes: tuple) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_graded_meshes_converge_at_high_order():
-    sizes = (8.0, 4.0, 2.0)
+    # Five meshes a factor sqrt(2) apart (8 to 2): four successive differences to fit each order.
+    sizes = tuple(8.0 / 2 ** (k / 2) for k in range(5))
     u_max, centreline = sequence(True, sizes)
-    # Successive differences ~ C h^p (1 - 2^-p): their slope is the order.
-    order_u = fit_order(sizes[:-1], np.abs(np.diff(u_max)))
-    order_c = fit_order(sizes[:-1], np.abs(np.diff(centreline, axis=0)).max(axis=1))
-    # Measured on these meshes 3.05 (u_max) and 3.19 (centreline); on the
-    # finer ones (h = 4 ... 0.5) 3.5-4.0 and 2.4-2.5.  The ceiling on the
-    # change is what grading buys: 3.2e-5 of u_max between h = 4 and 2
-    # (uniform meshes: 5.6e-3).
-    assert order_u > 2.5
-    assert order_c > 2.0
-    assert abs(u_max[-1] - u_max[-2]) < 1e-4 * u_max[-1]
+    # Successive differences ~ C h^p (1 - 2^(-p/2)): their slope is the order.
+    change_u = np.abs(np.diff(u_max))
+    change_c = np.abs(np.diff(centreline, axis=0)).max(axis=1)
+    order_u = fit_order(sizes[:-1], change_u)
+    order_c = fit_order(sizes[:-1], change_c)
+    # With the corner singularity graded away, Taylor-Hood P2/P1 gives a pointwise velocity error
+    # O(h^3) and a smooth output functional such as u_max (fixed by the pressure-drop condition)
+    # up to O(h^4). Measured on these meshes 3.18 (u_max) and 2.78 (centreline); from h = 4 to 1.4,
+    # 3.77 and 3.15; from h = 4 to 0.5 (factors of 2) 3.5-4.0 and 2.4-2.5. Bands: u_max 2.7 to 4.0
+    # (the top is P2's superconvergent 2k = 4), centreline 2.2 to 3.4 (about the measured ± 0.6,
+    # the P2 pointwise 3 and the finer meshes' 2.4 inside); both far above the 1.09 that the corner
+    # singularity leaves to uniform meshes, or to a grading that shrinks with h.
+    assert 2.7 < order_u < 4.0, order_u
+    assert 2.2 < order_c < 3.4, order_c
+    # Ceilings on the last change (h = 2.8 to 2), about four times the measured 2.3e-6 of u_max
+    # and 0.009 µm/s on the centreline (where the flow reaches 125 µm/s); uniform meshes change
+    # u_max by 5.6e-3 between h = 4 and 2.
+    assert change_u[-1] < 1e-5 * u_max[-1]
+    assert change_c[-1] < 0.04
 
 
 def test_uniform_meshes_are_limited_by_the_corner_singularity():
