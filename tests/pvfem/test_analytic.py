@@ -174,8 +174,10 @@ def test_long_relaxation_time_gives_a_nearly_linear_profile():
     dev_elastic = np.abs(elastic_like - linear).max()
     dev_viscous = np.abs(viscous_like - linear).max()
     assert dev_elastic < dev_viscous
-    # Loose bound: alpha = 0.25 bends V by ~alpha^2/8 ~ 1% of U0, and the
-    # transient left at t = 0.1 is ~exp(-mu_1 t) ~ 3e-3 of U0.
+    # Loose bound: alpha = sqrt(xi / (2 G lambda_T)) = sqrt(0.125) = 0.354 bends the
+    # steady V from the line by at most max r (1 - r^2) alpha^2/8 ~ 0.385 * 0.0156 ~ 6e-3
+    # of U0 (I1(x) ~ x/2 (1 + x^2/8)), and the transient left at t = 0.1 is
+    # ~exp(-mu_1 t) ~ 2e-3 of U0 (measured 6.0e-3 and 2.0e-3; together 7.9e-3).
     assert dev_elastic < 0.03 * PAPER["u0"]
 
 
