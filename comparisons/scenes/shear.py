@@ -202,7 +202,7 @@ def run_fem(p: ShearParams, *, frames: bool = False, progress=None) -> RunResult
     errors: dict[str, float] = {}
     if np.any(exact):
         # σ12 = G A12 of Eq. 46 holds for all three models (Eqs. 42, 51 and the UCM 12-component).
-        errors["sigma12_max_rel"] = _max_rel(sigma_mean[:, 0, 1], p.shear_modulus * exact)
+        errors["sigma12_max_rel"] = _max_rel(sigma_mean[:, 0, 1], exact_stress(t_out, p)["sigma12"])
         if A_mean is not None:
             errors["A12_max_rel"] = _max_rel(A_mean[:, 0, 1], exact)
     out_frames = []

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from comparisons.convergence import fit_order
-from comparisons.scenes.shear import ShearParams, exact_A12, run_fem, run_lagrangian
+from comparisons.scenes.shear import ShearParams, exact_A12, exact_stress, run_fem, run_lagrangian
 from comparisons.studies.shear import QUICK_STEPS, step_error
 from lagrangian.diagnostics import NumericalFailure
 from lagrangian.integrators import EXPLICIT
@@ -32,6 +32,45 @@ def test_exact_A12_tends_to_the_elastic_shear_for_infinite_relaxation_time():
     elastic = exact_A12(t, P.gamma, P.omega, math.inf)
     # Eq. 46 at λ_T = 1e6 differs from its limit by O(1/λ_T).
     np.testing.assert_allclose(exact_A12(t, P.gamma, P.omega, 1e6), elastic, atol=1e-6)
+
+
+@pytest.mark.parametrize("relaxation_time", [P.relaxation_time, math.inf])
+def test_exact_stress_is_eq49_of_the_integrated_eqs_41_to_44(relaxation_time):
+    """exact_stress against σ = G A Aᵀ (Eqs. 14, 49) of A integrated from Eqs. 41-44, not from Eq. 46."""
+    from scipy.integrate import solve_ivp
+
+    p = replace(P, relaxation_time=relaxation_time)
+    w, G = 2 * math.pi * p.omega, p.shear_modulus
+
+    def rate(t, a):  # Eq. 22 for the shear: dA/dt = ∇U A + (I - A)/λ_T (Eqs. 40-44)
+        A = a.reshape(2, 2)
+        grad_u = np.array([[0.0, p.gamma * math.cos(w * t)], [0.0, 0.0]])
+        return (grad_u @ A + (np.eye(2) - A) / relaxation_time).ravel()
+
+    t = np.linspace(0.0, p.t_end, 101)
+    A = solve_ivp(rate, (0.0, p.t_end), np.eye(2).ravel(), method="DOP853", t_eval=t,
+                  rtol=1e-12, atol=1e-14).y.T.reshape(-1, 2, 2)
+    sigma = G * A @ A.transpose(0, 2, 1)
+    exact = exact_stress(t, p)
+    # DOP853 at rtol 1e-12 on O(1) components over 5 time units: error ~1e-11 of G.
+    for key, (i, j) in {"sigma11": (0, 0), "sigma12": (0, 1), "sigma22": (1, 1)}.items():
+        np.testing.assert_allclose(exact[key], sigma[:, i, j], rtol=0, atol=1e-9 * G, err_msg=key)
+    np.testing.assert_allclose(sigma[:, 1, 0], sigma[:, 0, 1], rtol=0, atol=1e-15)  # symmetric
+    assert np.ptp(exact["sigma12"]) > 0.1 * G  # the shear stress does oscillate (not a trivial match)
+
+
+def test_both_methods_give_the_stress_of_eq49():
+    """The shear and normal stresses of both methods against Eq. 49 (the paper's model, σ = G A Aᵀ)."""
+    p = replace(P, t_end=1.0)
+    lagrangian, fem = run_lagrangian(replace(p, dt=1e-2)), run_fem(p)
+    np.testing.assert_array_equal(lagrangian.series["t"], fem.series["t"])
+    exact = exact_stress(fem.series["t"], p)
+    for key in ("sigma11", "sigma12", "sigma22"):
+        # RK4 at dt = 1e-2: A12 within 1e-8 relative (test above); DOP853 at rtol 1e-12. Both bands
+        # are 1e-8 of G, the scale of every component.
+        np.testing.assert_allclose(lagrangian.series[key], exact[key], rtol=0, atol=1e-8 * P.shear_modulus)
+        np.testing.assert_allclose(fem.series[key], exact[key], rtol=0, atol=1e-8 * P.shear_modulus)
+    assert fem.errors["sigma12_max_rel"] <= 1e-8
 
 
 def test_forward_euler_meets_the_paper_accuracy_at_dt_1e4():
