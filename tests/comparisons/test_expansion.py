@@ -98,3 +98,21 @@ def test_coupled_model_keeps_the_fluid_at_rest_and_the_network_velocity_unchange
     assert run.errors["fluid_speed_max_rel"] < 1e-6
     assert run.errors["U_vs_uncoupled_rel"] < 1e-6
     assert run.errors["U_r_L2_rel"] <= 1e-5
+
+
+@pytest.mark.parametrize("relaxation", ["element", "ucm"])
+def test_per_triangle_relaxations_meet_the_papers_targets_and_differ_from_node_at_second_order(relaxation):
+    """ros2 at dt = 1e-3 (its time error is far below the mesh's) on the paper's mesh."""
+    runs = {}
+    for u0 in (1e-2, 1e-3):
+        for name in ("node", relaxation):
+            runs[name, u0] = run_lagrangian(replace(P, relaxation=name, u0=u0, integrator="ros2", dt=1e-3))
+    assert runs[relaxation, 1e-2].errors["U_r_L2_rel"] <= 1e-3  # the targets of the node-level test
+    assert runs[relaxation, 1e-2].errors["U_r_Linf_rel"] <= 3e-3
+    # Linearised, the three are the same filter of the displacement (lagrangian.relaxation),
+    # so their difference is O(strain^2): relative to U0 it falls with U0 at slope 1.
+    gap = {u0: np.abs(runs[relaxation, u0].extra["snapshots"][-1]["U_r"]
+                      - runs["node", u0].extra["snapshots"][-1]["U_r"]).max() / u0 for u0 in (1e-2, 1e-3)}
+    slope = np.log10(gap[1e-2] / gap[1e-3])
+    assert 0.95 < slope < 1.05  # measured 1.000 (element) and 0.996 (ucm)
+    assert 1e-6 < gap[1e-2] < 1e-3  # measured 8.8e-5 and 3.4e-5 of U0: present, and below the error

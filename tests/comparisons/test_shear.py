@@ -147,3 +147,27 @@ def test_unstable_step_stops_with_time_and_cause():
     p = replace(P, integrator="euler", relaxation_time=1e-4, dt=1e-3, t_end=1.0)
     with np.errstate(all="ignore"), pytest.raises(NumericalFailure, match=r"at t = .*likely cause: time step"):
         run_lagrangian(p)
+
+
+@pytest.mark.parametrize("relaxation", ["node", "element"])
+def test_both_deformation_relaxations_give_eq46_to_the_rk4_time_error(relaxation):
+    # ∇U is uniform, so both are exact in space; rk4 at dt = 1e-2 leaves ~1e-9 of max|A12|.
+    run = run_lagrangian(ShearParams(relaxation=relaxation, integrator="rk4", dt=1e-2))
+    assert run.errors["A12_max_rel"] < 1e-8
+    assert run.errors["sigma12_max_rel"] < 1e-8
+
+
+def test_ucm_relaxation_gives_the_upper_convected_maxwell_stress_of_the_fem():
+    """γ = 0.5: far from linear, where Eq. 22 and UCM differ in σ11 by ~1e-3 G (module doc)."""
+    p = ShearParams(relaxation="ucm", integrator="rk4", dt=1e-2)
+    particle = run_lagrangian(p)
+    ucm = run_fem(replace(p, model="ucm"))
+    paper = run_fem(replace(p, model="relaxation"))
+    for key in ("sigma11", "sigma12", "sigma22"):
+        scale = np.abs(ucm.series[key]).max()
+        # Exact per triangle: only rk4's error at dt = 1e-2 (~1e-9 of the stress) and the
+        # FEM's tight time integration remain.
+        assert np.abs(particle.series[key] - ucm.series[key]).max() < 1e-8 * scale, key
+    # Control: the paper's model is far off in σ11, so the comparison can fail.
+    assert np.abs(paper.series["sigma11"] - ucm.series["sigma11"]).max() > 1e-4 * p.shear_modulus
+    assert np.all(np.isnan(particle.series["A12"]))  # a metric has no unique A (scene doc)

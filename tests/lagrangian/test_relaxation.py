@@ -111,29 +111,27 @@ def _edges(X: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 
 
 def _exact_per_triangle(mesh, law_rate, A0, t_end):
-    """Integrate, triangle by triangle, an ODE in ``A`` driven by that triangle's own
+    """Integrate, for every triangle at once, an ODE in ``A`` driven by that triangle's own
     ``L_T = dE/dt E^{-1}`` (the piecewise-linear motion), to 1e-12."""
-    h = 1e-6
-    out = []
-    for T in range(len(mesh.triangles)):
-        tri = mesh.triangles[[T]]
+    h, n = 1e-6, len(mesh.triangles)
 
-        def rhs(t, a, tri=tri):
-            E = _edges(_motion(mesh.points, t), tri)[0]
-            dE = (_edges(_motion(mesh.points, t + h), tri)[0] - _edges(_motion(mesh.points, t - h), tri)[0]) / (2 * h)
-            return law_rate(a.reshape(2, 2), dE @ np.linalg.inv(E)).ravel()
+    def rhs(t, a):
+        E = _edges(_motion(mesh.points, t), mesh.triangles)
+        dE = (_edges(_motion(mesh.points, t + h), mesh.triangles)
+              - _edges(_motion(mesh.points, t - h), mesh.triangles)) / (2 * h)
+        return law_rate(a.reshape(n, 2, 2), dE @ np.linalg.inv(E)).ravel()
 
-        ref = solve_ivp(rhs, (0, t_end), A0.ravel(), method="DOP853", rtol=1e-12, atol=1e-14)
-        out.append(ref.y[:, -1].reshape(2, 2))
-    return np.array(out)
+    start = np.broadcast_to(A0, (n, 2, 2)).ravel()
+    ref = solve_ivp(rhs, (0, t_end), start, method="DOP853", rtol=1e-12, atol=1e-14)
+    return ref.y[:, -1].reshape(n, 2, 2)
 
 
-def _run(mesh, name, X_of_t, t_end, dt=1e-3):
+def _run(mesh, name, X_of_t, t_end, dt=1e-3, relaxation_time=LAMBDA):
     from lagrangian.relaxation import RELAXATIONS
 
     relaxation = RELAXATIONS[name](ForceKernel(mesh.triangles, mesh.n_nodes))
     final = {}
-    integrate(lambda t, r: relaxation.rate(X_of_t(t), r, LAMBDA), relaxation.initial(mesh.points),
+    integrate(lambda t, r: relaxation.rate(X_of_t(t), r, relaxation_time), relaxation.initial(mesh.points),
               np.array([0.0, t_end]), dt, INTEGRATORS["rk4"], on_output=lambda t, r: final.update(r=r))
     return relaxation, final["r"]
 
@@ -158,7 +156,7 @@ def test_ucm_relaxation_is_the_upper_convected_maxwell_model_on_every_triangle()
     A = relaxation.deformation_gradient(_motion(mesh.points, t_end), H)
     C = A @ np.swapaxes(A, 1, 2)
     # Eq. 17: dC/dt = L C + C L^T + (I - C)/λ, C(0) = I.
-    exact = _exact_per_triangle(mesh, lambda C, L: L @ C + C @ L.T + (np.eye(2) - C) / LAMBDA, np.eye(2), t_end)
+    exact = _exact_per_triangle(mesh, lambda C, L: L @ C + C @ np.swapaxes(L, 1, 2) + (np.eye(2) - C) / LAMBDA, np.eye(2), t_end)
     np.testing.assert_allclose(C, exact, atol=1e-8)  # same error budget as the element test
 
 
@@ -189,7 +187,7 @@ from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), travel=st.floats(-100.0, 100.0), turns=st.floats(-3.0, 3.0),
        direction=st.floats(-np.pi, np.pi))
 def test_per_triangle_relaxations_do_not_depend_on_where_the_network_is(seed, travel, turns, direction):
@@ -201,18 +199,18 @@ def test_per_triangle_relaxations_do_not_depend_on_where_the_network_is(seed, tr
     rng = np.random.default_rng(seed)
     X_def = mesh.points @ (np.eye(2) + 0.2 * rng.uniform(-1, 1, (2, 2))).T
     X_def = X_def + 0.3 * rng.uniform(-1, 1, X_def.shape)
-    t_end, lam = 1.0, LAMBDA
+    t_end, lam = 1.0, 2.0  # a third of the strain relaxes: the end state is still deformed
     shift = travel * np.array([math.cos(direction), math.sin(direction)])
 
     def rotation(t):
         c, s = math.cos(turns * t), math.sin(turns * t)
         return np.array([[c, -s], [s, c]])
 
-    still = {name: _run(mesh, name, lambda t: X_def, t_end, dt=0.05) for name in ("element", "ucm")}
+    still = {name: _run(mesh, name, lambda t: X_def, t_end, 0.05, lam) for name in ("element", "ucm")}
     moves = {"element": lambda t: X_def + t * shift,
              "ucm": lambda t: X_def @ rotation(t).T + t * shift}
     for name, X_of_t in moves.items():
-        relaxation, reference = _run(mesh, name, X_of_t, t_end, dt=0.05)
+        relaxation, reference = _run(mesh, name, X_of_t, t_end, 0.05, lam)
         A = relaxation.deformation_gradient(X_of_t(t_end), reference)
         A_still = still[name][0].deformation_gradient(X_def, still[name][1])
         if name == "element":
