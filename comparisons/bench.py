@@ -145,6 +145,12 @@ BENCHMARKS: dict[str, Benchmark] = {
     for b in (
         Benchmark("expansion-paper", scene_run("expansion", "lagrangian"), max_seconds=1.0, max_error=1e-3,
                   doc="paper setting: 255 nodes, forward Euler, dt = 1e-5 (10^4 steps), compiled kernel"),
+        Benchmark("expansion-paper-element", scene_run("expansion", "lagrangian", {"relaxation": "element"}),
+                  max_seconds=1.5, max_error=1e-3,
+                  doc="the paper setting with Eq. 22 per triangle (target: 1.5x expansion-paper's time)"),
+        Benchmark("expansion-paper-ucm", scene_run("expansion", "lagrangian", {"relaxation": "ucm"}),
+                  max_seconds=1.5, max_error=1e-3,
+                  doc="the paper setting with the upper-convected Maxwell reference per triangle (target as element)"),
         Benchmark("expansion-paper-numpy", scene_run("expansion", "lagrangian", {"backend": "numpy"}),
                   doc="the same with the vectorised numpy kernel (baseline of the speed-up)"),
         Benchmark("expansion-ros2", scene_run("expansion", "lagrangian", {"integrator": "ros2", "dt": 1e-3}),
@@ -188,7 +194,9 @@ RATIOS = (("compiled kernel speed-up", "expansion-paper-numpy", "expansion-paper
           ("ros2 (dt 1e-3) over euler (dt 1e-5) at the same error", "expansion-paper", "expansion-ros2"),
           ("factorisation reuse per force set", "channel-solve-refactor", "channel-solve"),
           ("bdf over rkf45 for the cell", "channel-cell-rkf45", "channel-cell-bdf"),
-          ("compiled Stokeslet exchange per cell right-hand side", "cell-rhs-numpy", "cell-rhs"))
+          ("compiled Stokeslet exchange per cell right-hand side", "cell-rhs-numpy", "cell-rhs"),
+          ("cost of the element relaxation over node (target <= 1.5)", "expansion-paper-element", "expansion-paper"),
+          ("cost of the ucm relaxation over node (target <= 1.5)", "expansion-paper-ucm", "expansion-paper"))
 
 
 def run_benchmarks(names: list[str] | None = None, repeat: int = 5) -> tuple[list[dict], list[dict]]:

@@ -1,3 +1,3 @@
 """Report sections; importing this package registers every one of them."""
 
-from comparisons.studies import channel, channel_flow, expansion, failures, shear, teaching  # noqa: F401
+from comparisons.studies import channel, channel_flow, expansion, failures, relaxation, shear, teaching  # noqa: F401

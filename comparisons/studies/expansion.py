@@ -63,6 +63,8 @@ QUICK_CONVERGENCE_MESHES = (0.26, 0.18, 0.13)
 CONVERGENCE_INTEGRATOR = "rk4"
 CONVERGENCE_DT = 5e-5
 QUICK_CONVERGENCE_DT = 2.5e-4
+#: The relaxations run beside the node-level Eq. 35 in the Fig. 6b study.
+OTHER_RELAXATIONS = ("element", "ucm")
 #: Fig. 6b is repeated at U0 / LINEAR_U0_FACTOR, nearer the linear limit of the series.
 LINEAR_U0_FACTOR = 10
 
@@ -444,12 +446,17 @@ def _lagrangian_convergence(out: Path, quick: bool) -> str:
     orders = {k: fit_order(h, data[k]) for k in keys}
     linear_orders = {k: fit_order(h, linear[k]) for k in keys}
     local = {k: local_orders(h, data[k]) for k in keys}
+    # The per-triangle relaxations on the same meshes (lagrangian.relaxation): side by side with node.
+    others = {name: lagrangian_convergence(replace(p, relaxation=name), meshes, CONVERGENCE_INTEGRATOR, dt, jobs=jobs)
+              for name in OTHER_RELAXATIONS}
+    other_orders = {name: fit_order(h, run["U_r_L2_rel"]) for name, run in others.items()}
     # Time-step check on the finest mesh: dt halved.
     half = lagrangian_convergence(p, [meshes[-1]], CONVERGENCE_INTEGRATOR, dt / 2)
     dt_change = float(abs(half["U_r_L2_rel"][0] - data["U_r_L2_rel"][-1]) / data["U_r_L2_rel"][-1])
     u0_change = float(abs(linear["U_r_L2_rel"][-1] - data["U_r_L2_rel"][-1]) / data["U_r_L2_rel"][-1])
     small_u0 = p.u0 / LINEAR_U0_FACTOR
     columns = {**data, **{f"{k}_u0={small_u0:g}": linear[k] for k in keys},
+               **{f"U_r_L2_rel_{name}": run["U_r_L2_rel"] for name, run in others.items()},
                "U_r_L2_rel_dt_halved": [np.nan] * (len(meshes) - 1) + [float(half["U_r_L2_rel"][0])]}
 
     fig, ax = plt.subplots(figsize=(6.5, 4.8))
@@ -457,17 +464,21 @@ def _lagrangian_convergence(out: Path, quick: bool) -> str:
         ax.loglog(h, data[k], marker + "-", label=f"{k}, U0 = {p.u0:g} (fitted order {orders[k]:.2f})")
         ax.loglog(h, linear[k], marker + ":", mfc="none",
                   label=f"{k}, U0 = {small_u0:g} (fitted order {linear_orders[k]:.2f})")
+    for name, run in others.items():
+        ax.loglog(h, run["U_r_L2_rel"], "x--", label=f"U_r_L2_rel, relaxation={name} (fitted order "
+                                                      f"{other_orders[name]:.2f})")
     for slope, style in ((1, "k-."), (2, "k--")):
         ax.loglog(h, 0.5 * data["U_r_L2_rel"][0] * (h / h[0]) ** slope, style, lw=0.8, label=f"slope {slope}")
     ax.set_xlabel("mean edge Δs (arb. length)")
     ax.set_ylabel("error at t = 0.1 / U0")
     ax.legend(fontsize=7)
-    rows = [[f"{m:g}", int(n), float(e), float(a), _fmt_order(la), float(b), _fmt_order(lb), float(c)]
-            for m, n, e, a, la, b, lb, c in zip(
+    rows = [[f"{m:g}", int(n), float(e), float(a), _fmt_order(la), float(b), _fmt_order(lb), float(c),
+             *(float(run["U_r_L2_rel"][i]) for run in others.values())]
+            for i, (m, n, e, a, la, b, lb, c) in enumerate(zip(
                 data["mesh_size"], data["n_nodes"], h, data["U_r_L2_rel"], local["U_r_L2_rel"],
-                data["U_r_Linf_rel"], local["U_r_Linf_rel"], linear["U_r_L2_rel"])]
+                data["U_r_Linf_rel"], local["U_r_Linf_rel"], linear["U_r_L2_rel"]))]
     rows.append(["fitted order", "", "", f"{orders['U_r_L2_rel']:.3f}", "", f"{orders['U_r_Linf_rel']:.3f}", "",
-                 f"{linear_orders['U_r_L2_rel']:.3f}"])
+                 f"{linear_orders['U_r_L2_rel']:.3f}", *(f"{other_orders[name]:.3f}" for name in others)])
     order = orders["U_r_L2_rel"]
     claim("Fig. 6b", "the particle method converges in mesh size (the paper: at first order)", "order 1",
           f"L2 order {order:.2f} (L∞ {orders['U_r_Linf_rel']:.2f}), finest error {data['U_r_L2_rel'][-1]:.1e}",
@@ -488,9 +499,12 @@ def _lagrangian_convergence(out: Path, quick: bool) -> str:
         f"error differs from the U0 = {p.u0:g} one by a relative {u0_change:.2f}: the nonlinearity of the "
         f"particle method against the linearised series (deformation U0 t/R = {p.u0 * p.t_end:g}) is "
         f"{'a visible part' if u0_change > 0.05 else 'a negligible part'} of the finest mesh's error at the "
-        f"paper's U0.",
+        f"paper's U0. The per-triangle relaxations (crosses: Eq. 22 per triangle and UCM per triangle, "
+        f"lagrangian.relaxation) converge at fitted L2 orders "
+        f"{', '.join(f'{other_orders[n]:.2f} ({n})' for n in others)}: linearised, all three are the same "
+        f"filter of the displacement, and they differ at second order in the strain.",
         ["mesh_size", "n_nodes", "mean edge", "U_r_L2_rel", "local order", "U_r_Linf_rel", "local order",
-         f"U_r_L2_rel at U0 = {small_u0:g}"], rows,
+         f"U_r_L2_rel at U0 = {small_u0:g}", *(f"U_r_L2_rel, {n}" for n in others)], rows,
     )
 
 
