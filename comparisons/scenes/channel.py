@@ -287,7 +287,8 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
     relaxation = model.rates.relaxation
     loop = model.loop
     t_out = np.arange(0.0, p.t_end + 0.5 * p.output_interval, p.output_interval) * SECONDS_PER_MINUTE
-    keys = ("t_min", "rear_x", "front_x", "min_gap", "max_strain_energy", "min_J", "max_aspect_ratio")
+    keys = ("t_min", "rear_x", "front_x", "min_gap", "max_strain_energy", "min_J", "max_aspect_ratio",
+            "min_reference_area")
     trajectory: dict[str, list[float]] = {key: [] for key in keys}
     out_frames: list[Frame] = []
     snapshots: list[tuple[float, np.ndarray, np.ndarray]] = []
@@ -300,7 +301,7 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
         W, J = law.energy_density(A), jacobians(A)
         gap, _ = model.wall_distance(X[loop])
         row = (t / SECONDS_PER_MINUTE, X[loop, 0].min(), X[loop, 0].max(), gap.min(), W.max(), J.min(),
-               aspect_ratios(X, triangles).max())
+               aspect_ratios(X, triangles).max(), relaxation.reference_areas(s).min())
         for key, value in zip(keys, row):
             trajectory[key].append(float(value))
         if frames:

@@ -155,3 +155,19 @@ def test_the_fem_check_agrees_with_the_stokeslets_away_from_the_walls():
     # Measured 1.2e-2 at this coarse wall spacing (1.6 µm): the regularized walls' slip and the
     # blob size ε = 1.6 µm, resolved by the FEM mesh at ε/2; the ceiling excludes a wrong force set.
     assert check["u_nodes_max_rel"] < 0.05
+
+
+@pytest.mark.parametrize("relaxation", ["element", "ucm"])
+def test_per_triangle_relaxations_run_the_cell_and_keep_their_references_sound(coarse_run, relaxation):
+    p, node = coarse_run
+    run = run_lagrangian(CellChannelParams(**COARSE, relaxation=relaxation))
+    trajectory = run.extra["trajectory"]
+    assert min(trajectory["min_reference_area"]) > 0.0
+    # λ_T = 2 min against 0.6 s of transit: the reference barely moves, so the three
+    # relaxations follow the same cell to the adaptive tolerance (rtol 1e-3 of ~10 µm moved).
+    np.testing.assert_allclose(trajectory["rear_x"], node.extra["trajectory"]["rear_x"], atol=0.05)
+
+
+def test_membrane_relaxes_needs_the_node_level_reference():
+    with pytest.raises(InputError, match="membrane_relaxes needs node reference positions"):
+        resolve(CellChannelParams, "lagrangian", {"membrane_relaxes": True, "relaxation": "element"})
