@@ -1,0 +1,238 @@
+"""Report section: the paper's possible readings of its cell model, and which reproduces Fig. 9.
+
+The ``channel`` scene as the paper is printed gives transits of seconds and no
+dependence on λ_T (the cell section).  Three details change the physics
+without changing a Table 1 value:
+
+units
+    ``Pa·s`` reads μ = 0.5 as printed.  ``Pa·min`` reads it as 0.5 Pa·min =
+    30 Pa·s, as if the paper's code ran in minutes (its own numbers are: a
+    10 µm/min cell, an RKF45 mean step of 5.53e-4 min): μ and ξ = μ/κ are 60
+    times larger.  For the poroelastic cell nothing else sets a time, so this
+    reading is the Pa·s run with time stretched 60 times (a test holds it to
+    that); with relaxation, λ_T then has time to act.
+law
+    ``paper``: Eq. 9 as printed (tr C/J², prestressed at rest, P(I) = -G I,
+    which no relaxation removes); ``standard``: tr C/J, stress-free at rest
+    (:mod:`lagrangian.elasticity`).
+relaxation
+    ``node``: the paper's Eq. 35 at the nodes, which depends on the distance
+    travelled; ``element``: Eq. 22 exactly per triangle; ``ucm``: the
+    upper-convected Maxwell model per triangle (:mod:`lagrangian.relaxation`).
+
+Each reading is one named set of ``--set`` values (:data:`READINGS`), so any
+row can be run with ``pvcell run channel``.  For each, both extreme models run
+(poroelastic and λ_T = 2 min); where they differ by more than
+:data:`DIFFERENCE` the 17 and 5 min models run too.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from comparisons.report import claim, publish, section
+from comparisons.scenes.channel import CellChannelParams
+from comparisons.studies.channel import CASES, FULL, QUICK, _label, run_all, transit_time
+
+#: μ of each unit reading (Pa·s); Table 1's 0.5 either way.
+UNITS = {"Pa·s": 0.5, "Pa·min": 0.5 * 60.0}
+LAWS = ("paper", "standard")
+RELAXATIONS = ("node", "element", "ucm")
+#: Every reading: its name and the ``--set`` values that make it (nothing else changes).
+READINGS: dict[str, dict[str, object]] = {
+    f"{unit}, {law}, {relaxation}": {"mu": mu, "law": law, "relaxation": relaxation}
+    for (unit, mu), law, relaxation in itertools.product(UNITS.items(), LAWS, RELAXATIONS)
+}
+AS_PRINTED = "Pa·s, paper, node"
+QUICK_READINGS = (AS_PRINTED, "Pa·min, standard, element")
+#: Extremes first; the intermediate models run where the extremes' transits differ by more than this.
+EXTREMES = (math.inf, 2.0)
+DIFFERENCE = 0.2
+#: The paper's figures (Section 4.3-4.4): poroelastic ≈ 30 min, λ_T = 2 min an order of magnitude less,
+#: RKF45's mean step 5.53e-4 min at rtol 1e-3.
+PAPER_POROELASTIC_MIN = 30.0
+PAPER_RATIO = 10.0
+PAPER_RKF45_STEP_MIN = 5.53e-4
+#: Where the strain energy of Fig. 9 a-c is compared: the rear at the narrow section's middle (µm).
+W_POSITION = 25.5
+#: The RKF45 window of each reading: the first COST_T_END of the λ_T = 2 min cell, in the reading's
+#: own time (stretched with μ).
+COST_T_END = 0.02
+
+
+def time_scale(overrides: dict) -> float:
+    """How many times slower a reading runs than the printed μ (1 or 60)."""
+    return float(overrides["mu"]) / UNITS["Pa·s"]
+
+
+def reading_params(name: str, relaxation_time: float, base: CellChannelParams = FULL) -> CellChannelParams:
+    """The channel parameters of a reading: ``base`` with its ``--set`` values and λ_T.  The output
+    interval stretches with the reading's time scale, so every reading has the same samples per transit."""
+    overrides = READINGS[name]
+    return replace(base, **overrides, relaxation_time=relaxation_time,
+                   output_interval=base.output_interval * time_scale(overrides),
+                   t_end=base.t_end if base is FULL else base.t_end * time_scale(overrides))
+
+
+def command(name: str, relaxation_time: float) -> str:
+    """The ``pvcell run`` line of one reading and model."""
+    sets = " ".join(f"--set {key}={value:g}" if isinstance(value, float) else f"--set {key}={value}"
+                    for key, value in READINGS[name].items())
+    return f"pvcell run channel {sets} --set relaxation_time={relaxation_time:g}"
+
+
+def measures(run: dict, p: CellChannelParams) -> dict:
+    """What the issue asks of every run: transit or failure, gaps and length over the narrow section,
+    the largest strain energy density with the rear at :data:`W_POSITION`."""
+    if "failure" in run:
+        return {"transit_min": math.nan, "failure": run["failure"]}
+    tr = run["extra"]["trajectory"]
+    rear, front = np.asarray(tr["rear_x"]), np.asarray(tr["front_x"])
+    gap, W = np.asarray(tr["min_gap"]), np.asarray(tr["max_strain_energy"])
+    narrow = (rear >= 0.0) & (rear <= p.transit_x)
+    result = {"transit_min": transit_time(run), "failure": None, "dt_mean_min": run["extra"]["dt_mean"] / 60.0}
+    if narrow.any():
+        result.update(min_gap=float(gap[narrow].min()), mean_gap=float(gap[narrow].mean()),
+                      length=float((front - rear)[narrow].mean()))
+    if rear.max() >= W_POSITION:
+        result["W_at_position"] = float(np.interp(W_POSITION, np.maximum.accumulate(rear), W))
+    return result
+
+
+def points(quick: bool) -> list[tuple[str, float]]:
+    """``(reading, λ_T)`` of the first pass: every reading's two extremes."""
+    names = QUICK_READINGS if quick else tuple(READINGS)
+    return [(name, lam) for name in names for lam in EXTREMES]
+
+
+def _needs_intermediates(times: dict[float, float]) -> bool:
+    slow, fast = times[math.inf], times[2.0]
+    return bool(np.isfinite(slow) and np.isfinite(fast) and abs(slow / fast - 1.0) > DIFFERENCE)
+
+
+def run_readings(quick: bool) -> dict[str, dict[float, dict]]:
+    """Every reading's runs, by name and λ_T: the extremes, then the intermediates where they differ."""
+    base = QUICK if quick else FULL
+    first = points(quick)
+    runs = run_all([reading_params(n, lam, base) for n, lam in first], quick)
+    table: dict[str, dict[float, dict]] = {}
+    for (name, lam), run in zip(first, runs):
+        table.setdefault(name, {})[lam] = measures(run, reading_params(name, lam, base)) | {"run": run}
+    more = [(name, lam) for name in table if _needs_intermediates({k: v["transit_min"] for k, v in table[name].items()})
+            for lam in CASES if lam not in EXTREMES]
+    for (name, lam), run in zip(more, run_all([reading_params(n, lam, base) for n, lam in more], quick)):
+        table[name][lam] = measures(run, reading_params(name, lam, base)) | {"run": run}
+    return table
+
+
+def rkf45_steps(quick: bool, names) -> dict[str, float]:
+    """The mean accepted RKF45 step (min) over each reading's first :data:`COST_T_END` (stretched)."""
+    base = QUICK if quick else FULL
+    pts = [replace(reading_params(name, 2.0, base), integrator="rkf45",
+                   t_end=COST_T_END * time_scale(READINGS[name]),
+                   output_interval=COST_T_END * time_scale(READINGS[name]) / 4) for name in names]
+    out = {}
+    for name, run in zip(names, run_all(pts, quick)):
+        out[name] = math.nan if "failure" in run else run["extra"]["dt_mean"] / 60.0
+    return out
+
+
+def verdict(models: dict[float, dict]) -> dict[str, bool]:
+    """(a) the ordering inf > 17 > 5 > 2, (b) a ratio inf/2 of at least 5, (c) a poroelastic transit
+    within a factor 2 of 30 min."""
+    times = {lam: m["transit_min"] for lam, m in models.items()}
+    ordered = [times.get(lam, math.nan) for lam in CASES]
+    ratio = times[math.inf] / times[2.0]
+    return {
+        "ordering": bool(all(np.isfinite(ordered)) and all(a > b for a, b in zip(ordered, ordered[1:]))),
+        "ratio": bool(np.isfinite(ratio) and ratio >= 5.0),
+        "poroelastic": bool(np.isfinite(times[math.inf])
+                            and 0.5 * PAPER_POROELASTIC_MIN <= times[math.inf] <= 2.0 * PAPER_POROELASTIC_MIN),
+    }
+
+
+def best_reading(table: dict[str, dict[float, dict]]) -> str:
+    """The reading that meets the most of :func:`verdict`'s three, then the largest ratio inf/2."""
+    def score(name):
+        models = table[name]
+        ratio = models[math.inf]["transit_min"] / models[2.0]["transit_min"]
+        return sum(verdict(models).values()), ratio if np.isfinite(ratio) else -math.inf
+    return max(table, key=score)
+
+
+def _fmt(x) -> str:
+    return "—" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.3g}"
+
+
+@section("readings", "Fig. 9 decided: the paper's possible readings of its cell model", order=46)
+def build(out: Path, quick: bool) -> str:
+    import matplotlib.pyplot as plt
+
+    table = run_readings(quick)
+    steps = rkf45_steps(quick, list(table))
+    best = best_reading(table)
+    rows, columns = [], {k: [] for k in ("reading", "relaxation_time_min", "transit_min", "min_gap_um",
+                                         "mean_gap_um", "length_um", "W_at_position_Pa", "failure")}
+    for name, models in table.items():
+        v = verdict(models)
+        ratio = models[math.inf]["transit_min"] / models[2.0]["transit_min"]
+        times = ", ".join(f"{_label(lam)}: " + (_fmt(models[lam]["transit_min"]) if models[lam]["failure"] is None
+                                                 else "failed at " + models[lam]["failure"].split(":")[0])
+                          for lam in CASES if lam in models)
+        two = models[2.0]
+        rows.append([name, times, _fmt(ratio), "".join("✓" if v[k] else "✗" for k in ("ordering", "ratio", "poroelastic")),
+                     _fmt(two.get("min_gap")), _fmt(two.get("mean_gap")), _fmt(models[math.inf].get("mean_gap")),
+                     _fmt(two.get("length")), _fmt(models[math.inf].get("length")),
+                     _fmt(two.get("W_at_position")), _fmt(models[math.inf].get("W_at_position")),
+                     _fmt(steps[name])])
+        for lam, m in models.items():
+            columns["reading"].append(name)
+            columns["relaxation_time_min"].append(lam)
+            columns["transit_min"].append(m["transit_min"])
+            columns["min_gap_um"].append(m.get("min_gap", math.nan))
+            columns["mean_gap_um"].append(m.get("mean_gap", math.nan))
+            columns["length_um"].append(m.get("length", math.nan))
+            columns["W_at_position_Pa"].append(m.get("W_at_position", math.nan))
+            columns["failure"].append(m["failure"] or "")
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for lam, m in sorted(table[best].items(), key=lambda item: -item[0]):
+        if m["failure"] is None:
+            tr = m["run"]["extra"]["trajectory"]
+            ax.plot(tr["t_min"], tr["rear_x"], label=_label(lam))
+    ax.axhline(FULL.transit_x, color="k", ls="--", lw=0.8, label="end of the narrow section")
+    ax.set_xlabel("t (min)")
+    ax.set_ylabel("rear of the cell, x (µm)")
+    ax.set_title(f"best reading: {best}")
+    ax.legend(fontsize=8)
+    for name in (AS_PRINTED, best):
+        models = table.get(name)
+        if models is None:
+            continue
+        v = verdict(models)
+        ratio = models[math.inf]["transit_min"] / models[2.0]["transit_min"]
+        met = sum(v.values())
+        claim("Fig. 9", f"transit: poroelastic ≈ 30 min, λ_T = 2 min ten times faster ({name})",
+              f"{PAPER_POROELASTIC_MIN:g} min, ratio {PAPER_RATIO:g}",
+              f"poroelastic {_fmt(models[math.inf]['transit_min'])} min, ratio {_fmt(ratio)}, ordering "
+              f"{'holds' if v['ordering'] else 'fails'}", command(name, 2.0),
+              "holds" if met == 3 else ("holds in part" if met else "does not hold"))
+    text = publish(
+        out, "readings", fig, columns,
+        "Every reading of the paper's cell model (module doc): transit times of the Fig. 9 models, the "
+        "ratio poroelastic / λ_T = 2 min, the paper's three claims ((a) ordering inf > 17 > 5 > 2, (b) ratio "
+        "≥ 5, (c) poroelastic within a factor 2 of 30 min), the smallest and mean gap to the walls and the "
+        "cell's length while its rear is in the narrow section, the largest strain energy density with the "
+        f"rear at x = {W_POSITION:g} µm, and RKF45's mean step over the first {COST_T_END:g} min (stretched "
+        f"with μ) against the paper's {PAPER_RKF45_STEP_MIN:g} min. Beside it, the rear against time of the "
+        f"best reading, {best}: the paper's Fig. 9 has the poroelastic cell at about 30 min and λ_T = 2 min "
+        "an order of magnitude faster. Each row runs with the command of its reading "
+        "(pvcell run channel --set mu=... --set law=... --set relaxation=...).",
+        ["reading", "transits (min)", "ratio inf/2", "(a)(b)(c)", "min gap λ2 (µm)", "mean gap λ2",
+         "mean gap inf", "length λ2 (µm)", "length inf", "W λ2 (Pa)", "W inf", "RKF45 mean dt (min)"], rows,
+    )
+    return text
