@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from comparisons.report import markdown_table, publish
+from comparisons.reporting import markdown_table, publish
 
 
 def pareto_front(cost, error) -> np.ndarray:

@@ -27,7 +27,7 @@ import numpy as np
 
 from comparisons import cache
 from comparisons.cache import memo
-from comparisons.report import claim, markdown_table, publish, save_table, section
+from comparisons.reporting import claim, markdown_table, publish, save_table, section
 from comparisons.speed import speed_chart
 from comparisons.scenes.channel import CellChannelParams, fem_check, run_lagrangian, transit
 from lagrangian.diagnostics import NumericalFailure

@@ -16,7 +16,7 @@ import numpy as np
 
 from comparisons.convergence import fit_order
 from comparisons.cache import memo
-from comparisons.report import claim, publish, section
+from comparisons.reporting import claim, publish, section
 from comparisons.speed import speed_chart
 from comparisons.scenes.channel_flow import ChannelFlowParams, run_fem as _run_fem, run_lagrangian as _run_lagrangian
 

@@ -23,7 +23,7 @@ import numpy as np
 from comparisons import meshing
 from comparisons.convergence import fit_order
 from comparisons.cache import memo
-from comparisons.report import claim, markdown_table, publish, save_table, section
+from comparisons.reporting import claim, markdown_table, publish, save_table, section
 from comparisons.speed import fastest_for_targets, pareto_front
 from comparisons.scenes.expansion import ExpansionParams, run_fem as _run_fem, run_lagrangian as _run_lagrangian
 from lagrangian.diagnostics import NumericalFailure

@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from comparisons.cache import memo
-from comparisons.report import markdown_table, publish, save_table, section
+from comparisons.reporting import markdown_table, publish, save_table, section
 from comparisons.scenes.channel import CellChannelParams
 from comparisons.scenes.expansion import ExpansionParams, run_fem as _run_expansion_fem, \
     run_lagrangian as _run_expansion

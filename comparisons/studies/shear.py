@@ -15,7 +15,7 @@ import numpy as np
 
 from comparisons.convergence import fit_order
 from comparisons.cache import memo
-from comparisons.report import claim, publish, save_table, section
+from comparisons.reporting import claim, publish, save_table, section
 from comparisons.speed import speed_chart
 from comparisons.scenes.shear import ShearParams, exact_A12, run_fem as _run_fem, run_lagrangian as _run_lagrangian
 from lagrangian.integrators import EXPLICIT

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from comparisons import pictures
-from comparisons.report import markdown_table, save_table, section
+from comparisons.reporting import markdown_table, save_table, section
 from comparisons.studies.expansion import BASE, PROFILE_FEM, PROFILE_LAGRANGIAN, QUICK_PROFILE_FEM, \
     QUICK_PROFILE_LAGRANGIAN, run_fem, run_lagrangian
 

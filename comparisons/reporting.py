@@ -1,0 +1,205 @@
+"""The report's building blocks, shared by :mod:`comparisons.report` and the studies.
+
+A study module in :mod:`comparisons.studies` registers its section with
+:func:`section`, states the paper's claims it measures with :func:`claim` and
+writes its figures and tables with :func:`publish`; :mod:`comparisons.speed`
+draws the speed-against-accuracy charts with the same helpers.  This module
+sits below all of them and imports none, so the report can import the studies
+without a circle.  :func:`comparisons.report.write_report` runs the sections.
+
+The README's claims table is the report's summary, copied between
+:data:`CLAIMS_START` and :data:`CLAIMS_END` by :func:`update_claims_block`
+(``pvcell report --readme README.md``, which ``make report`` runs).
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Section:
+    name: str
+    title: str
+    order: int
+    build: Callable[[Path, bool], str]
+
+
+SECTIONS: dict[str, Section] = {}
+
+#: The verdicts a claim can get.
+VERDICTS = ("holds", "holds in part", "does not hold")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper and what this project measured of it.
+
+    Attributes
+    ----------
+    item : str
+        Where the paper makes it ("Fig. 3a", "Section 4.4").
+    statement : str
+        The claim, in a few words.
+    paper : str
+        The paper's figure.
+    measured : str
+        This project's figure.
+    command : str
+        What reproduces the measurement.
+    verdict : str
+        One of :data:`VERDICTS`.
+    section : str
+        The report section that measured it.
+    """
+
+    item: str
+    statement: str
+    paper: str
+    measured: str
+    command: str
+    verdict: str
+    section: str = ""
+
+
+CLAIMS: list[Claim] = []
+
+
+def claim(item: str, statement: str, paper: str, measured: str, command: str, verdict: str | bool) -> Claim:
+    """Record a claim for the summary table (``verdict`` True/False for holds / does not hold)."""
+    if isinstance(verdict, (bool, np.bool_)):
+        verdict = "holds" if verdict else "does not hold"
+    if verdict not in VERDICTS:
+        raise ValueError(f"verdict must be one of {VERDICTS}, got {verdict!r}")
+    entry = Claim(item, statement, paper, measured, command, verdict)
+    CLAIMS.append(entry)
+    return entry
+
+
+def _paper_order(c: Claim) -> tuple:
+    """Figures first, by number then panel ("Fig. 6a" < "Fig. 6b" < "Fig. 7"), then sections."""
+    match = re.match(r"(Fig|Section)\.? ([0-9.]+)(.*)", c.item)
+    if match is None:
+        return (2, 0.0, c.item)
+    kind, number, rest = match.groups()
+    return (0 if kind == "Fig" else 1, float(number.rstrip(".")), rest)
+
+
+def summary_table(claims: list[Claim]) -> str:
+    """The report's opening table: one row per claim, in the order of the paper's items."""
+    rows = [[c.item, c.statement, c.paper, c.measured, f"`{c.command}`", f"**{c.verdict}**", c.section]
+            for c in sorted(claims, key=_paper_order)]
+    return markdown_table(["paper", "claim", "paper's figure", "measured", "reproduce with", "verdict",
+                           "section"], rows)
+
+
+def section(name: str, title: str, order: int) -> Callable:
+    """Register ``build(out_dir, quick) -> markdown`` as a report section."""
+
+    def decorate(build: Callable[[Path, bool], str]) -> Callable[[Path, bool], str]:
+        SECTIONS[name] = Section(name, title, order, build)
+        return build
+
+    return decorate
+
+
+def save_table(out: Path, name: str, columns: dict[str, np.ndarray | list]) -> str:
+    """Write equal-length ``columns`` as ``out/name.csv``; return the file name."""
+    keys = list(columns)
+    rows = zip(*(np.asarray(columns[k]).tolist() for k in keys))
+    with open(out / f"{name}.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(keys)
+        for row in rows:
+            writer.writerow([f"{v:.12g}" if isinstance(v, float) else v for v in row])
+    return f"{name}.csv"
+
+
+def save_figure(fig, out: Path, name: str) -> str:
+    """Save a matplotlib figure as ``out/name.png`` and close it; return the file name."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(out / f"{name}.png", dpi=120)
+    plt.close(fig)
+    return f"{name}.png"
+
+
+def figure_block(png: str, csv_name: str, caption: str) -> str:
+    """Markdown for a figure, its table and the sentence saying what to conclude."""
+    return f"![{png}]({png})\n\n{caption} (table: [{csv_name}]({csv_name}))\n"
+
+
+def publish(out: Path, name: str, fig, columns: dict, caption: str, header: list[str], rows: list[list]) -> str:
+    """Save ``fig`` and ``columns`` as ``name.png`` / ``name.csv``; return their Markdown with a summary table."""
+    png, csv_name = save_figure(fig, out, name), save_table(out, name, columns)
+    return figure_block(png, csv_name, caption) + "\n" + markdown_table(header, rows)
+
+
+def markdown_table(header: list[str], rows: list[list]) -> str:
+    """A small Markdown table; floats in scientific notation."""
+    def fmt(v):
+        # A '|' inside a cell (|U_r - series|) would end it.
+        return f"{v:.3e}" if isinstance(v, float) else str(v).replace("|", "\\|")
+
+    lines = ["| " + " | ".join(fmt(h) for h in header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+#: The heading of the report's summary, which :func:`summary_block` looks for.
+SUMMARY_HEADING = "## Summary: the paper's claims"
+#: The markers of the README's block that :func:`update_claims_block` rewrites.
+CLAIMS_START = "<!-- claims:start (written by `make report`; edits inside are overwritten) -->"
+CLAIMS_END = "<!-- claims:end -->"
+
+
+def summary_block(report_text: str) -> str:
+    """The report's summary section (its sentence and its table of claims), without the heading.
+
+    Parameters
+    ----------
+    report_text : str
+        The text of a report's ``README.md``.
+
+    Raises
+    ------
+    ValueError
+        If the report has no summary section.
+    """
+    if SUMMARY_HEADING not in report_text:
+        raise ValueError(f"the report has no '{SUMMARY_HEADING}' section")
+    return report_text.split(SUMMARY_HEADING, 1)[1].split("\n## ", 1)[0].strip() + "\n"
+
+
+def update_claims_block(readme_text: str, block: str, *, source: str = "") -> str:
+    """``readme_text`` with the text between :data:`CLAIMS_START` and :data:`CLAIMS_END` replaced.
+
+    Parameters
+    ----------
+    readme_text : str
+        The README, holding both markers once, in that order.
+    block : str
+        The new content (:func:`summary_block` of a report).
+    source : str, optional
+        A line naming where the block comes from, written first.
+
+    Raises
+    ------
+    ValueError
+        If a marker is missing, repeated or out of order: rewriting around a broken block
+        would lose the README's text instead.
+    """
+    starts, ends = readme_text.count(CLAIMS_START), readme_text.count(CLAIMS_END)
+    if starts != 1 or ends != 1 or readme_text.index(CLAIMS_START) > readme_text.index(CLAIMS_END):
+        raise ValueError(f"the README needs exactly one '{CLAIMS_START}' followed by one '{CLAIMS_END}'")
+    before, rest = readme_text.split(CLAIMS_START)
+    after = rest.split(CLAIMS_END)[1]
+    inner = (f"{source}\n\n" if source else "") + block.strip() + "\n"
+    return f"{before}{CLAIMS_START}\n{inner}{CLAIMS_END}{after}"
