@@ -159,7 +159,7 @@ import scipy.integrate
 import scipy.sparse as sp
 
 from lagrangian.diagnostics import NumericalFailure
-from lagrangian.integrators import shifted_solver
+from lagrangian.integrators import shifted_solver, stages, weighted_sum
 
 __all__ = [
     "ADAPTIVE",
@@ -209,6 +209,12 @@ def error_norm(error: np.ndarray, y: np.ndarray, y_new: np.ndarray, rtol: float,
     scale = atol + rtol * np.maximum(np.abs(y), np.abs(y_new))
     value = float(np.sqrt(np.mean(np.square(error / scale))))
     return value if math.isfinite(value) else math.inf
+
+
+def _error_sum(b, b_hat, ks: list[np.ndarray]):
+    """``Σ_i (b_i - b̂_i) k_i``: the two embedded solutions' difference over ``Δt``."""
+    # b_i - b̂_i is zero exactly when b_i == b̂_i, so the skipped terms are those of equal weights.
+    return weighted_sum([b_i - bh_i for b_i, bh_i in zip(b, b_hat)], ks)
 
 
 @dataclass(frozen=True)
@@ -266,17 +272,9 @@ class EmbeddedRungeKutta:
         n_rhs : int
             Right-hand-side evaluations made.
         """
-        stages = [f0]
-        for a_i, c_i in zip(self.a[1:], self.c[1:]):
-            y_i = y
-            for a_ij, k_j in zip(a_i, stages):
-                if a_ij:
-                    y_i = y_i + (dt * a_ij) * k_j
-            stages.append(rhs(t + c_i * dt, y_i))
-        y_new = y + dt * sum(b_i * k_i for b_i, k_i in zip(self.b, stages) if b_i)
-        error = dt * sum((b_i - bh_i) * k_i for b_i, bh_i, k_i in zip(self.b, self.b_hat, stages)
-                         if b_i != bh_i)
-        return y_new, error, (stages[-1] if self.fsal else None), len(stages) - 1
+        ks = stages(rhs, t, y, dt, self.a, self.c, f0=f0)
+        return (y + dt * weighted_sum(self.b, ks), dt * _error_sum(self.b, self.b_hat, ks),
+                (ks[-1] if self.fsal else None), len(ks) - 1)
 
 
 @dataclass(frozen=True)
@@ -351,26 +349,8 @@ class EmbeddedRosenbrock:
         """
         if W is None:
             raise ValueError(f"scheme '{self.name}' needs a Jacobian approximation")
-        solve = shifted_solver(W, self.gamma * dt)
-        stages: list[np.ndarray] = []
-        n_rhs = 0
-        for i, (a_i, d_i, c_i) in enumerate(zip(self.a, self.d, self.c)):
-            y_i, extra = y, 0.0
-            for a_ij, d_ij, k_j in zip(a_i, d_i, stages):
-                if a_ij:
-                    y_i = y_i + (dt * a_ij) * k_j
-                if d_ij:
-                    extra = extra + d_ij * k_j
-            if i == 0:  # the first stage evaluates f at (t, y) itself
-                f = f0
-            else:
-                f = rhs(t + c_i * dt, y_i)
-                n_rhs += 1
-            stages.append(solve(np.ravel(f + extra)).reshape(y.shape))
-        y_new = y + dt * sum(b_i * k_i for b_i, k_i in zip(self.b, stages) if b_i)
-        error = dt * sum((b_i - bh_i) * k_i for b_i, bh_i, k_i in zip(self.b, self.b_hat, stages)
-                         if b_i != bh_i)
-        return y_new, error, None, n_rhs
+        ks = stages(rhs, t, y, dt, self.a, self.c, d=self.d, solve=shifted_solver(W, self.gamma * dt), f0=f0)
+        return y + dt * weighted_sum(self.b, ks), dt * _error_sum(self.b, self.b_hat, ks), None, len(ks) - 1
 
 
 ADAPTIVE: dict[str, Scheme] = {}

@@ -71,15 +71,70 @@ class ExplicitRungeKutta:
 
     def step(self, rhs: RHS, t: float, y: np.ndarray, dt: float) -> np.ndarray:
         """Advance ``y' = rhs(t, y)`` from ``t`` to ``t + dt``."""
-        stages: list[np.ndarray] = []
-        for a_i, c_i in zip(self.a, self.c):
-            y_i = y
-            for a_ij, k_j in zip(a_i, stages):
-                if a_ij:
-                    y_i = y_i + (dt * a_ij) * k_j
-            stages.append(rhs(t + c_i * dt, y_i))
-        increment = sum((b_i * k_i for b_i, k_i in zip(self.b, stages) if b_i), np.zeros_like(y))
-        return y + dt * increment
+        return y + dt * weighted_sum(self.b, stages(rhs, t, y, dt, self.a, self.c))
+
+
+def stages(rhs: RHS, t: float, y: np.ndarray, dt: float, a, c, *, d=None, solve=None,
+           f0: np.ndarray | None = None) -> list[np.ndarray]:
+    r"""The stages ``k_i`` of one step of an explicit Runge–Kutta or a Rosenbrock-W scheme.
+
+    The one stage loop of the project: the fixed-step schemes here and the
+    embedded pairs of :mod:`lagrangian.adaptive` all call it.  Stage ``i`` is
+
+    .. math:: k_i = f\Big(t + c_i\Delta t,\; y + \Delta t\sum_{j<i} a_{ij} k_j\Big)
+
+    for an explicit scheme (``solve`` is ``None``), and the solution of
+
+    .. math:: (I - \gamma\,\Delta t\,W)\,k_i = f\Big(t + c_i\Delta t,\;
+              y + \Delta t\sum_{j<i} a_{ij} k_j\Big) + \sum_{j<i} d_{ij} k_j
+
+    for a Rosenbrock-W scheme, with ``solve`` applying ``(I - γ Δt W)⁻¹`` to a flat vector.
+
+    Parameters
+    ----------
+    rhs : callable
+        Right-hand side ``rhs(t, y)``.
+    t, y, dt : float, ndarray, float
+        Start of the step, the state there and the step size.
+    a : tuple of tuple of float
+        Strictly lower-triangular coefficients, row ``i`` of length ``i``.
+    c : tuple of float
+        Stage times as fractions of the step; one stage per entry.
+    d : tuple of tuple of float, optional
+        The Rosenbrock coupling of the stages (``None``: no coupling).
+    solve : callable, optional
+        ``b -> (I - γ Δt W)⁻¹ b`` on ``y.ravel()`` (:func:`shifted_solver`); ``None`` for an explicit scheme.
+    f0 : ndarray, optional
+        ``rhs(t, y)`` when the caller already has it (the adaptive driver carries it from the
+        last accepted step); the first stage then evaluates nothing.  Every scheme here has ``c_0 = 0``.
+
+    Returns
+    -------
+    list of ndarray
+        The stages, each of the shape of ``y``.  ``len(c)`` evaluations of ``rhs``, one fewer with ``f0``.
+    """
+    ks: list[np.ndarray] = []
+    for i, (a_i, c_i) in enumerate(zip(a, c)):
+        y_i = y
+        # Zero coefficients are skipped, not multiplied: the sums are then bit for bit those of
+        # the tableau's nonzero entries, whatever the scheme.
+        for a_ij, k_j in zip(a_i, ks):
+            if a_ij:
+                y_i = y_i + (dt * a_ij) * k_j
+        f = f0 if i == 0 and f0 is not None else rhs(t + c_i * dt, y_i)
+        if solve is not None:
+            extra = 0.0
+            for d_ij, k_j in zip(d[i] if d is not None else (), ks):
+                if d_ij:
+                    extra = extra + d_ij * k_j
+            f = solve(np.ravel(f + extra)).reshape(y.shape)
+        ks.append(f)
+    return ks
+
+
+def weighted_sum(weights, ks: list[np.ndarray]):
+    """``Σ_i w_i k_i`` over the nonzero weights: a step's increment (``b``) or its error estimate (``b - b̂``)."""
+    return sum(w * k for w, k in zip(weights, ks) if w)
 
 
 def shifted_solver(W, shift: float) -> Callable[[np.ndarray], np.ndarray]:
@@ -131,17 +186,7 @@ class RosenbrockW:
         solve = shifted_solver(jacobian, self.gamma * dt)
 
         def step(t: float, y: np.ndarray) -> np.ndarray:
-            stages: list[np.ndarray] = []
-            for a_i, d_i, c_i in zip(self.a, self.d, self.c):
-                y_i, extra = y, 0.0
-                for a_ij, d_ij, k_j in zip(a_i, d_i, stages):
-                    if a_ij:
-                        y_i = y_i + (dt * a_ij) * k_j
-                    if d_ij:
-                        extra = extra + d_ij * k_j
-                f = rhs(t + c_i * dt, y_i) + extra
-                stages.append(solve(np.ravel(f)).reshape(y.shape))
-            return y + dt * sum(b_i * k_i for b_i, k_i in zip(self.b, stages))
+            return y + dt * weighted_sum(self.b, stages(rhs, t, y, dt, self.a, self.c, d=self.d, solve=solve))
 
         return step
 

@@ -97,3 +97,40 @@ def test_check_stops_at_the_failing_step():
     with pytest.raises(RuntimeError, match="t=0.6"):
         integrate(lambda t, y: np.ones_like(y), np.zeros(1), np.array([0.0, 1.0]), 0.1,
                   INTEGRATORS["euler"], check=check)
+
+
+def test_the_stage_routine_gives_each_schemes_stability_function():
+    # On y' = λy one step multiplies y by the scheme's R(z), z = λ dt: a polynomial for the explicit
+    # tableaux, 1/(1 - z) for linearly implicit Euler with the exact W, and for ROS2 (exact W)
+    # the rational function of Verwer et al. (1999), computed here from its two stages by hand.
+    lam, dt = -3.0, 0.1
+    z = lam * dt
+    expected = {"euler": 1 + z, "midpoint": 1 + z + z**2 / 2, "rk4": 1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24,
+                "rosenbrock-euler": 1 / (1 - z)}
+    g = INTEGRATORS["ros2"].gamma
+    k1 = lam / (1 - g * z)
+    k2 = (lam * (1 + dt * k1) - 2 * k1) / (1 - g * z)
+    expected["ros2"] = 1 + dt * (1.5 * k1 + 0.5 * k2)
+    assert set(expected) == set(INTEGRATORS)  # a new scheme gets its R(z) here
+    for name, scheme in INTEGRATORS.items():
+        step = scheme.stepper(lambda t, y: lam * y, dt, np.array([[lam]]))
+        assert step(0.0, np.array([1.0]))[0] == pytest.approx(expected[name], rel=1e-14), name
+
+
+def test_fixed_and_adaptive_schemes_share_one_stage_loop():
+    # The ros2 of this module and the measured ros2 candidate of lagrangian.adaptive have the same
+    # tableau: served by the same stage routine their steps agree bit for bit, as do rk4's
+    # stages computed with and without the first one handed in (the adaptive driver's f0).
+    from lagrangian.adaptive import CANDIDATES
+    from lagrangian.integrators import stages
+
+    def rhs(t, y):
+        return np.array([-50.0 * y[0] + np.sin(y[1]), -y[1] + np.cos(t)])
+
+    y, dt, W = np.array([1.0, 0.5]), 0.02, np.array([[-50.0, 0.0], [0.0, -1.0]])
+    fixed = INTEGRATORS["ros2"].stepper(rhs, dt, W)(0.3, y)
+    adaptive, *_ = CANDIDATES["ros2"].attempt(rhs, 0.3, y, rhs(0.3, y), dt, W)
+    assert np.array_equal(fixed, adaptive)
+    rk4 = INTEGRATORS["rk4"]
+    assert all(np.array_equal(p, q) for p, q in zip(stages(rhs, 0.3, y, dt, rk4.a, rk4.c),
+                                                    stages(rhs, 0.3, y, dt, rk4.a, rk4.c, f0=rhs(0.3, y))))
