@@ -1,5 +1,6 @@
 # Two entry points for a fresh clone: `make report` and `make test`.
-# Both create .venv on first use and are idempotent afterwards.
+# Both create .venv on first use and are idempotent afterwards; `make report` also
+# rewrites the claims table between README.md's claims markers.
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -25,7 +26,7 @@ test: setup-test
 	$(BIN)/python -m pytest -n 2 -q
 
 report: setup
-	$(BIN)/pvcell report --out $(REPORT)
+	$(BIN)/pvcell report --out $(REPORT) --readme README.md
 
 clean:
 	rm -rf $(VENV) $(REPORT) .pvcell-cache .pytest_cache .hypothesis

@@ -256,3 +256,30 @@ def format_rows(rows: list[dict], ratios: list[dict]) -> str:
     for q in ratios:
         lines.append(f"{q['name']}: {q['ratio']:.1f}x ({q['slow']} / {q['fast']}, medians of this run)")
     return "\n".join(lines)
+
+
+def format_markdown(rows: list[dict], ratios: list[dict]) -> str:
+    """:func:`run_benchmarks`' output as Markdown: one table of settings, one of speed-ups.
+
+    The tables ``docs/benchmarks.md`` is regenerated with (``pvcell bench --markdown``).  They
+    name no commit and no date: whoever pastes them says where and when they were measured.
+    """
+    from comparisons.reporting import markdown_table
+
+    def target(limit, ratio, ok, unit=""):
+        if limit is None:
+            return ""
+        return f"≤ {limit:g}{unit}: {ratio:.2g} ({'met' if ok else 'missed'})"
+
+    table = markdown_table(
+        ["benchmark", "setting", "median s (min–max)", "runs", "steps", "value", "time target: measured/target",
+         "value target: measured/target"],
+        [[r["name"], r["doc"], f"{r['median_s']:.4g} ({r['min_s']:.4g}–{r['max_s']:.4g})", r["repeat"],
+          r["n_steps"], f"{r['error']} = {r['value']:.3e}",
+          target(r["max_seconds"], r["time_ratio"], r["time_ok"], " s"),
+          target(r["max_error"], r["error_ratio"], r["error_ok"])] for r in rows])
+    if not ratios:
+        return table
+    speedups = markdown_table(["speed-up", "slower / faster", "ratio of medians"],
+                              [[q["name"], f"`{q['slow']}` / `{q['fast']}`", f"{q['ratio']:.1f}×"] for q in ratios])
+    return table + "\n" + speedups

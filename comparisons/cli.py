@@ -54,11 +54,16 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument("--cache", default=".pvcell-cache",
                         help="folder of reusable results, keyed by scene, parameters and code version "
                              "(default: .pvcell-cache); 'none' disables it")
+    report.add_argument("--readme", metavar="FILE",
+                        help="also copy the report's summary table of claims into FILE, between its "
+                             "claims:start and claims:end markers (make report passes README.md)")
 
     bench = commands.add_parser("bench", help="time the benchmark settings against their targets")
     bench.add_argument("--only", action="append", metavar="NAME", help="run only this benchmark (repeatable)")
     bench.add_argument("--repeat", type=int, default=5, help="timed runs per benchmark (default 5)")
     bench.add_argument("--json", help="also write the measurements to this JSON file")
+    bench.add_argument("--markdown", action="store_true",
+                       help="print the measurements as Markdown tables (for docs/benchmarks.md)")
 
     sweep = commands.add_parser("sweep", help="run a scene over a grid of parameters, gather one table")
     sweep.add_argument("scene")
@@ -149,12 +154,12 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from comparisons.bench import format_rows, run_benchmarks
+    from comparisons.bench import format_markdown, format_rows, run_benchmarks
 
     if args.json:
         _check_writable(Path(args.json).absolute().parent)
     rows, ratios = run_benchmarks(args.only, args.repeat)
-    print(format_rows(rows, ratios))
+    print(format_markdown(rows, ratios) if args.markdown else format_rows(rows, ratios))
     if args.json:
         import json
 
@@ -189,6 +194,31 @@ def _sweep(args: argparse.Namespace) -> int:
             client.close()
 
 
+def _check_readme(readme: Path) -> None:
+    """Reject a ``--readme`` that cannot take the claims table, before the report is computed."""
+    from comparisons.reporting import update_claims_block
+
+    try:
+        update_claims_block(readme.read_text(), "")
+    except OSError as error:
+        raise InputError(f"--readme '{readme}' cannot be read: {error.strerror}") from error
+    except ValueError as error:
+        raise InputError(f"--readme '{readme}': {error}") from error
+    if not os.access(readme, os.W_OK):
+        raise InputError(f"--readme '{readme}' is not writable")
+
+
+def _copy_claims(report_readme: Path, readme: Path, *, quick: bool) -> None:
+    """Write the report's summary into ``readme``'s claims block."""
+    from comparisons.reporting import summary_block, update_claims_block
+
+    settings = ("quick (coarse) settings, which measure no Fig. 9 transit" if quick else "full settings")
+    source = (f"The summary of the verification report (`make report`, {settings}); each claim's "
+              f"figure and table are in the report's section named in the last column.")
+    text = update_claims_block(readme.read_text(), summary_block(report_readme.read_text()), source=source)
+    readme.write_text(text)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pvcell`` console script."""
     import comparisons.scenes  # noqa: F401  (registers the scenes)
@@ -212,7 +242,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             cache = None if args.cache == "none" else Path(args.cache)
             if cache is not None:
                 _check_writable(cache)
-            write_report(out, quick=args.quick, cache=cache, fresh=args.fresh)
+            readme = Path(args.readme) if args.readme else None
+            if readme is not None:
+                _check_readme(readme)
+            written = write_report(out, quick=args.quick, cache=cache, fresh=args.fresh)
+            if readme is not None:
+                _copy_claims(written, readme, quick=args.quick)
             return 0
     except InputError as error:
         sys.stderr.write(f"pvcell: error: {error}\n")

@@ -44,3 +44,21 @@ def test_every_benchmark_setting_resolves_before_any_timing():
     # its scene rejects would otherwise surface only when someone runs the benchmark.
     for benchmark in BENCHMARKS.values():
         assert callable(benchmark.make())
+
+
+def test_bench_markdown_has_a_row_per_benchmark_and_one_per_speed_up():
+    from comparisons.bench import format_markdown
+
+    rows, ratios = run_benchmarks(["expansion-ros2", "expansion-paper"], repeat=1)
+    text = format_markdown(rows, ratios)
+    lines = text.splitlines()
+    assert sum(line.startswith("| expansion-") for line in lines) == 2
+    (speedup,) = [line for line in lines if "/ `expansion-ros2`" in line]
+    assert f"{ratios[0]['ratio']:.1f}×" in speedup
+    assert "≤ 0.001: 0.59 (met)" in text  # ros2's error against its target, as in the plain table
+
+
+def test_bench_command_prints_markdown(capsys):
+    assert main(["bench", "--only", "expansion-ros2", "--repeat", "1", "--markdown"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("| benchmark |") and "| expansion-ros2 |" in out

@@ -79,3 +79,34 @@ def test_shear_convergence_table_backs_the_fitted_orders(report):
         fitted = float(re.search(rf"\| {name} \| {order} \| ([0-9.]+) \|", text).group(1))
         # The same band as the scene's convergence test.
         assert abs(fitted - order) < 0.15
+
+
+def test_the_claims_table_is_copied_into_the_readme_block_and_nothing_else_changes(report, tmp_path):
+    from comparisons.cli import _copy_claims
+    from comparisons.reporting import CLAIMS_END, CLAIMS_START
+
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# pvcell\n\nbefore\n\n{CLAIMS_START}\nstale table\n{CLAIMS_END}\n\nafter\n")
+    _copy_claims(report / "README.md", readme, quick=True)
+    text = readme.read_text()
+    assert text.startswith("# pvcell\n\nbefore\n\n") and text.endswith(f"{CLAIMS_END}\n\nafter\n")
+    assert "stale table" not in text
+    block = text.split(CLAIMS_START)[1].split(CLAIMS_END)[0]
+    assert "| Fig. 3a |" in block and "quick (coarse) settings" in block
+    # The rows are the report's own, byte for byte.
+    summary = (report / "README.md").read_text().split("## Summary: the paper's claims")[1].split("\n## ")[0]
+    assert [l for l in block.splitlines() if l.startswith("| Fig.")] == \
+        [l for l in summary.splitlines() if l.startswith("| Fig.")]
+    # A second copy changes nothing: the block is rewritten, not appended to.
+    _copy_claims(report / "README.md", readme, quick=True)
+    assert readme.read_text() == text
+
+
+def test_a_readme_without_the_markers_is_refused_before_the_report_runs(tmp_path, capsys):
+    from comparisons.cli import main
+
+    readme = tmp_path / "README.md"
+    readme.write_text("# no markers\n")
+    assert main(["report", "--quick", "--out", str(tmp_path / "rep"), "--readme", str(readme)]) == 2
+    assert "claims:start" in capsys.readouterr().err
+    assert not (tmp_path / "rep").exists() and readme.read_text() == "# no markers\n"
