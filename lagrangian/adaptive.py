@@ -89,16 +89,17 @@ the chain is ``wall_chain`` of ``tests/lagrangian/test_adaptive.py``):
   forces, as the Stokeslet sum would move them; 20 s, 14 s of them pressed
   on the wall (smallest gap 0.044 µm < δ_w).
 
-RHS evaluations (wall time, 2-core machine under load, one BLAS thread)::
+RHS evaluations (Jacobians' included; the cost of a run follows them, since
+the Jacobians are small and dense here)::
 
-    scheme               chain            Robertson        cell
-    rkf45                52 959 (1.3 s)   244 180 (2.3 s)  316 753 (95 s)
-    dopri54              45 722 (1.1 s)   253 088 (2.4 s)  228 332 (75 s)
-    bdf                   1 098 (0.04 s)      361 (0.02 s)   5 948 (2.0 s)
-    ros34pw2, W each step 75 538 (1.8 s)      366 (0.01 s) 226 323 (81 s)
-    ros34pw2, W every 10 33 720 (1.0 s)      272 (0.01 s) 324 419 (110 s)
-    ros2 (not kept), each 321 853 (8.9 s)   1 422 (0.03 s)  17 201 (5.4 s)
-    ros2 (not kept), 10  168 940 (5.2 s)      649 (0.02 s)   4 248 (1.4 s)
+    scheme                 chain     Robertson   cell
+    rkf45                  52 959    244 180     316 753
+    dopri54                45 722    253 088     228 332
+    bdf                     1 098        361       5 948
+    ros34pw2, W each step  75 538        366     226 323
+    ros34pw2, W every 10   33 720        272     324 419
+    ros2 (not kept), each 321 853      1 422      17 201
+    ros2 (not kept), 10   168 940        649       4 248
 
 scipy's Radau and LSODA under the same contract took 1 712 / 4 334 (chain),
 500 / 1 581 (Robertson) and 33 596 / 27 250 (cell) evaluations: worse than
@@ -140,8 +141,8 @@ Error control does not keep an explicit scheme off the wall
     ``1/(2πμ)``) may exceed the real one near a no-slip wall.
 
 BLAS threads
-    A dense LU of 240 unknowns took 120-160 ms with OpenBLAS's default
-    threads on the loaded 2-core machine and 0.5 ms with one thread.  Run
+    A dense LU of 240 unknowns was hundreds of times slower with OpenBLAS's
+    default threads on a loaded 2-core machine than with one thread.  Run
     the stiff schemes with ``OPENBLAS_NUM_THREADS=1`` (set before numpy is
     imported), especially when runs go in parallel.
 

@@ -241,15 +241,14 @@ class CellModel:
           steps, 7215 evaluations, 720 Jacobians (transit 0.0850 min),
           against 332 steps and 55 049 evaluations (202 Jacobians, 97 % of
           the evaluations) with the full finite-difference Jacobian
-          (transit 0.085 min).  Before the grouped differences, the shared
-          Stokeslet coefficients and the single-precision mobility, this
-          Jacobian's transit took 183 s alone on the machine and the full
-          one's about 470 CPU-s;
-        * the first 1.8 s, two runs side by side: 145 steps and 147 s with
-          the full Jacobian, 379 steps and 62 s with this one plus each
-          node's own flow gradient, about the rate of steps of this one
-          without it over the whole transit (1125 in 5.1 s), so the
-          gradient term was left out;
+          (transit 0.085 min); the full one cost several times the wall
+          time of this one (``pvcell bench --only channel-transit-2min``
+          times this one);
+        * the first 1.8 s, two runs side by side: 145 steps with the full
+          Jacobian, 379 steps in less than half its wall time with this one
+          plus each node's own flow gradient, about the rate of steps of
+          this one without it over the whole transit (1125 in 5.1 s of the
+          cell's time), so the gradient term was left out;
         * with the contact nodes' columns differenced through the solve, the
           steps grew enough to carry a membrane node 0.044 µm through the
           step face at t = 0.31 s: BDF's error estimate does not see a node

@@ -7,7 +7,7 @@ The vectorised kernel (:class:`lagrangian.elasticity.ForceKernel` with
 :func:`lagrangian.relaxation.reference_rate`) is the readable reference: it
 builds a dozen small ``(n_triangles, ...)`` temporaries per call, and on the
 paper's 255-node disk numpy's per-call overhead, not arithmetic, is the cost
-(about 0.4 ms per step).  :func:`network_rates` walks the triangles once and
+(``pvcell bench --only expansion-paper-numpy --only expansion-paper``).  :func:`network_rates` walks the triangles once and
 computes, for each, the reference shape-function gradients, ``A`` (Eq. 10),
 the law's ``P`` (Eq. 12), its vertex forces (Eq. 11), its node-area share
 (Eq. 13) and its reference-area-weighted ``A^{-1}`` for the node-level

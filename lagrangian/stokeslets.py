@@ -422,8 +422,10 @@ class ChannelStokeslets:
         at each point in each direction) instead of ``2n`` solves: the Jacobian of anything that
         moves with the fluid needs it.  ``single`` makes that solve in single precision, with the
         factors rounded to it, for a Jacobian that needs only a few digits.  Measured on the
-        cell's channel (2,137 unknowns, condition number 5e5, 132 right-hand sides): 20 ms
-        against 28 ms, and a mobility 5e-6 (Frobenius norm) from the double-precision one.
+        cell's channel (2,137 unknowns, condition number 5e5, 132 right-hand sides): about
+        0.7 of the double-precision solve's time (``pvcell bench --only cell-jacobian``
+        times the whole Jacobian), and a mobility 5e-6 (Frobenius norm) from the
+        double-precision one.
         (The explicit inverse in single precision, a faster product, was 3e-2 off: the wall's
         response nearly cancels the free-space flow near a wall, and the inverse's rounding
         does not cancel with it.)

@@ -134,12 +134,14 @@ block (:func:`_nested_dissection`), the matrix is scaled symmetrically
 (unit velocity diagonal, pressure rows and columns by their largest
 coupling), and factorised with ``SymmetricMode`` and a diagonal pivot
 threshold of 0.1 (``PIVOT_THRESHOLD``).  At 96 843 DOFs (stepped channel,
-mesh_size 0.9, corner_size 1e-3, corner_distance 5): 1.56 s and 2.98e7
-factor entries, against 3.3 s and 4.26e7 for COLAMD, and 34 s and 1.94e8
-for the same order with partial pivoting (threshold 1); ordering and
-scaling add 0.4 s.  Without the scaling, a corner-graded mesh (60 k DOFs,
-corner_size 1e-4) pivots off the diagonal: 4.8 s and 4.2e7 entries
-instead of 1.7 s and 1.9e7.  Solutions agree with COLAMD's to 6e-13.
+mesh_size 0.9, corner_size 1e-3, corner_distance 5) the factors have 2.98e7
+entries, against 4.26e7 for COLAMD and 1.94e8 for the same order with
+partial pivoting (threshold 1), and the factorisation took about half
+COLAMD's time and a twentieth of partial pivoting's, ordering and scaling
+included (``pvcell bench --only channel-fem`` times build and solve).
+Without the scaling, a corner-graded mesh (60 k DOFs, corner_size 1e-4)
+pivots off the diagonal: 4.2e7 entries instead of 1.9e7, and nearly three
+times the time.  Solutions agree with COLAMD's to 6e-13.
 
 Convergence (measured, stepped channel at the defaults)
 -------------------------------------------------------

@@ -167,9 +167,8 @@ Accuracy and cost at the default setting (mesh_size 0.07, ``dt = 1e-3``):
 network U_r_L2_rel 6.4e-6 at t = 0.1 against the series (the uncoupled
 solver's value); pressure, in the :math:`L^2` norm relative to the RMS of
 :math:`P`, second order (4.8e-2, 1.3e-2, 3.3e-3, 8.3e-4 at mesh_size 0.4,
-0.2, 0.1, 0.05); 13 398 DOFs, 2.3-2.9 s for the solve (two ~0.55 s
-factorisations and 100 solves of ~11 ms), 2.7-3.3 s from the start of the
-interpreter to the error.
+0.2, 0.1, 0.05); 13 398 DOFs, two factorisations and 100 solves (its
+cost is the ``expansion-fem-coupled`` row of ``pvcell bench``).
 """
 
 from __future__ import annotations

@@ -21,13 +21,12 @@ The model (Section 4.1; defaults from Table 1):
 The right-hand side is :class:`lagrangian.cell.CellModel`; the time
 integration is adaptive (:mod:`lagrangian.adaptive`: ``rkf45`` is the
 paper's Fehlberg pair, ``bdf`` the stiff scheme chosen by measurement).
-``bdf`` is the default.  At the paper's resolution ``rkf45`` passes the
-λ_T = 2 min cell in about the same wall time (51.0 s against 49.4 s, medians
-of three runs alone on the machine; 16 418 against 7 215 evaluations,
-transits 0.0852 and 0.0850 min), but at the tests' coarse resolution (43
-nodes, wall points 1.6 µm apart) ``rkf45`` and ``dopri54`` carry a membrane
-node through the wall by t = 0.24 s and ``bdf`` does not; ``ros34pw2`` did
-so at t = 0.5 s on the paper's mesh.
+``bdf`` is the default: at the paper's resolution ``rkf45`` takes about as
+long on the λ_T = 2 min transit (``pvcell bench --only channel-cell-bdf
+--only channel-cell-rkf45``; the report's integration-cost table), but at the
+tests' coarse resolution (43 nodes, wall points 1.6 µm apart) ``rkf45`` and
+``dopri54`` carry a membrane node through the wall by t = 0.24 s and ``bdf``
+does not; ``ros34pw2`` did so at t = 0.5 s on the paper's mesh.
 
 There is no exact solution.  The transit time is the time at which the rear
 of the cell (smallest ``x`` on the membrane) passes the end of the narrow
@@ -39,29 +38,13 @@ Choices the paper leaves open
 ``corner_radius = 2`` µm: the entrance decides whether the cell passes
     The paper gives the narrow section's width and length, not the shape of
     its entrance.  Eq. 60 acts on membrane *nodes*, about 2.2 µm apart, so a
-    sharp corner passes between two of them: the cell is impaled on it and
-    stays there (before the check of :meth:`lagrangian.cell.CellModel.check`
-    caught it, the impaled poroelastic cell sat still at front x = 7.68 µm
-    from t = 2 to 10 min, and the λ_T = 2 min cell crept from 8.84 to 10.69
-    µm in the same 8 min, lengthening as its relaxing network, whose Eq. 9
-    rest state carries the prestress -G I, pushed it out).  Measured at the
-    paper's resolution (``pvcell run channel --set corner_radius=R``, both
-    λ_T = inf and 2 min): R = 0 and 0.5 µm, the wall pierces the membrane at
-    t = 0.14-0.15 s; R = 1 µm, the poroelastic cell lodges at the entrance
-    (front x = 8.9 µm) and its step collapses at t = 29 s on the chattering
-    contact; R = 1.5 µm, the poroelastic cell passes (0.091 min) and the
-    λ_T = 2 min one is carried 0.03 µm through the exit corner's arc at
-    t = 5.2 s; R = 2 µm, both pass.  2 µm, the membrane's spacing, is the
-    smallest radius measured that the discrete membrane can wrap.  Between
-    1 and 1.25 µm, where a cell caught at the entrance might have crept
-    through at a rate set by λ_T (``--set corner_radius=R --set t_end=10
-    --set output_interval=0.05``): at R = 1 µm the λ_T = 2 min cell lodges
-    too and, over 10 min, extrudes into the narrow section rather than
-    passing (front x from 9.3 to 14.3 µm, rear from -9.8 back to -10.9 µm);
-    at 1.05 µm both it and the poroelastic cell are carried 0.13 µm through
-    the narrow section's wall just past the corner at t = 0.56 s; at 1.1 µm
-    the λ_T = 2 min cell passes in 0.102 min, and at 1.25 µm both pass in
-    0.094 min.  No radius measured gives a transit of minutes.
+    sharp corner passes between two of them and the cell is impaled on it
+    (:meth:`lagrangian.cell.CellModel.check` stops such a run).  Radii of 0
+    to 1 µm stop the cell at the entrance; 2 µm, the membrane's spacing, is
+    the smallest radius measured that the discrete membrane can wrap.  The
+    corner study, radius by radius with the command that reproduces each
+    line, is in ``docs/channel-entrance.md``; the report's failures section
+    regenerates it.
 
 ``mesh_size = 2.3`` µm
     The paper's "62 points, average spacing 2.0 µm": gmsh gives 66 nodes and
@@ -84,33 +67,15 @@ Choices the paper leaves open
 
 What the model gives (and the paper's Fig. 9 does not)
 ------------------------------------------------------
-With the defaults, ``pvcell run channel --set relaxation_time=2`` gives a
-transit of 0.0850 min and ``=inf`` 0.0854 min (5.1 s; 49 and 53 s of wall
-time, alone on the 2-core machine; before the speed-ups of the right-hand
-side, which change only round-off, 0.0849 and 0.0858 min): once in, the cell
-slides through the narrow section at about 11 µm/s, pressed on both walls
-(smallest gap 0.03 µm, inside δ_w).  Five seconds is a twentieth of the
-shortest relaxation time, so the network has no time to relax and the
-four models pass alike, where the paper reports about 30 min and a tenth
-of that.  Lubrication by a 0.03 µm film, with the whole pressure drop on
-the cell (190 Pa over 12.6 µm, against shear 2μV/h on 2 × 16 µm of wall),
-gives 4-5 µm/s, the same order: minutes-long transits need the cell held back a
-hundred times more than a thin film does, which in this model happens only
-when it is caught on a corner (R ≤ 1 µm above), where it does not move at
-all when poroelastic and creeps when it relaxes.
-
-The order of the two extremes is itself within the discretisation's
-reach.  The report's sensitivity study (``pvcell report``, both models at
-each setting, the full settings' output every 0.005 min) gives a
-poroelastic/λ_T = 2 min transit ratio of 1.011 at the defaults and from
-0.983 to 1.025 as one choice at a time leaves them: both finer meshes
-(``mesh_size`` 1.6 and 1.2: 0.983 and 0.999) and ``delta_w = 0.1`` (0.998)
-reverse it; ε doubled, half as many wall points, rtol 1e-4, a relaxing
-membrane, a start at x = -20 µm, an inlet twice as long and the mean
-pressures taken 5.5 µm in (the details the paper leaves open) keep it, at
-1.004-1.025.  The transit itself moves from 0.063 min (δ_w = 0.1) to
-0.17 min (ε doubled), never toward minutes.  Which of the paper's unstated
-details holds its cell back remains open: none of those measured does.
+With the defaults the cell passes in seconds for every λ_T, where the paper
+reports about 30 min for the poroelastic cell and a tenth of that for
+λ_T = 2 min: once in, it slides through the narrow section pressed on both
+walls, in a twentieth of the shortest relaxation time, so the network has no
+time to relax and the four models pass alike.  The order of the two extreme
+models is within the discretisation's reach: both finer meshes of the
+report's sensitivity study reverse it.  The report's cell section
+(``make report``) gives the transit times, the sensitivity table and the
+verdicts of the Fig. 9 claims; ``docs/channel-entrance.md`` explains them.
 
 Method ``fem``
 --------------

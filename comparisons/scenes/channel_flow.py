@@ -52,8 +52,9 @@ Methods
       the gradient correction an inset of R/2 would add +8.4 % (the FEM's own
       lines moved 11 µm inward).
     * The kernels stay numpy: for a new force set the velocity sums at the
-      1,078 system points take 1.0 ms and the LU solve 1.4 ms (median of 50),
-      so a compiled kernel could save at most a third of a 2.7 ms solve.
+      system points cost less than the LU solve, so a compiled kernel could
+      save at most about a third of a solve (``pvcell bench --only
+      channel-solve`` times the whole solve).
 ``fem``
     Taylor–Hood P2/P1 on a gmsh mesh graded toward the four re-entrant
     corners (size ``fem_corner_size`` there, growing to ``fem_mesh_size`` over

@@ -10,8 +10,9 @@ time in a process pool (one BLAS thread each).
 The sensitivity study varies one choice at a time (the discretisation,
 with two finer meshes of 123 and 195 nodes, and the details the paper
 leaves open) for the two extreme models, the poroelastic and the
-λ_T = 2 min cell, whose order is the paper's claim: a transit costs about
-50 CPU-seconds at the paper's resolution.
+λ_T = 2 min cell, whose order is the paper's claim; a transit at the
+paper's resolution is the report's most expensive computation (its cost is
+the ``channel-transit-2min`` row of ``pvcell bench``).
 """
 
 from __future__ import annotations
