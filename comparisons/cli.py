@@ -2,8 +2,10 @@
 
 ``pvcell scenes`` lists the registered scenes and their parameters,
 ``pvcell run`` runs one scene with one method and writes the result contract
-(README, "Result contract"), ``pvcell report`` writes the verification report
-(reusing cached results unless ``--fresh``), ``pvcell sweep`` runs a grid of
+(``docs/result-contract.md``), ``pvcell report`` writes the verification report
+(reusing cached results unless ``--fresh``; with ``--readme`` it also copies
+the summary of claims into the README's marked block, as ``make report``
+does), ``pvcell sweep`` runs a grid of
 parameter sets on a process pool or a Dask cluster (:mod:`comparisons.sweep`),
 ``pvcell bench`` times the benchmark settings (:mod:`comparisons.bench`).
 
@@ -209,14 +211,17 @@ def _check_readme(readme: Path) -> None:
 
 
 def _copy_claims(report_readme: Path, readme: Path, *, quick: bool) -> None:
-    """Write the report's summary into ``readme``'s claims block."""
-    from comparisons.reporting import summary_block, update_claims_block
+    """Write the report's table of claims, in its short form, into ``readme``'s claims block."""
+    from comparisons.reporting import summary_block, table_columns, update_claims_block
 
-    settings = ("quick (coarse) settings, which measure no Fig. 9 transit" if quick else "full settings")
-    source = (f"The summary of the verification report (`make report`, {settings}); each claim's "
-              f"figure and table are in the report's section named in the last column.")
-    text = update_claims_block(readme.read_text(), summary_block(report_readme.read_text()), source=source)
-    readme.write_text(text)
+    table = table_columns(summary_block(report_readme.read_text()), ("paper", "claim", "measured", "verdict"))
+    held = sum(line.endswith("| **holds** |") for line in table.splitlines())
+    total = len(table.splitlines()) - 2
+    settings = "quick (coarse) settings, which measure no Fig. 9 transit" if quick else "full settings"
+    source = (f"As the verification report measured them (`make report`, {settings}): {held} of {total} claims "
+              "hold. The report's summary (`report/README.md`) gives for each the paper's figure, the command "
+              "that reproduces it and the section with its figure and table.")
+    readme.write_text(update_claims_block(readme.read_text(), table, source=source))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

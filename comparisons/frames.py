@@ -1,4 +1,4 @@
-"""VTK frames of the particle method: one state, every field the README lists."""
+"""VTK frames of the particle method: one state, every field docs/result-contract.md lists."""
 
 from __future__ import annotations
 

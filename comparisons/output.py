@@ -65,7 +65,7 @@ def to_json(value: Any) -> Any:
 
 
 def result_document(scene: str, method: str, params: Any, result: RunResult, wall_time_s: float) -> dict:
-    """The ``result.json`` contract (see the README)."""
+    """The ``result.json`` contract (``docs/result-contract.md``)."""
     document = {
         "scene": scene,
         "method": method,

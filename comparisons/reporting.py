@@ -178,6 +178,35 @@ def summary_block(report_text: str) -> str:
     return report_text.split(SUMMARY_HEADING, 1)[1].split("\n## ", 1)[0].strip() + "\n"
 
 
+def table_columns(block: str, columns: tuple[str, ...]) -> str:
+    """The first Markdown table of ``block`` with only the named ``columns``, in that order.
+
+    The README shows the summary's table in this short form (the paper's item, the claim, the
+    measured figure and the verdict), which keeps it small; the report keeps every column.
+    Cells are split at unescaped ``|`` only (:func:`markdown_table` escapes those inside a cell).
+
+    Raises
+    ------
+    ValueError
+        If ``block`` has no table, or the table lacks one of ``columns``.
+    """
+    rows = [line for line in block.splitlines() if line.startswith("|")]
+    if len(rows) < 2:
+        raise ValueError("no Markdown table in the block")
+
+    def cells(line: str) -> list[str]:
+        return [c.strip() for c in re.split(r"(?<!\\)\|", line.strip()[1:-1])]
+
+    header = cells(rows[0])
+    missing = [c for c in columns if c not in header]
+    if missing:
+        raise ValueError(f"the table has no column {missing[0]!r}; it has {header}")
+    keep = [header.index(c) for c in columns]
+    body = [[cells(line)[k] for k in keep] for line in rows[2:]]
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in body]) + "\n"
+
+
 def update_claims_block(readme_text: str, block: str, *, source: str = "") -> str:
     """``readme_text`` with the text between :data:`CLAIMS_START` and :data:`CLAIMS_END` replaced.
 

@@ -93,10 +93,13 @@ def test_the_claims_table_is_copied_into_the_readme_block_and_nothing_else_chang
     assert "stale table" not in text
     block = text.split(CLAIMS_START)[1].split(CLAIMS_END)[0]
     assert "| Fig. 3a |" in block and "quick (coarse) settings" in block
-    # The rows are the report's own, byte for byte.
+    # The short form: the report's rows, in its order, with the item, claim, measured figure and verdict.
     summary = (report / "README.md").read_text().split("## Summary: the paper's claims")[1].split("\n## ")[0]
-    assert [l for l in block.splitlines() if l.startswith("| Fig.")] == \
-        [l for l in summary.splitlines() if l.startswith("| Fig.")]
+    report_rows = [l.split(" | ") for l in summary.splitlines() if l.startswith("| Fig.") or l.startswith("| Section")]
+    readme_rows = [l.split(" | ") for l in block.splitlines() if l.startswith("| Fig.") or l.startswith("| Section")]
+    assert [[r[0], r[1], r[3], r[5]] for r in report_rows] == [[r[0], r[1], r[2], r[3][:-2]] for r in readme_rows]
+    held = sum(r[5] == "**holds**" for r in report_rows)
+    assert f"{held} of {len(report_rows)} claims hold" in block
     # A second copy changes nothing: the block is rewritten, not appended to.
     _copy_claims(report / "README.md", readme, quick=True)
     assert readme.read_text() == text
@@ -110,3 +113,13 @@ def test_a_readme_without_the_markers_is_refused_before_the_report_runs(tmp_path
     assert main(["report", "--quick", "--out", str(tmp_path / "rep"), "--readme", str(readme)]) == 2
     assert "claims:start" in capsys.readouterr().err
     assert not (tmp_path / "rep").exists() and readme.read_text() == "# no markers\n"
+
+
+def test_table_columns_keeps_the_named_columns_and_escaped_pipes():
+    from comparisons.reporting import markdown_table, table_columns
+
+    table = markdown_table(["a", "b", "c"], [["1", "|x - y|", "3"], ["4", "5", "6"]])
+    assert table_columns("text\n\n" + table, ("c", "b")) == (
+        "| c | b |\n|---|---|\n| 3 | \\|x - y\\| |\n| 6 | 5 |\n")
+    with pytest.raises(ValueError, match="no column 'd'"):
+        table_columns(table, ("a", "d"))
