@@ -45,8 +45,8 @@ def solve(quick: bool = False) -> dict:
         p = replace(p, wall_spacing=1.2)
     system = p.stokeslets()  # assembled and factorised once, for both loads
     geometry = p.geometry
-    x = np.linspace(geometry.x_inlet, geometry.x_outlet, 120 if quick else 240)
-    y = np.linspace(-geometry.half_height, geometry.half_height, 40 if quick else 80)
+    x = np.linspace(geometry.x_inlet, geometry.x_outlet, 100 if quick else 200)
+    y = np.linspace(-geometry.half_height, geometry.half_height, 34 if quick else 64)
     X, Y = np.meshgrid(x, y)
     grid = np.column_stack([X.ravel(), Y.ravel()])
     inside = geometry.contains(grid)
@@ -55,8 +55,10 @@ def solve(quick: bool = False) -> dict:
         solution = system.solve(p.pressure_drop, points, forces)
         u = np.zeros_like(grid)
         pressure = np.zeros(len(grid))
-        u[inside] = system.velocity(solution, grid[inside])
-        pressure[inside] = system.pressure(solution, grid[inside]) - system.outlet_pressure(solution)
+        # In blocks of points: the sums over the ~1,000 wall points build (targets x sources) arrays.
+        for block in np.array_split(np.flatnonzero(inside), max(1, inside.sum() // 2000)):
+            u[block] = system.velocity(solution, grid[block])
+            pressure[block] = system.pressure(solution, grid[block]) - system.outlet_pressure(solution)
         fields[load] = {"u": u, "p": pressure, "u_max": solution.u_max}
     return {"params": p, "x": x, "y": y, "grid": grid, "inside": inside, "fields": fields}
 
