@@ -1,3 +1,5 @@
 """Report sections; importing this package registers every one of them."""
 
-from comparisons.studies import channel, channel_flow, expansion, failures, relaxation, shear, teaching  # noqa: F401
+from comparisons.studies import (  # noqa: F401
+    channel, channel_flow, expansion, failures, readings, relaxation, shear, teaching,
+)

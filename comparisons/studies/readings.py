@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.report import claim, publish, section
+from comparisons.reporting import claim, publish, section
 from comparisons.scenes.channel import CellChannelParams
 from comparisons.studies.channel import CASES, FULL, QUICK, _label, run_all, transit_time
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from comparisons import meshing
 from comparisons.cache import memo
-from comparisons.report import claim, publish, section
+from comparisons.reporting import claim, publish, section
 from comparisons.scenes.shear import ShearParams, exact_A12, run_fem as _run_fem, run_lagrangian as _run_lagrangian
 from lagrangian.elasticity import ForceKernel
 from lagrangian.relaxation import RELAXATIONS

@@ -1,0 +1,70 @@
+"""The readings study of Fig. 9: each reading is its --set values, Pa·min is Pa·s slowed 60 times."""
+
+import math
+import shlex
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+
+from comparisons.params import resolve
+from comparisons.scenes.channel import CellChannelParams
+from comparisons.studies import readings
+from comparisons.studies.channel import QUICK, run_all
+
+TABLE_1 = ("radius", "gamma", "membrane_stiffness", "shear_modulus", "bulk_modulus", "permeability",
+           "pressure_drop", "height", "narrow_width", "k_repulsive", "delta_w")
+
+
+@pytest.mark.parametrize("name", list(readings.READINGS))
+def test_a_reading_resolves_into_exactly_its_set_values(name):
+    words = shlex.split(readings.command(name, 2.0))
+    sets = dict(words[k + 1].split("=", 1) for k, w in enumerate(words) if w == "--set")
+    resolved = resolve(CellChannelParams, "lagrangian", sets)
+    default = CellChannelParams()
+    assert resolved == replace(default, **readings.READINGS[name], relaxation_time=2.0)
+    changed = {f.name for f in fields(default) if getattr(resolved, f.name) != getattr(default, f.name)}
+    assert changed <= {"mu", "law", "relaxation"}  # λ_T = 2 is the default model
+    for key in TABLE_1:  # Table 1 untouched; μ keeps its 0.5, read in Pa·s or Pa·min
+        assert getattr(resolved, key) == getattr(default, key)
+    assert resolved.mu in (0.5, 0.5 * 60)
+
+
+def test_twelve_readings_cover_units_law_and_relaxation():
+    assert len(readings.READINGS) == 12
+    assert readings.AS_PRINTED in readings.READINGS
+    assert readings.READINGS[readings.AS_PRINTED] == {"mu": 0.5, "law": "paper", "relaxation": "node"}
+
+
+def test_pa_min_with_the_poroelastic_cell_is_the_pa_s_run_with_time_stretched_by_60():
+    """Stokes flow and drag ξ = μ/κ both scale with μ, and a poroelastic cell has no other time:
+    every velocity divides by 60, so the trajectory is the same at 60 times the time."""
+    slow, fast = (readings.reading_params(name, math.inf, QUICK)
+                  for name in ("Pa·min, paper, node", "Pa·s, paper, node"))
+    assert slow.t_end == pytest.approx(60 * fast.t_end) and slow.output_interval == pytest.approx(60 * fast.output_interval)
+    runs = run_all([slow, fast], quick=True)
+    a, b = (run["extra"]["trajectory"] for run in runs)
+    np.testing.assert_allclose(a["t_min"], 60 * np.asarray(b["t_min"]), rtol=1e-12)
+    # Same samples of the same path; the adaptive steps differ only by the scaled round-off, so
+    # the positions agree far inside the error control's reach (rtol 1e-3 of ~5 µm moved).
+    for key in ("rear_x", "front_x"):
+        np.testing.assert_allclose(a[key], b[key], rtol=0, atol=5e-3)
+    assert b["rear_x"][-1] - b["rear_x"][0] > 1.0  # the cell moved: the comparison can fail
+
+
+def test_a_failed_reading_is_recorded_with_its_message_and_judged_not_to_hold():
+    p = replace(readings.reading_params("Pa·s, paper, node", 2.0, QUICK), dt_min=1.0)
+    (run,) = run_all([p], quick=True)
+    measured = readings.measures(run, p)
+    assert math.isnan(measured["transit_min"]) and "step size collapsed" in measured["failure"]
+    models = {lam: measured for lam in (math.inf, 2.0)}
+    assert readings.verdict(models) == {"ordering": False, "ratio": False, "poroelastic": False}
+
+
+def test_quick_section_writes_the_readings_table(tmp_path):
+    text = readings.build(tmp_path, quick=True)
+    assert (tmp_path / "readings.png").stat().st_size > 0
+    lines = (tmp_path / "readings.csv").read_text().splitlines()
+    assert len(lines) >= 1 + 2 * len(readings.QUICK_READINGS)
+    for name in readings.QUICK_READINGS:
+        assert name in text
