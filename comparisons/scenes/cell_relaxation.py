@@ -73,12 +73,11 @@ With :math:`\partial_t\zeta = u_r`, :math:`R\,\dot a = -\gamma n a/(4\mu)`:
 
 The particle method's error in that limit is that of the discrete
 operator: the membrane force differenced on the polygon and the flow of
-regularized point forces at the nodes.  :func:`discrete_membrane_rate`
-computes the rate of mode ``n`` of exactly that linear operator (the
-mobility of the blobs times the Jacobian of :func:`lagrangian.membrane.forces`
-at the rest polygon), so that the run is judged against its own
-discretisation (time integration) and the discretisation against the
-continuum separately.
+regularized point forces at the nodes.  :func:`discrete_membrane_amplitude`
+gives the amplitude history of exactly that operator linearised at the rest
+polygon, so that the run is judged against its own discretisation (time
+integration, ``O(a)``) and the discretisation against the continuum
+separately.
 
 Choices
 -------
@@ -251,35 +250,49 @@ def radial_velocity_factor(n: int, radius: float = 1.0, mu: float = 1.0) -> floa
     return n * (A * radius ** (n - 1) + B * radius ** (n + 1)) * mu / radius
 
 
-def discrete_membrane_rate(points: np.ndarray, n: int, gamma: float, k: float, mu: float,
-                           epsilon: float) -> float:
-    """Decay rate of mode ``n`` of the particle method's linearised membrane-only operator.
+def discrete_membrane_amplitude(points: np.ndarray, n: int, a: float, gamma: float, mu: float, epsilon: float,
+                                t: np.ndarray) -> np.ndarray:
+    """The mode-``n`` amplitude of the particle method's membrane-only limit, linearised: ``c^T e^{Jt} δX0``.
 
-    ``points`` is the membrane's rest polygon (counter-clockwise).  The
-    operator is ``M(ε) ∂F/∂X`` with ``M`` the free-space blob mobility at the
-    nodes and ``∂F/∂X`` the Jacobian of :func:`lagrangian.membrane.forces`
-    (central differences, exact to round-off for this smooth function); its
-    rate for mode ``n`` is the Rayleigh quotient of the start's displacement
-    ``a r cos nθ e_r`` projected on the mode (the eigenvalue when the polygon
-    is regular, as gmsh's boundary is).
+    ``points`` is the membrane's rest polygon (counter-clockwise, centred on
+    the origin), the reference of its lengths.  ``J`` is the Jacobian of the
+    node velocities ``U(X) = M_ε(X) F(X)`` (the free-space blob mobility
+    times :func:`lagrangian.membrane.forces` with ``k = 0``) at the rest
+    polygon, by central differences: it includes the change of the mobility
+    with the nodes, which acts on the rest forces ``-γ/R n`` because their
+    discrete flow does not vanish (the leak, module doc).  ``δX0`` is the
+    start's displacement of the nodes (:func:`start_map`) and ``c`` the
+    linearisation of :func:`mode_amplitude` (the radial displacement, the
+    angle's change being second order).  The run's series should match this
+    to ``O(a)`` and the integrator's tolerance; its distance from
+    :func:`membrane_only_rate` is the discretisation's.
     """
+    import scipy.linalg
+
     points = np.asarray(points, dtype=float)
-    N = len(points)
     lengths = membrane.segment_lengths(points)
-    jac = np.zeros((2 * N, 2 * N))
-    h = 1e-6 * float(np.mean(lengths))
+
+    def nodes_velocity(flat: np.ndarray) -> np.ndarray:
+        X = flat.reshape(-1, 2)
+        F = membrane.forces(X, lengths, gamma, 0.0)
+        return (velocity_matrix(X, X, epsilon, mu) @ F.ravel())
+
     flat = points.ravel()
-    for j in range(2 * N):
-        plus, minus = flat.copy(), flat.copy()
-        plus[j] += h
-        minus[j] -= h
-        jac[:, j] = (membrane.forces(plus.reshape(-1, 2), lengths, gamma, k)
-                     - membrane.forces(minus.reshape(-1, 2), lengths, gamma, k)).ravel() / (2 * h)
-    operator = velocity_matrix(points, points, epsilon, mu) @ jac
-    theta = np.arctan2(points[:, 1], points[:, 0])
+    h = 1e-6 * float(np.mean(lengths))
+    jac = np.empty((flat.size, flat.size))
+    for j in range(flat.size):
+        step = np.zeros(flat.size)
+        step[j] = h
+        jac[:, j] = (nodes_velocity(flat + step) - nodes_velocity(flat - step)) / (2 * h)
+    radius = float(np.mean(np.linalg.norm(points, axis=1)))
+    displacement = (start_map(points, radius, n, a) - points).ravel()
+    theta = np.unwrap(np.arctan2(points[:, 1], points[:, 0]))
+    width = 0.5 * (np.roll(theta, -1) - np.roll(theta, 1))
+    width[0] = 0.5 * (theta[1] - theta[-1] + 2 * math.pi)
+    width[-1] = 0.5 * (theta[0] + 2 * math.pi - theta[-2])
     e_r = points / np.linalg.norm(points, axis=1)[:, None]
-    shape = (np.cos(n * theta)[:, None] * e_r).ravel()
-    return float(-(shape @ operator @ shape) / (shape @ shape))
+    c = (e_r * (np.cos(n * theta) * width / (math.pi * radius))[:, None]).ravel()
+    return np.array([c @ (scipy.linalg.expm(jac * ti) @ displacement) for ti in np.asarray(t, dtype=float)])
 
 
 # ---------------------------------------------------------------------------
@@ -296,8 +309,10 @@ def mode_amplitude(boundary: np.ndarray, radius: float, n: int) -> tuple[float, 
     """The mode-``n`` coefficient of ``r(θ)/R0`` of the closed polygon ``boundary`` about its centroid.
 
     The trapezoidal rule on the nodes' own angles (exact for a trigonometric
-    polynomial of degree below ``N - n`` on equally spaced nodes).  Returns
-    the coefficient and the polygon's area centroid.
+    polynomial of degree below ``N - n`` on equally spaced nodes), applied to
+    ``r/R0 - 1`` so that a tangential displacement of the nodes, which the
+    flow makes, changes it only at second order.  Returns the coefficient and
+    the polygon's area centroid.
     """
     x, y = boundary[:, 0], boundary[:, 1]
     xn, yn = np.roll(x, -1), np.roll(y, -1)
@@ -310,7 +325,9 @@ def mode_amplitude(boundary: np.ndarray, radius: float, n: int) -> tuple[float, 
     width = 0.5 * (np.roll(theta, -1) - np.roll(theta, 1))
     width[0] = 0.5 * (theta[1] - theta[-1] + 2 * math.pi)
     width[-1] = 0.5 * (theta[0] + 2 * math.pi - theta[-2])
-    return float(np.sum(r / radius * np.cos(n * theta) * width) / math.pi), centroid
+    # r/R0 - 1, not r/R0: the rule's sum of cos nθ alone is not zero once the nodes have
+    # moved along the membrane, a first-order error in the nodes' tangential displacement.
+    return float(np.sum((r / radius - 1.0) * np.cos(n * theta) * width) / math.pi), centroid
 
 
 def polygon_area(boundary: np.ndarray) -> float:
@@ -437,8 +454,8 @@ def run_lagrangian(p: CellRelaxationParams, *, frames: bool = False, progress=No
     extra = {
         "decay_rate_s": rate,
         "exact_membrane_only_rate_s": membrane_only_rate(p.mode, p.gamma, p.mu, p.radius),
-        "discrete_membrane_only_rate_s": discrete_membrane_rate(loop_rest, p.mode, p.gamma, 0.0, p.mu,
-                                                                model.channel.epsilon),
+        "discrete_membrane_only": discrete_membrane_amplitude(
+            loop_rest, p.mode, p.amplitude, p.gamma, p.mu, model.channel.epsilon, t).tolist(),
         "epsilon_um": model.channel.epsilon,
         "membrane_only": p.membrane_only,
         "area_drift_max": float(np.max(np.abs(rows["area_drift"]))),
