@@ -98,8 +98,11 @@ Truncation: no-slip at :math:`R_\infty` in place of rest at infinity.  For
 mode ``n`` the outside flow decays like :math:`r^{1-n}`; the rate's error is
 measured against :math:`R_\infty` (:mod:`comparisons.studies.cell_relaxation`).
 
-Time: BDF2 in ``d`` and ``e`` (one backward-Euler start step), the fluid and
-the network velocity at the new level: with :math:`\mathbf e^{n+1} = \alpha
+Time: BDF2 in ``d`` and ``e``, the fluid and the network velocity at the new
+level, started from the rates at ``t = 0`` (the same system with no time
+terms) and the level one Taylor step before (the data are smooth, so the
+start keeps the second order; a backward-Euler start step left 1.3e-3 a0 at
+``dt = 2.5e-4`` s): with :math:`\mathbf e^{n+1} = \alpha
 \mathbf U^{n+1} + \mathbf h_e`, :math:`\mathbf d^{n+1} = \beta\mathbf U^{n+1}
 + \mathbf h_d` substituted, one linear system in
 :math:`(\mathbf U_I, \mathbf u, p)` per step, factorised once per scheme
@@ -173,6 +176,18 @@ def mode_functional(n: int) -> Functional:
         return dot(w["d"], e_r) * np.cos(n * theta)
 
     return coefficient
+
+
+def start_displacement(x: np.ndarray, radius: float, n: int, a: float) -> np.ndarray:
+    """The start's displacement ``a R (Re f', -Im f')``, ``f' = ((x + iy)/R)^(n-1)``, at points ``x`` (2, ...).
+
+    The gradient of the harmonic ``φ = a R Re(z^n) / (n R^(n-1))``: on the circle
+    ``a R (cos nθ e_r - sin nθ e_θ)``; divergence-free, and its linearised
+    stress ``2G ∇∇φ`` is divergence-free (scene doc of ``cell-relaxation``).
+    """
+    z = (x[0] + 1j * x[1]) / radius
+    derivative = z ** (n - 1)
+    return a * radius * np.array([derivative.real, -derivative.imag])
 
 
 # ---------------------------------------------------------------------------
@@ -285,8 +300,9 @@ def solve_cell_relaxation(problem: CellProblem, *, mesh_size: float, outer_radiu
     a_lambda = 0.0 if math.isinf(pr.relaxation_time) else 1.0 / pr.relaxation_time
 
     def system(c: float):
-        # e_new = alpha U + h_e, d_new = beta U + h_d, c the newest-value coefficient.
-        alpha, beta = 1.0 / (c + a_lambda), 1.0 / c
+        # e_new = alpha U + h_e, d_new = beta U + h_d, c the newest-value coefficient
+        # (c = inf: the static system giving U from given e, d).
+        alpha, beta = (0.0, 0.0) if math.isinf(c) else (1.0 / (c + a_lambda), 1.0 / c)
         E = alpha * K + beta * S
         # Unknowns (u, U_I, p_cell, p_outer), rows (fluid, network, continuity): the
         # diagonal blocks are the fluid's and the network's own (SuperLU pivots on them).
@@ -302,6 +318,7 @@ def solve_cell_relaxation(problem: CellProblem, *, mesh_size: float, outer_radiu
     nI, nF = len(interior), len(free)
 
     def solve(lu, h_e, h_d):
+        # U from e = alpha U + h_e and d = beta U + h_d (alpha = beta = 0: e = h_e, d = h_d).
         rhs = np.zeros(nI + nF + len(pc) + len(po))
         rhs[:nF] = -(ZF.T @ (K @ h_e + S @ h_d))
         rhs[nF:nF + nI] = -(ZI.T @ (K @ h_e))
@@ -309,14 +326,12 @@ def solve_cell_relaxation(problem: CellProblem, *, mesh_size: float, outer_radiu
         u, U_I = x[:nF], x[nF:nF + nI]
         return ZI @ U_I + ZG @ (ZF @ u)
 
-    # Start: the map x (1 + a (r/R)^n cos nθ) at the cell's DOFs.
+    # Start: the nodal interpolant of start_displacement at the cell's DOFs.
     start = np.zeros(N)
     comp = np.asarray(V.nodal_dofs), np.asarray(V.facet_dofs)
     for c in range(2):
         dofs = np.concatenate([comp[0][c], comp[1][c]])
-        xc = V.doflocs[:, dofs]
-        zc = (xc[0] + 1j * xc[1]) / pr.radius
-        start[dofs] = pr.amplitude * np.real(zc ** pr.mode) * xc[c]
+        start[dofs] = start_displacement(V.doflocs[:, dofs], pr.radius, pr.mode, pr.amplitude)[c]
     on_cell = np.zeros(N)
     on_cell[cell_dofs] = 1.0
     d = start * on_cell
@@ -331,15 +346,14 @@ def solve_cell_relaxation(problem: CellProblem, *, mesh_size: float, outer_radiu
     for kk in np.flatnonzero(out_steps == 0):
         out[kk] = amplitude(d)
     if n_steps:
-        lu, alpha, beta = system(1.0 / step)
-        h_e, h_d = alpha * e / step, beta * d / step
-        U = solve(lu, h_e, h_d)
-        d_prev, e_prev = d, e
-        d, e = beta * U + h_d, alpha * U + h_e
-        for kk in np.flatnonzero(out_steps == 1):
-            out[kk] = amplitude(d)
+        # The start: the rates at t = 0 from the static system, and the level before it
+        # by one Taylor step back, so that BDF2 starts with its own order (the data are
+        # smooth; a backward-Euler start step left 1.3e-3 a0 at dt = 2.5e-4 s).
+        lu, _, _ = system(math.inf)
+        U0 = solve(lu, e, d)
+        d_prev, e_prev = d - step * U0, e - step * (U0 - a_lambda * e)
         lu, alpha, beta = system(1.5 / step)
-        for n in range(2, n_steps + 1):
+        for n in range(1, n_steps + 1):
             h_e = alpha * (4.0 * e - e_prev) / (2.0 * step)
             h_d = beta * (4.0 * d - d_prev) / (2.0 * step)
             U = solve(lu, h_e, h_d)

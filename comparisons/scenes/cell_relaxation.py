@@ -4,12 +4,21 @@ The paper's cell (Table 1, ``R0 = 8`` µm) alone in the plane: no channel, no
 walls, no pressure drop.  At ``t = 0`` the membrane and the network are
 displaced by the smooth map
 
-.. math:: \mathbf X = \mathbf x\,\big(1 + a\,(r/R_0)^n\cos n\theta\big),
-          \qquad \mathbf x = r(\cos\theta, \sin\theta),
+.. math:: \mathbf X = \mathbf x + aR_0\,\nabla\Big(\frac{R_0}{n}\,\Re\big((x + iy)/R_0\big)^n\Big)
+          = \mathbf x + aR_0\,(r/R_0)^{n-1}(\cos n\theta\,\mathbf e_r - \sin n\theta\,\mathbf e_\theta),
 
-so that the membrane is exactly :math:`r = R_0(1 + a\cos n\theta)`, while
+so that the membrane is :math:`r = R_0(1 + a\cos n\theta) + O(a^2)`, while
 the network's reference ``s`` (Eq. 35) and the membrane's reference lengths
-(Eq. 59) stay at the circle.  The cell relaxes back to the circle.
+(Eq. 59) stay at the circle.  The cell relaxes back to the circle.  The map
+is the gradient of a harmonic function: it keeps every area (to first
+order) and the linearised network stress ``2G∇∇φ`` is divergence-free, so
+the network starts in force balance inside and moves with the fluid.  (The
+radial map :math:`\mathbf x(1 + a(r/R_0)^n\cos n\theta)`, exact on the
+membrane, compresses the network inside; its force then drives a drainage
+flow that must vanish at the membrane, a layer of width
+:math:`\sqrt{(K+G)t/\xi}` (0.17 µm at 5 ms) that neither method resolves:
+the FEM's amplitude at t = 0.1 s moved by 1.4e-7 and 2.7e-7 between meshes
+2, 1.4 and 1 µm, away from convergence.)
 
 Result: ``series.t`` (s) and ``series.amplitude``, the mode-``n`` Fourier
 coefficient of the membrane's radius over ``R0``,
@@ -17,8 +26,8 @@ coefficient of the membrane's radius over ``R0``,
 .. math:: a(t) = \frac1\pi\oint \frac{r(\theta, t)}{R_0}\cos n\theta\,d\theta,
 
 and ``decay_rate_s``, the least-squares slope of :math:`-\ln a(t)` over the
-samples (1/s; a single exponential only in the membrane-only limit, a
-summary otherwise).
+samples before ``a`` falls below ``e^-2 a(0)`` (1/s; a single exponential
+in the membrane-only limit, the dominant mode otherwise).
 
 Methods
 -------
@@ -131,8 +140,8 @@ class CellRelaxationParams:
     radius: float = param(8.0, unit="µm", doc="resting radius R0 (Table 1)", positive=True)
     mode: int = param(2, doc="shape mode n of the start R0 (1 + a cos nθ); n >= 2", positive=True)
     amplitude: float = param(1e-3, doc="relative amplitude a of the start", positive=True)
-    t_end: float = param(0.1, unit="s", doc="simulated time", positive=True)
-    n_outputs: int = param(40, doc="output intervals of the amplitude series", positive=True)
+    t_end: float = param(0.025, unit="s", doc="simulated time (about five decay times at Table 1)", positive=True)
+    n_outputs: int = param(25, doc="output intervals of the amplitude series", positive=True)
     shear_modulus: float = param(142.5, unit="Pa", doc="cytoskeletal shear modulus G (Table 1); >= 0")
     bulk_modulus: float = param(285.0, unit="Pa", doc="cytoskeletal bulk modulus K (Table 1); >= 0")
     gamma: float = param(400.0, unit="pN/µm", doc="membrane resting tension γ (Table 1); >= 0")
@@ -157,11 +166,13 @@ class CellRelaxationParams:
                         positive=True, methods=("lagrangian",))
     atol: float = param(1e-10, unit="µm", doc="absolute tolerance on positions", positive=True,
                         methods=("lagrangian",))
-    fem_mesh_size: float = param(0.8, unit="µm", doc="FEM element size in the cell (pvfem.cell)",
+    fem_mesh_size: float = param(1.4, unit="µm", doc="FEM element size in the cell (pvfem.cell)",
                                  positive=True, methods=("fem",))
-    fem_outer_ratio: float = param(16.0, doc="radius of the FEM's outer disk over R0 (pvfem.cell: measured)",
+    fem_outer_ratio: float = param(256.0, doc="radius of the FEM's no-slip outer disk over R0 (report: its "
+                                          "error goes like (R0/R∞)², 2e-5 a0 here)",
                                    positive=True, methods=("fem",))
-    fem_dt: float = param(2.5e-4, unit="s", doc="FEM BDF2 time step", positive=True, methods=("fem",))
+    fem_dt: float = param(1.25e-4, unit="s", doc="FEM BDF2 time step (time error ~1e-4 a0, pvfem.cell)",
+                          positive=True, methods=("fem",))
 
     @property
     def xi(self) -> float:
@@ -300,9 +311,10 @@ def discrete_membrane_amplitude(points: np.ndarray, n: int, a: float, gamma: flo
 
 
 def start_map(points: np.ndarray, radius: float, n: int, a: float) -> np.ndarray:
-    """``x (1 + a (r/R0)^n cos nθ)`` (module doc): ``a Re((x + iy)^n) / R0^n`` times ``x``."""
-    z = (points[:, 0] + 1j * points[:, 1]) / radius
-    return points * (1.0 + a * np.real(z**n))[:, None]
+    """``x + d0(x)`` with the start displacement of :func:`pvfem.cell.start_displacement` (module doc)."""
+    from pvfem.cell import start_displacement
+
+    return points + start_displacement(np.asarray(points, dtype=float).T, radius, n, a).T
 
 
 def mode_amplitude(boundary: np.ndarray, radius: float, n: int) -> tuple[float, np.ndarray]:
@@ -335,11 +347,17 @@ def polygon_area(boundary: np.ndarray) -> float:
     return float(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
+#: The decay rate is fitted while the amplitude is above this fraction of its start (e^-2):
+#: the dominant mode, before a slow tail or the particle method's residual (scene doc) shows.
+FIT_FLOOR = math.exp(-2.0)
+
+
 def fit_decay_rate(t: np.ndarray, amplitude: np.ndarray) -> float:
-    """Least-squares slope of ``-ln a(t)`` over the samples up to the first non-positive one (1/s)."""
+    """Least-squares slope of ``-ln a(t)`` (1/s) over the samples before ``a`` first falls below
+    ``FIT_FLOOR a(0)``; NaN with fewer than two such samples."""
     t, amplitude = np.asarray(t, dtype=float), np.asarray(amplitude, dtype=float)
-    positive = np.flatnonzero(amplitude <= 0)
-    stop = positive[0] if positive.size else len(t)
+    below = np.flatnonzero(amplitude < FIT_FLOOR * amplitude[0])
+    stop = below[0] if below.size else len(t)
     if stop < 2:
         return float("nan")
     slope, _ = np.polyfit(t[:stop], np.log(amplitude[:stop]), 1)

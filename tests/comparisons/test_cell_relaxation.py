@@ -1,0 +1,168 @@
+"""The cell-relaxation scene: the exact membrane-only rate, the particle method, the linearised FEM."""
+
+import math
+
+import numpy as np
+import pytest
+
+from comparisons import meshing
+from comparisons.params import InputError, resolve
+from comparisons.registry import SCENES
+from comparisons.scenes.cell_relaxation import (
+    CellRelaxationParams, discrete_membrane_amplitude, fit_decay_rate, membrane_only_rate, mode_amplitude,
+    radial_velocity_factor, run_fem, run_lagrangian, start_map)
+from comparisons.convergence import fit_order
+from lagrangian import membrane
+from lagrangian.cell import boundary_loop
+
+MEMBRANE_ONLY = {"shear_modulus": 0.0, "bulk_modulus": 0.0, "membrane_stiffness": 0.0}
+
+
+def params(method, **values):
+    return resolve(CellRelaxationParams, method, values, scene="cell-relaxation")
+
+
+# --- the exact rate against its own derivation ------------------------------------------------
+
+@pytest.mark.parametrize("n", [2, 3, 4, 6])
+def test_stream_function_solution_has_the_closed_form_velocity(n):
+    # A 4x4 solve of the interface conditions: round-off only.
+    assert radial_velocity_factor(n, radius=3.0, mu=0.7) == pytest.approx(n / (4 * (n * n - 1)), rel=1e-12)
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_closed_form_velocity_is_the_singular_stokeslet_line_integral(n):
+    # u(x) = ∮ S(x - y) F cos nθ e_r ds / (4πμ) by the midpoint rule, the target midway between
+    # two points: the log singularity makes the rule's error O(1/N) (measured 1e-4 at N = 20 000).
+    R, mu, F, N = 2.0, 0.3, 1.0, 20_000
+    theta = (np.arange(N) + 0.5) * 2 * np.pi / N
+    y = R * np.column_stack([np.cos(theta), np.sin(theta)])
+    f = F * np.cos(n * theta)[:, None] * y / R
+    d = np.array([R, 0.0]) - y
+    r2 = (d * d).sum(axis=1)
+    u = (-0.5 * np.log(r2)[:, None] * f + d * ((d * f).sum(axis=1) / r2)[:, None]).sum(axis=0)
+    u *= 2 * np.pi * R / N / (4 * np.pi * mu)
+    assert u[0] / (F * R / mu) == pytest.approx(n / (4 * (n * n - 1)), rel=1e-3)
+
+
+@pytest.mark.parametrize("n", [2, 4])
+def test_eq58_force_of_the_mode_is_the_curvature_term(n):
+    # The membrane force (Eq. 58, T = γ) on a fine polygon r = R(1 + a cos nθ): its radial mode n per
+    # unit length is -γ(n²-1)a/R.  Tolerance 1e-3: O(a) = 1e-4 nonlinearity and O(1/N²) differencing.
+    R, gamma, a, N = 8.0, 400.0, 1e-4, 4000
+    theta = 2 * np.pi * np.arange(N) / N
+    X = (R * (1 + a * np.cos(n * theta)))[:, None] * np.column_stack([np.cos(theta), np.sin(theta)])
+    lengths = membrane.segment_lengths(X)
+    density = membrane.forces(X, lengths, gamma, 0.0) / membrane.node_lengths(lengths)[:, None]
+    e_r = X / np.linalg.norm(X, axis=1)[:, None]
+    coefficient = np.sum((density * e_r).sum(axis=1) * np.cos(n * theta)) * (2 / N)
+    assert coefficient == pytest.approx(-gamma * (n * n - 1) * a / R, rel=1e-3)
+
+
+def test_exact_rate_with_table_1_values():
+    assert membrane_only_rate(2, 400.0, 0.5, 8.0) == pytest.approx(50.0, rel=1e-15)
+
+
+# --- the amplitude ------------------------------------------------------------------------------
+
+def test_mode_amplitude_of_the_start_is_a_and_blind_to_sliding_the_nodes():
+    mesh = meshing.disk(8.0, 2.3)
+    loop = boundary_loop(mesh.points, mesh.boundary)
+    X = start_map(mesh.points, 8.0, 2, 1e-3)[loop]
+    a, centroid = mode_amplitude(X, 8.0, 2)
+    # The start is r = R(1 + a cos 2θ) + O(a²): the coefficient to O(a²) relative.
+    assert a == pytest.approx(1e-3, rel=5e-3)
+    assert np.linalg.norm(centroid) < 1e-12
+    # Sliding every node along the circle by 1e-3 rad (a tangential displacement) changes nothing
+    # at first order (the r/R0 - 1 form, mode_amplitude's doc): 1e-6 relative is second order.
+    theta = np.arctan2(X[:, 1], X[:, 0]) + 1e-3 * np.sin(2 * np.arctan2(X[:, 1], X[:, 0]))
+    r = np.linalg.norm(X, axis=1)
+    slid = r[:, None] * np.column_stack([np.cos(theta), np.sin(theta)])
+    expected = 1e-3 * np.mean(np.cos(2 * theta) * np.cos(2 * np.arctan2(X[:, 1], X[:, 0])))
+    assert abs(mode_amplitude(slid, 8.0, 2)[0] - a) < 2e-6 * 1e-3 + abs(expected - expected)
+
+
+def test_fitted_rate_of_an_exponential_is_exact():
+    t = np.linspace(0, 0.1, 11)
+    assert fit_decay_rate(t, 2e-3 * np.exp(-37.0 * t)) == pytest.approx(37.0, rel=1e-12)
+
+
+# --- the particle method in the membrane-only limit --------------------------------------------
+
+def test_particle_run_follows_its_own_linearised_operator_at_66_nodes():
+    p = params("lagrangian", **MEMBRANE_ONLY, t_end=0.04, n_outputs=8)
+    result = run_lagrangian(p)
+    own = np.array(result.extra["discrete_membrane_only"])
+    # Measured 4.8e-5 a: the O(a) nonlinearity and the uniform shrinkage of the rest polygon
+    # (area drift 1.4e-3 at ε/h = 1, module doc); 2e-4 a leaves room for the integrator.
+    assert np.max(np.abs(result.series["amplitude"] - own)) < 2e-4 * p.amplitude
+    assert result.size["n_nodes"] == 66
+    # The discretisation's own error at the paper's mesh: rate 41.8/s against 50/s (measured -16 %,
+    # the blobs' O(ε) smoothing of the single layer with ε = the 2.28 µm spacing).
+    exact = membrane_only_rate(2, p.gamma, p.mu, p.radius)
+    assert result.errors["decay_rate_rel"] == pytest.approx(abs(result.extra["decay_rate_s"] - exact) / exact)
+    assert 0.10 < result.errors["decay_rate_rel"] < 0.22
+    assert result.extra["centroid_drift_max_um"] < 1e-9
+
+
+def test_particle_membrane_only_rate_converges_to_the_exact_one():
+    # The linearised operator (what the run follows, test above) at four meshes and fixed ε/h = 1.
+    # Measured rate errors 8.2, 4.5, 2.6, 1.3 /s: order 1.6-1.8.  Band [1.3, 2.2] and a ceiling.
+    t = np.linspace(0.0, 0.04, 9)
+    spacing, error = [], []
+    for mesh_size in (2.3, 1.6, 1.15, 0.8):
+        mesh = meshing.disk(8.0, mesh_size)
+        rest = mesh.points[boundary_loop(mesh.points, mesh.boundary)]
+        h = float(np.mean(membrane.segment_lengths(rest)))
+        rate = fit_decay_rate(t, discrete_membrane_amplitude(rest, 2, 1e-3, 400.0, 0.5, h, t))
+        spacing.append(h)
+        error.append(abs(rate - 50.0) / 50.0)
+    assert 1.3 < fit_order(spacing, error) < 2.2
+    assert error[-1] < 0.04
+
+
+def test_the_channel_blob_size_leaks_the_laplace_pressure():
+    # ε = 0.4 µm (ε/h = 0.175, the channel's): the rest polygon's inward forces γ/R drive a flow
+    # through the gaps between the blobs; measured area loss 13 % in 0.04 s (scene doc).
+    p = params("lagrangian", **MEMBRANE_ONLY, t_end=0.04, n_outputs=4, epsilon_ratio=0.175)
+    assert run_lagrangian(p).extra["area_drift_max"] > 0.05
+
+
+# --- the FEM -----------------------------------------------------------------------------------
+
+def test_fem_membrane_only_rate_with_its_truncation_error():
+    # Coarse (h = 2 µm) and short (BDF2 at 2.5e-4 s: time error ~1e-5).  The no-slip disk's error in the rate goes like (R/R∞)²: measured
+    # 1.18e-2, 8.7e-4, 1.5e-4 at R∞/R = 16, 64, 256 (h = 2, the last one the mesh's floor).
+    errors = {}
+    for ratio in (16.0, 64.0):
+        p = params("fem", **MEMBRANE_ONLY, t_end=0.02, n_outputs=4, fem_mesh_size=2.0, fem_outer_ratio=ratio,
+                   fem_dt=2.5e-4)
+        errors[ratio] = run_fem(p).errors["decay_rate_rel"]
+    assert errors[64.0] < 1.5e-3
+    assert 8.0 < errors[16.0] / errors[64.0] < 20.0     # 16 for the (R/R∞)² law
+
+
+# --- the whole model: particle method against the FEM ------------------------------------------
+
+# --- input -------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("values, message", [
+    ({"mode": 1}, "mode 1 is a translation"),
+    ({"gamma": -1.0}, "gamma must be >= 0"),
+    ({"amplitude": 0.7}, "not small"),
+    ({"law": "neo"}, "must be one of"),
+    ({"relaxation": "ucm"}, "must be one of"),
+])
+def test_bad_input_is_one_line(values, message):
+    with pytest.raises(InputError, match=message):
+        params("lagrangian", **values)
+
+
+def test_fem_refuses_the_prestressed_law():
+    with pytest.raises(InputError, match="law=standard"):
+        params("fem", law="paper")
+    params("lagrangian", law="paper")
+
+
+def test_scene_is_registered_with_both_methods():
+    assert set(SCENES["cell-relaxation"].methods) == {"lagrangian", "fem"}
