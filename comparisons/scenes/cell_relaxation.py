@@ -95,12 +95,39 @@ Choices
     so that the circle is a rest state the FEM can linearise about;
     ``paper`` is Eq. 9 as printed (:class:`lagrangian.elasticity.CompressibleNeoHookean`),
     lagrangian only.
-``relaxation = node``
-    Eq. 35 at every node (the only form today; module doc of
-    :mod:`lagrangian.rates`).
-``epsilon``
-    Blob size of every force: 0.4 µm, the cell's in the channel scene.
+``epsilon_ratio = 1``: the blob size is the membrane's mean rest spacing
+    At rest the membrane pulls every node inward with ``γ/R`` per unit length
+    (the Laplace pressure).  In the continuum that force drives no flow; on
+    the polygon of regularized point forces it does, through the gaps
+    between the blobs: the rest polygon's nodes move inward at (22 membrane
+    nodes, spacing h = 2.28 µm, Table 1's γ and μ) 23.7, 14.5, 9.4, 2.4,
+    0.14 and 0.008 µm/s for ε/h = 0.1, 0.175, 0.25, 0.5, 1 and 1.5, and at
+    fixed ε/h the speed falls like h (ε/h = 0.1: 23.7, 16.3, 11.8, 8.3 µm/s
+    at h = 2.28, 1.57, 1.14, 0.80).  With the channel's ε = 0.4 µm
+    (ε/h = 0.175) the membrane-only cell loses 13 % of its area in 0.04 s
+    and its mode's decay is driven through zero; the whole cell shrinks
+    until its network, compressed, pushes the membrane out as hard as the
+    tension pulls it in (``K ΔA/A ≈ γ/R``: about 18 % of the area with
+    Table 1's K), a rest state the continuum does not have.  With
+    ``ε = h`` the leak is 100 times slower (area drift 1.4e-3 over the
+    membrane-only run) and the blobs' smoothing, an O(ε) = O(h) error,
+    is what remains: the particle method then converges (report).  The
+    channel scene's cell, at ε/h = 0.175, has this leak: not changed here.
+``law = standard``
+    See Methods: the comparison needs a stress-free rest state.
 ``relaxation_time`` in minutes, as in the channel scene (Table 1).
+    The default ``inf`` is the poroelastic cell; ``1e-4`` (6 ms) is
+    comparable to the whole cell's decay time (about 5 ms at Table 1: the
+    network's elasticity, not only the membrane, restores the shape).
+``dopri54``, ``rtol = 1e-9``
+    The start's displacement is ``a R0 = 8e-3`` µm on positions of 8 µm, so
+    the error control must be tight to resolve the amplitude; the explicit
+    pair takes 40 steps over the membrane-only run (0.8 s) where ``bdf``
+    took 400 (30 s, its Jacobian differenced in groups); ``rtol = 1e-11``
+    changes the amplitude by 2e-7 relative.
+``relaxation``
+    Only ``node`` exists today; the choices grow with
+    :class:`lagrangian.rates.NetworkRates` (:func:`network_rates`).
 """
 
 from __future__ import annotations
@@ -157,8 +184,8 @@ class CellRelaxationParams:
                             choices=RELAXATIONS)
     mesh_size: float = param(2.3, unit="µm", doc="cell mesh target edge: 66 nodes, the paper's (channel doc)",
                              positive=True)
-    epsilon_ratio: float = param(1.0, doc="blob size ε over the membrane's mean rest spacing (module doc: "
-                                          "0.175 is the channel's ε = 0.4 µm, and leaks)",
+    epsilon_ratio: float = param(1.0, doc="blob size ε over the membrane's mean rest spacing (scene doc: "
+                                          "0.175, the channel's ε = 0.4 µm, leaks the Laplace pressure)",
                                  positive=True, methods=("lagrangian",))
     integrator: str = param("dopri54", doc="adaptive scheme (lagrangian.adaptive)", choices=INTEGRATORS,
                             methods=("lagrangian",))
@@ -188,7 +215,7 @@ class CellRelaxationParams:
     def membrane_only(self) -> bool:
         """Whether the exact membrane-only rate applies (module doc; :data:`NEGLIGIBLE_NETWORK`)."""
         network = max(self.shear_modulus, self.bulk_modulus) * self.radius
-        return self.membrane_stiffness == 0 and network <= NEGLIGIBLE_NETWORK * self.gamma
+        return self.membrane_stiffness == 0 and self.gamma > 0 and network <= NEGLIGIBLE_NETWORK * self.gamma
 
     def validate(self, method: str) -> None:
         for name in ("shear_modulus", "bulk_modulus", "gamma", "membrane_stiffness"):

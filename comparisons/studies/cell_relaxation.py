@@ -44,7 +44,7 @@ QUICK_PARTICLE_MESHES = (2.3, 1.6)
 #: BDF2 at 3.125e-5 s (time error ~6e-6 a0: 1.4e-3, 3.6e-4, 6.9e-5 a0 at 5e-4, 2.5e-4, 1.25e-4 s
 #: against 6.25e-5 s, second order).
 FEM_REFERENCE = {"fem_mesh_size": 1.4, "fem_outer_ratio": 256.0, "fem_dt": 3.125e-5}
-QUICK_FEM_REFERENCE = {"fem_mesh_size": 2.8, "fem_outer_ratio": 16.0, "fem_dt": 5e-4}
+QUICK_FEM_REFERENCE = {"fem_mesh_size": 2.8, "fem_outer_ratio": 64.0, "fem_dt": 2.5e-4}
 #: FEM self-convergence meshes, against FEM_SELF_REFERENCE at the same outer disk and step.
 FEM_MESHES = (2.8, 2.0, 1.4)
 QUICK_FEM_MESHES = (4.0,)

@@ -73,13 +73,13 @@ def test_mode_amplitude_of_the_start_is_a_and_blind_to_sliding_the_nodes():
     # The start is r = R(1 + a cos 2θ) + O(a²): the coefficient to O(a²) relative.
     assert a == pytest.approx(1e-3, rel=5e-3)
     assert np.linalg.norm(centroid) < 1e-12
-    # Sliding every node along the circle by 1e-3 rad (a tangential displacement) changes nothing
-    # at first order (the r/R0 - 1 form, mode_amplitude's doc): 1e-6 relative is second order.
-    theta = np.arctan2(X[:, 1], X[:, 0]) + 1e-3 * np.sin(2 * np.arctan2(X[:, 1], X[:, 0]))
-    r = np.linalg.norm(X, axis=1)
-    slid = r[:, None] * np.column_stack([np.cos(theta), np.sin(theta)])
-    expected = 1e-3 * np.mean(np.cos(2 * theta) * np.cos(2 * np.arctan2(X[:, 1], X[:, 0])))
-    assert abs(mode_amplitude(slid, 8.0, 2)[0] - a) < 2e-6 * 1e-3 + abs(expected - expected)
+    # Sliding every node along the circle by δθ = 1e-3 sin 2θ (a tangential displacement, which the
+    # flow makes) changes the r/R0 - 1 form at second order only (a n δθ ~ 2e-3 a); the sum of
+    # r/R0 cos nθ itself would move by ~δθ, as much as a.
+    angle = np.arctan2(X[:, 1], X[:, 0])
+    slid_angle = angle + 1e-3 * np.sin(2 * angle)
+    slid = np.linalg.norm(X, axis=1)[:, None] * np.column_stack([np.cos(slid_angle), np.sin(slid_angle)])
+    assert abs(mode_amplitude(slid, 8.0, 2)[0] - a) < 5e-3 * a
 
 
 def test_fitted_rate_of_an_exponential_is_exact():
@@ -93,8 +93,9 @@ def test_particle_run_follows_its_own_linearised_operator_at_66_nodes():
     p = params("lagrangian", **MEMBRANE_ONLY, t_end=0.04, n_outputs=8)
     result = run_lagrangian(p)
     own = np.array(result.extra["discrete_membrane_only"])
-    # Measured 4.8e-5 a: the O(a) nonlinearity and the uniform shrinkage of the rest polygon
-    # (area drift 1.4e-3 at ε/h = 1, module doc); 2e-4 a leaves room for the integrator.
+    # Measured 1.34e-4 a at a = 1e-3 and at 1e-4 alike: not the nonlinearity but the rest polygon's
+    # slow uniform shrinkage by the residual leak (area drift 1.4e-3 over the run at ε/h = 1, scene
+    # doc), which the operator linearised at t = 0 does not follow; the integrator adds ~1e-7.
     assert np.max(np.abs(result.series["amplitude"] - own)) < 2e-4 * p.amplitude
     assert result.size["n_nodes"] == 66
     # The discretisation's own error at the paper's mesh: rate 41.8/s against 50/s (measured -16 %,
@@ -143,6 +144,25 @@ def test_fem_membrane_only_rate_with_its_truncation_error():
 
 
 # --- the whole model: particle method against the FEM ------------------------------------------
+
+def test_particle_history_converges_to_the_fem_with_and_without_relaxation():
+    from comparisons.studies.cell_relaxation import particle_convergence
+
+    rates = {}
+    for lam in (float("inf"), 1e-4):
+        conv = particle_convergence(True, lam)
+        # Quick: meshes 2.3 and 1.6 µm (66, 123 nodes), two decay times, the FEM at h = 2.8 µm, 64 R0
+        # (its own error ~4e-4 a0).  Measured max |a - a_FEM| / a0: 1.8e-2 and 6e-3 (order ~2.9); the
+        # full report's four meshes give the order over 2.3-0.8 µm.  Band and ceiling with room for
+        # the FEM's error in the finer one.
+        assert conv["error"][0] < 3e-2
+        assert 1.5 < conv["order"] < 4.5
+        rates[lam] = (conv["runs"][0].extra["decay_rate_s"], conv["fem"].extra["decay_rate_s"])
+    # λ_T = 6 ms, comparable to the 5 ms decay: the network's restoring stress relaxes away and the
+    # decay slows toward the membrane's, in both methods.  Over the quick 10 ms the fitted rate falls
+    # from ~185 to ~92 /s (over the full 25 ms, 190 to 47 /s): factor 1.5 as the bar.
+    for method in (0, 1):
+        assert rates[float("inf")][method] > 1.5 * rates[1e-4][method]
 
 # --- input -------------------------------------------------------------------------------------
 
