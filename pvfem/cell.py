@@ -95,8 +95,19 @@ the cell, growing like ``h r / R`` outside, so that a far outer boundary
 costs little.
 
 Truncation: no-slip at :math:`R_\infty` in place of rest at infinity.  For
-mode ``n`` the outside flow decays like :math:`r^{1-n}`; the rate's error is
-measured against :math:`R_\infty` (:mod:`comparisons.studies.cell_relaxation`).
+mode ``n`` the outside flow decays like :math:`r^{1-n}`.  Measured (h = 2
+µm, mode 2): the membrane-only rate is off by 1.18e-2, 8.7e-4 and 1.5e-4 at
+:math:`R_\infty/R` = 16, 64, 256 (the last at the mesh's floor), the whole
+cell's amplitude history by 3.5e-4 and 1.7e-5 ``a0`` at 64 and 256 against
+1024: an :math:`(R/R_\infty)^2` law (:mod:`comparisons.studies.cell_relaxation`).
+The element size grows like ``r`` outside, so the far disk costs few DOFs
+(6 195, 7 725, 9 363 at 64, 256, 1024 with h = 2).
+
+Solver: ``splu`` with its default COLAMD ordering, the unknowns ordered
+(u, U, p) against the rows (fluid, network, continuity) so that the
+diagonal blocks are each equation's own.  Its fill is large (1.8e6 factor
+entries for 4 353 unknowns); ``MMD_AT_PLUS_A`` did not finish within two
+minutes on 23 000 unknowns, so the default stays.
 
 Time: BDF2 in ``d`` and ``e``, the fluid and the network velocity at the new
 level, started from the rates at ``t = 0`` (the same system with no time
@@ -256,7 +267,28 @@ def _selector(rows: int, columns: np.ndarray) -> sp.csr_matrix:
 
 def solve_cell_relaxation(problem: CellProblem, *, mesh_size: float, outer_radius: float, t_out: np.ndarray,
                           dt: float) -> CellFields:
-    """March the linearised cell (module doc) and return the membrane's mode-``n`` amplitude."""
+    """March the linearised cell (module doc) and return the membrane's mode-``n`` amplitude.
+
+    Parameters
+    ----------
+    problem : CellProblem
+        The cell; ``relaxation_time`` may be ``inf``, the moduli, ``γ`` and
+        ``k`` zero.
+    mesh_size : float
+        Element size ``h`` in the cell (µm); ``h r / R`` outside.
+    outer_radius : float
+        Radius of the no-slip outer disk (µm).
+    t_out : array_like
+        Output times (s), each a multiple of the step
+        ``max(t_out) / ceil(max(t_out) / dt)`` (:func:`pvfem.expansion.time_grid`).
+    dt : float
+        Largest time step (s).
+
+    Returns
+    -------
+    CellFields
+        ``amplitude[k] = ∮ (d·e_r) cos nθ ds / (π R²)`` at ``t_out[k]``.
+    """
     pr = problem
     t_out = np.asarray(t_out, dtype=float)
     n_steps, out_steps = time_grid(t_out, dt)

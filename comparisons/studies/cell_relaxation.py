@@ -40,19 +40,17 @@ RELAXATION_TIME = 1e-4
 #: Particle meshes (mesh_size, µm): 66, 123, 211, 411 nodes; 22 to 63 membrane nodes.
 PARTICLE_MESHES = (2.3, 1.6, 1.15, 0.8)
 QUICK_PARTICLE_MESHES = (2.3, 1.6)
-#: The FEM reference: h = 1.4 µm, outer disk 256 R0 (truncation 1.7e-5 a0 against 1024 R0 at h = 2),
+#: The FEM reference: h = 1 µm, outer disk 256 R0 (truncation 1.7e-5 a0 against 1024 R0 at h = 2),
 #: BDF2 at 3.125e-5 s (time error ~6e-6 a0: 1.4e-3, 3.6e-4, 6.9e-5 a0 at 5e-4, 2.5e-4, 1.25e-4 s
-#: against 6.25e-5 s, second order).
-FEM_REFERENCE = {"fem_mesh_size": 1.4, "fem_outer_ratio": 256.0, "fem_dt": 3.125e-5}
+#: against 6.25e-5 s, second order).  Its own mesh error is estimated from the self-convergence.
+FEM_REFERENCE = {"fem_mesh_size": 1.0, "fem_outer_ratio": 256.0, "fem_dt": 3.125e-5}
 QUICK_FEM_REFERENCE = {"fem_mesh_size": 2.8, "fem_outer_ratio": 64.0, "fem_dt": 2.5e-4}
-#: FEM self-convergence meshes, against FEM_SELF_REFERENCE at the same outer disk and step.
+#: FEM self-convergence meshes, against the reference mesh at the same outer disk and step.
 FEM_MESHES = (2.8, 2.0, 1.4)
-QUICK_FEM_MESHES = (4.0,)
-FEM_SELF_REFERENCE = 1.0
-QUICK_FEM_SELF_REFERENCE = 2.8
+QUICK_FEM_MESHES = (4.0, 3.4)
 #: Outer disk radii (over R0) of the truncation study, on the h = 2 mesh.
 OUTER_RATIOS = (16.0, 64.0, 256.0, 1024.0)
-QUICK_OUTER_RATIOS = (8.0, 16.0)
+QUICK_OUTER_RATIOS = (8.0, 16.0, 32.0)
 
 
 #: The quick variant runs two decay times only.
@@ -68,12 +66,17 @@ def _base(quick: bool, **values) -> CellRelaxationParams:
 
 
 def truncation(quick: bool) -> dict:
-    """FEM membrane-only rate error against the outer disk's radius, and its fitted exponent."""
+    """FEM membrane-only rate against the outer disk's radius: its error against the exact rate, and its
+    change against the largest disk (the truncation alone, the mesh's and the step's error removed),
+    with that change's fitted exponent in ``R0/R∞``."""
     ratios = QUICK_OUTER_RATIOS if quick else OUTER_RATIOS
     mesh, dt = (4.0, 5e-4) if quick else (2.0, 1e-4)
-    errors = [run_fem(replace(BASE, **MEMBRANE_ONLY, fem_mesh_size=mesh, fem_outer_ratio=r,
-                              fem_dt=dt)).errors["decay_rate_rel"] for r in ratios]
-    return {"ratio": list(ratios), "rate_rel": errors, "exponent": fit_order(np.reciprocal(ratios), errors),
+    runs = [run_fem(replace(BASE, **MEMBRANE_ONLY, fem_mesh_size=mesh, fem_outer_ratio=r, fem_dt=dt))
+            for r in ratios]
+    rates = np.array([r.extra["decay_rate_s"] for r in runs])
+    change = np.abs(rates[:-1] - rates[-1]) / rates[-1]
+    return {"ratio": list(ratios), "rate_rel": [r.errors["decay_rate_rel"] for r in runs],
+            "change": list(change) + [0.0], "exponent": fit_order(np.reciprocal(ratios[:-1]), change),
             "mesh": mesh, "dt": dt}
 
 
@@ -98,12 +101,16 @@ def fem_self_convergence(quick: bool, relaxation_time: float = float("inf")) -> 
     """The whole cell on the FEM meshes against a finer one (same outer disk and step)."""
     settings = _settings(quick)
     meshes = QUICK_FEM_MESHES if quick else FEM_MESHES
-    finest = QUICK_FEM_SELF_REFERENCE if quick else FEM_SELF_REFERENCE
+    finest = settings["fem_mesh_size"]
     base = replace(_base(quick, relaxation_time=relaxation_time), **settings)
-    reference = run_fem(replace(base, fem_mesh_size=finest)).series["amplitude"]
+    reference = run_fem(base).series["amplitude"]
     errors = [_history_error(run_fem(replace(base, fem_mesh_size=h)).series["amplitude"], reference)
               for h in meshes]
-    return {"meshes": list(meshes), "finest": finest, "error": errors}
+    order = fit_order(meshes, errors)
+    # The reference's own error, if e(h) = C h^p: the finest difference is C (h^p - h_ref^p).
+    estimate = errors[-1] / ((meshes[-1] / finest) ** order - 1.0)
+    return {"meshes": list(meshes), "finest": finest, "error": errors, "order": order,
+            "reference_error": float(estimate)}
 
 
 def particle_convergence(quick: bool, relaxation_time: float = float("inf")) -> dict:
@@ -138,10 +145,11 @@ def build(out: Path, quick: bool) -> str:
     parts.append(
         f"Membrane-only rate of the FEM (h = {cut['mesh']:g} µm, BDF2 {cut['dt']:g} s) against the exact "
         f"nγ/(4μR) = {membrane_only_rate(2, BASE.gamma, BASE.mu, BASE.radius):g}/s as the no-slip outer "
-        f"disk grows: the error goes like (R/R∞)^{cut['exponent']:.2f} (the outer flow of mode 2 decays "
-        "like 1/r), hence the reference's R∞ = "
-        f"{_settings(quick)['fem_outer_ratio']:g} R0.\n\n"
-        + _table(["R∞/R0", "rate error (rel.)"], zip(cut["ratio"], cut["rate_rel"])))
+        "disk grows, and its change against the largest disk (the truncation alone): that goes like "
+        f"(R0/R∞)^{cut['exponent']:.2f} (the outer flow of mode 2 decays like 1/r), down to the mesh's own "
+        f"error; hence the reference's R∞ = {_settings(quick)['fem_outer_ratio']:g} R0.\n\n"
+        + _table(["R∞/R0", "rate error (rel.)", "change against the largest"],
+                 zip(cut["ratio"], cut["rate_rel"], cut["change"])))
 
     mem = membrane_only(quick)
     t = mem["fem"].series["t"]
@@ -161,9 +169,11 @@ def build(out: Path, quick: bool) -> str:
     parts.append(publish(
         out, "cell_relaxation_membrane_only", fig, columns,
         f"The particle method's rate converges to the exact one at order {mem['order']:.2f} in the membrane "
-        "spacing (ε = the spacing); every run follows its own linearised operator (last-but-one column, "
-        "the O(a) nonlinearity), so the error is the discretisation's: the blobs' smoothing of the "
-        "single layer.",
+        f"spacing (ε = the spacing), and the FEM is within {mem['fem'].errors['decay_rate_rel']:.1e} of it. "
+        "Every particle run follows its own operator linearised at t = 0 (last-but-one column: the "
+        "difference is the rest polygon's slow shrinkage by the blobs' residual Laplace-pressure leak, the "
+        "same at a = 1e-4), so its error is the discretisation's: the blobs' smoothing of the single "
+        "layer, O(ε).",
         ["nodes", "membrane spacing (µm)", "rate (1/s)", "rate error (rel.)", "max |a - own operator|/a0",
          "area drift"], rows))
 
@@ -186,15 +196,16 @@ def build(out: Path, quick: bool) -> str:
         rows.append(["FEM", "", conv["fem"].extra["decay_rate_s"], "", ""])
         parts.append(f"### Whole cell, {label}\n")
         parts.append(
-            "FEM self-convergence (max over t of |Δa|/a0 against h = "
-            f"{self_conv['finest']:g} µm at the same outer disk and step):\n\n"
+            "FEM self-convergence (max over t of |Δa|/a0 against the reference, h = "
+            f"{self_conv['finest']:g} µm, same outer disk and step): order {self_conv['order']:.2f}, so the "
+            f"reference's own mesh error is about {self_conv['reference_error']:.1e} a0.\n\n"
             + _table(["FEM h (µm)", "max |Δa|/a0"], zip(self_conv["meshes"], self_conv["error"])) + "\n")
         parts.append(publish(
             out, name, fig, columns,
             f"The particle method's amplitude history converges to the FEM's at order {conv['order']:.2f} "
             f"in the membrane spacing; its finest error is {conv['error'][-1]:.2e} a0, "
-            f"{conv['error'][-1] / max(self_conv['error'][-1], 1e-300):.0f} times the FEM's own "
-            "(against its finer mesh).",
+            f"{conv['error'][-1] / self_conv['reference_error']:.0f} times the FEM reference's estimated "
+            f"error (and {conv['error'][0] / self_conv['reference_error']:.0f} times at the paper's 66 nodes).",
             ["nodes", "membrane spacing (µm)", "fitted rate (1/s)", "max |a - a_FEM|/a0", "area drift"], rows))
     return "\n".join(parts)
 
