@@ -88,6 +88,27 @@ polygon, so that the run is judged against its own discretisation (time
 integration, ``O(a)``) and the discretisation against the continuum
 separately.
 
+What the comparison gives (``pvcell report``, section "The cell relaxing in unbounded fluid")
+--------------------------------------------------------------------------------------------
+* Membrane only (``G = K = k = 0``): the FEM's rate is within 7.7e-5 of
+  ``nγ/(4μR) = 50/s`` (h = 1 µm, R∞ = 256 R0, BDF2 3.125e-5 s).  The
+  particle method at the paper's 66 nodes (22 on the membrane) gives
+  44.0/s, 12 % low; 46.6, 48.0, 48.9/s on 123, 211, 411 nodes: order 1.6
+  in the membrane spacing at ε = spacing.  Every run follows its own
+  operator linearised at t = 0 to 1.3e-4 a0 or better, so this is the
+  discretisation's error (the blobs' O(ε) smoothing of the single layer),
+  not a lost factor.
+* The whole Table 1 cell decays at about 192/s (the network's shear
+  elasticity restores the shape nearly four times faster than the tension
+  alone); the particle method's amplitude history is within 2.6e-2 a0 of
+  the FEM's at 66 nodes and converges at order 1.8 (4.0e-3 a0 at 411
+  nodes), the FEM's own error being about 1.7e-5 a0.  With λ_T = 6 ms the
+  fitted rate falls to 47/s in both methods (FEM 47.1/s), the history
+  again converging at order 1.8.
+* No factor is lost in the drag, the node areas or the membrane force: a
+  lost factor would not converge away.  What does not converge away at a
+  fixed blob size is the Laplace-pressure leak (``epsilon_ratio`` below).
+
 Choices
 -------
 ``law = standard``
