@@ -1,7 +1,5 @@
 """The cell-relaxation scene: the exact membrane-only rate, the particle method, the linearised FEM."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -132,8 +130,10 @@ def test_the_channel_blob_size_leaks_the_laplace_pressure():
 # --- the FEM -----------------------------------------------------------------------------------
 
 def test_fem_membrane_only_rate_with_its_truncation_error():
-    # Coarse (h = 2 µm) and short (BDF2 at 2.5e-4 s: time error ~1e-5).  The no-slip disk's error in the rate goes like (R/R∞)²: measured
-    # 1.18e-2, 8.7e-4, 1.5e-4 at R∞/R = 16, 64, 256 (h = 2, the last one the mesh's floor).
+    # Coarse (h = 2 µm, BDF2 2.5e-4 s, 20 ms).  The no-slip disk's part of the rate error goes like
+    # (R/R∞)^1.9 (report: 1.16e-2, 6.6e-4, 6.0e-5 at R∞/R = 16, 64, 256 against 1024), above the h = 2
+    # mesh's own ~5e-4.  Measured here: 1.21e-2 and 1.10e-3; the bar at 64 leaves 35 % room, the ratio
+    # band brackets 11 (the law's 14 blunted by the mesh's floor).
     errors = {}
     for ratio in (16.0, 64.0):
         p = params("fem", **MEMBRANE_ONLY, t_end=0.02, n_outputs=4, fem_mesh_size=2.0, fem_outer_ratio=ratio,

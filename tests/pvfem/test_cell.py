@@ -58,13 +58,15 @@ def test_membrane_form_of_the_mode_is_the_curvature_energy(interface):
 
 @pytest.mark.parametrize("motion", ["translation", "rotation"])
 def test_rigid_motions_cost_nothing(interface, motion):
-    # Translation and rotation leave the tension and the enclosed area alone: S(w, w) = 0 up to the
-    # P2 interpolation of the circle (1e-4 of the mode's value above).
+    # Translation and rotation leave the tension and the enclosed area alone: S(w, w) = 0 (with k > 0,
+    # so both terms are checked).  Measured 6e-12 and 6e-16 (round-off of the cancelling γ terms);
+    # the bar is 1e-8 of the mode energy of a displacement of the same size (γ |w|² π 3 / R).
+    size = 1.0 if motion == "translation" else 0.01
+
     def field(x):
         return np.array([np.ones_like(x[0]), np.zeros_like(x[0])]) if motion == "translation" \
-            else 0.01 * np.array([-x[1], x[0]]) / 8.0
+            else size * np.array([-x[1], x[0]]) / 8.0
 
     w = _interpolant(interface, field)
     S = membrane_form(400.0, 1600.0).assemble(interface)
-    scale = 400.0 * 0.01**2 * math.pi * 3 / 8.0
-    assert abs(w @ S @ w) < 1e-4 * scale * (1e4 if motion == "translation" else 1.0)
+    assert abs(w @ S @ w) < 1e-8 * 400.0 * size**2 * math.pi * 3 / 8.0
