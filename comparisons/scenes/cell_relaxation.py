@@ -133,7 +133,12 @@ Choices
     ``ε = h`` the leak is 100 times slower (area drift 1.4e-3 over the
     membrane-only run) and the blobs' smoothing, an O(ε) = O(h) error,
     is what remains: the particle method then converges (report).  The
-    channel scene's cell, at ε/h = 0.175, has this leak: not changed here.
+    channel scene's cell, at ε/h = 0.175, has this leak (not changed here):
+    at its start its membrane nodes move outward at 26.3 µm/s on average
+    relative to the cell's translation, the Eq. 9 prestress pushing out
+    (G = 142.5 Pa) harder than the tension pulls in (γ/R = 50 Pa), and
+    inward at 14.5 µm/s under the tension alone; a continuum cell under a
+    uniform normal load does not move at all.
 ``law = standard``
     See Methods: the comparison needs a stress-free rest state.
 ``relaxation_time`` in minutes, as in the channel scene (Table 1).
