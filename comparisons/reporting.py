@@ -86,9 +86,10 @@ def _paper_order(c: Claim) -> tuple:
     """Figures first, by number then panel ("Fig. 6a" < "Fig. 6b" < "Fig. 7"), then sections."""
     match = re.match(r"(Fig|Section)\.? ([0-9.]+)(.*)", c.item)
     if match is None:
-        return (2, 0.0, c.item)
+        return (2, (), c.item)
     kind, number, rest = match.groups()
-    return (0 if kind == "Fig" else 1, float(number.rstrip(".")), rest)
+    # Section numbers have any depth ("2.2.1"): compare them part by part.
+    return (0 if kind == "Fig" else 1, tuple(int(part) for part in number.strip(".").split(".")), rest)
 
 
 def summary_table(claims: list[Claim]) -> str:
