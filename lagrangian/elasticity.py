@@ -128,7 +128,48 @@ class ConstitutiveLaw(Protocol):
 
 
 @dataclass(frozen=True)
-class CompressibleNeoHookean:
+class _CompressibleNeoHookean2D:
+    r"""The two compressible neo-Hookean laws, which differ in the power ``m`` of ``J`` alone:
+
+    .. math:: W = \frac G2\left(\frac{\operatorname{tr}(\mathcal A\mathcal A^T)}{J^m} - 2\right)
+              + \frac K2 (J-1)^2,\qquad
+              \mathcal P = \frac{G}{J^m}\,\mathcal A + \Big(K (J-1)
+              - \frac m2\,\frac{G \operatorname{tr}(\mathcal A\mathcal A^T)}{J^{m+1}}\Big)\operatorname{cof}\mathcal A,
+
+    from ``∂ tr(AAᵀ)/∂A = 2A`` and ``∂J/∂A = cof A = J A^{-T}`` (written with
+    the cofactor, which avoids forming an inverse).
+    """
+
+    shear_modulus: float
+    bulk_modulus: float
+    has_energy: ClassVar[bool] = True
+    #: ``m``: 2 for Eq. 9 as printed, 1 for the stress-free form.
+    isochoric_power: ClassVar[int]
+
+    def __post_init__(self) -> None:
+        _require_nonnegative(shear_modulus=self.shear_modulus, bulk_modulus=self.bulk_modulus)
+
+    def energy_density(self, A: np.ndarray) -> np.ndarray:
+        """Strain energy density ``W(A)``, shape ``A.shape[:-2]``."""
+        J = jacobians(A)
+        G, K, m = self.shear_modulus, self.bulk_modulus, self.isochoric_power
+        return 0.5 * G * (_trace_finger(A) / J**m - 2.0) + 0.5 * K * (J - 1.0) ** 2
+
+    def first_piola(self, A: np.ndarray) -> np.ndarray:
+        """First Piola-Kirchhoff stress ``P = dW/dA`` (Eq. 12), shape ``(..., 2, 2)``."""
+        J = jacobians(A)[..., None, None]
+        trC = _trace_finger(A)[..., None, None]
+        G, K, m = self.shear_modulus, self.bulk_modulus, self.isochoric_power
+        return G / J**m * A + (K * (J - 1.0) - (0.5 * m) * G * trC / J ** (m + 1)) * _cofactor(A)
+
+    def cauchy(self, A: np.ndarray) -> np.ndarray:
+        """Cauchy stress ``sigma = P A^T / J`` (Eq. 19 inverted), shape ``(..., 2, 2)``."""
+        J = jacobians(A)[..., None, None]
+        return self.first_piola(A) @ np.swapaxes(A, -1, -2) / J
+
+
+@dataclass(frozen=True)
+class CompressibleNeoHookean(_CompressibleNeoHookean2D):
     r"""2D compressible neo-Hookean material, Eq. 9 exactly as the paper writes it.
 
     .. math:: W = \frac G2\left(\frac{\operatorname{tr}(\mathcal A\mathcal A^T)}{J^2} - 2\right)
@@ -152,36 +193,12 @@ class CompressibleNeoHookean:
         ``K``.
     """
 
-    shear_modulus: float
-    bulk_modulus: float
     name: ClassVar[str] = "neo-hookean"
-    has_energy: ClassVar[bool] = True
-
-    def __post_init__(self) -> None:
-        _require_nonnegative(shear_modulus=self.shear_modulus, bulk_modulus=self.bulk_modulus)
-
-    def energy_density(self, A: np.ndarray) -> np.ndarray:
-        """Strain energy density ``W(A)`` of Eq. 9, shape ``A.shape[:-2]``."""
-        J = jacobians(A)
-        G, K = self.shear_modulus, self.bulk_modulus
-        return 0.5 * G * (_trace_finger(A) / J**2 - 2.0) + 0.5 * K * (J - 1.0) ** 2
-
-    def first_piola(self, A: np.ndarray) -> np.ndarray:
-        """First Piola-Kirchhoff stress ``P = dW/dA`` (Eq. 12), shape ``(..., 2, 2)``."""
-        J = jacobians(A)[..., None, None]
-        trC = _trace_finger(A)[..., None, None]
-        G, K = self.shear_modulus, self.bulk_modulus
-        # Written with cof(A) = J A^{-T}, which avoids forming an inverse.
-        return G / J**2 * A + (K * (J - 1.0) - G * trC / J**3) * _cofactor(A)
-
-    def cauchy(self, A: np.ndarray) -> np.ndarray:
-        """Cauchy stress ``sigma = P A^T / J`` (Eq. 19 inverted), shape ``(..., 2, 2)``."""
-        J = jacobians(A)[..., None, None]
-        return self.first_piola(A) @ np.swapaxes(A, -1, -2) / J
+    isochoric_power: ClassVar[int] = 2
 
 
 @dataclass(frozen=True)
-class StandardNeoHookean:
+class StandardNeoHookean(_CompressibleNeoHookean2D):
     r"""The usual 2D compressible neo-Hookean material: Eq. 9 with ``J`` in place of ``J**2``.
 
     .. math:: W = \frac G2\left(\frac{\operatorname{tr}(\mathcal A\mathcal A^T)}{J} - 2\right)
@@ -215,31 +232,8 @@ class StandardNeoHookean:
         ``K``.
     """
 
-    shear_modulus: float
-    bulk_modulus: float
     name: ClassVar[str] = "standard-neo-hookean"
-    has_energy: ClassVar[bool] = True
-
-    def __post_init__(self) -> None:
-        _require_nonnegative(shear_modulus=self.shear_modulus, bulk_modulus=self.bulk_modulus)
-
-    def energy_density(self, A: np.ndarray) -> np.ndarray:
-        """Strain energy density ``W(A)``, shape ``A.shape[:-2]``."""
-        J = jacobians(A)
-        G, K = self.shear_modulus, self.bulk_modulus
-        return 0.5 * G * (_trace_finger(A) / J - 2.0) + 0.5 * K * (J - 1.0) ** 2
-
-    def first_piola(self, A: np.ndarray) -> np.ndarray:
-        """First Piola-Kirchhoff stress ``P = dW/dA`` (Eq. 12), shape ``(..., 2, 2)``."""
-        J = jacobians(A)[..., None, None]
-        trC = _trace_finger(A)[..., None, None]
-        G, K = self.shear_modulus, self.bulk_modulus
-        return G / J * A + (K * (J - 1.0) - 0.5 * G * trC / J**2) * _cofactor(A)
-
-    def cauchy(self, A: np.ndarray) -> np.ndarray:
-        """Cauchy stress ``sigma = P A^T / J`` (Eq. 19 inverted), shape ``(..., 2, 2)``."""
-        J = jacobians(A)[..., None, None]
-        return self.first_piola(A) @ np.swapaxes(A, -1, -2) / J
+    isochoric_power: ClassVar[int] = 1
 
 
 @dataclass(frozen=True)
