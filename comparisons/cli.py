@@ -7,8 +7,11 @@
 parameter sets on a process pool or a Dask cluster (:mod:`comparisons.sweep`),
 ``pvcell bench`` times the benchmark settings (:mod:`comparisons.bench`).
 
-Exit codes: 0 success, 1 numerical failure during a run, 2 bad input (always
-detected before any work starts).
+Exit codes: 0 success, 1 numerical failure during a run, 2 bad input (detected
+before any work starts, the cost guard's predictions included; an input
+that gmsh or the memory turns down during the run is named the same way),
+130 and 143 for SIGINT and SIGTERM.  Every error is one line on stderr;
+``--debug`` adds the traceback.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import time
 from pathlib import Path
 from typing import Sequence
 
+from comparisons import guard, interrupts
 from comparisons.params import InputError, fields, nearest, parse_assignments, read_config, resolve
 from comparisons.registry import SCENES, NumericalFailure
 
@@ -32,11 +36,13 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pvcell", description=__doc__.split("\n\n")[0])
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", help="show the traceback of an error")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    commands.add_parser("scenes", help="list scenes, their methods and parameters")
+    commands.add_parser("scenes", help="list scenes, their methods and parameters", parents=[common])
 
-    run = commands.add_parser("run", help="run one scene with one method")
+    run = commands.add_parser("run", help="run one scene with one method", parents=[common])
     run.add_argument("scene")
     run.add_argument("--method", help="method (default: the scene's first)")
     run.add_argument("--set", dest="assignments", action="append", default=[], metavar="KEY=VALUE",
@@ -46,7 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-vtk", action="store_true", help="do not write the VTK series")
     run.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
 
-    report = commands.add_parser("report", help="write the verification report")
+    report = commands.add_parser("report", help="write the verification report", parents=[common])
     report.add_argument("--out", default="report", help="report folder (default: report)")
     report.add_argument("--quick", action="store_true", help="coarse settings, for the test suite")
     report.add_argument("--fresh", action="store_true",
@@ -55,12 +61,13 @@ def _parser() -> argparse.ArgumentParser:
                         help="folder of reusable results, keyed by scene, parameters and code version "
                              "(default: .pvcell-cache); 'none' disables it")
 
-    bench = commands.add_parser("bench", help="time the benchmark settings against their targets")
+    bench = commands.add_parser("bench", help="time the benchmark settings against their targets", parents=[common])
     bench.add_argument("--only", action="append", metavar="NAME", help="run only this benchmark (repeatable)")
     bench.add_argument("--repeat", type=int, default=5, help="timed runs per benchmark (default 5)")
     bench.add_argument("--json", help="also write the measurements to this JSON file")
 
-    sweep = commands.add_parser("sweep", help="run a scene over a grid of parameters, gather one table")
+    sweep = commands.add_parser("sweep", help="run a scene over a grid of parameters, gather one table",
+                                parents=[common])
     sweep.add_argument("scene")
     sweep.add_argument("--method", help="method (default: the scene's first)")
     sweep.add_argument("--grid", dest="grids", action="append", default=[], metavar="KEY=V1,V2,...",
@@ -87,6 +94,9 @@ def _list_scenes() -> None:
             choices = f" one of {', '.join(meta['choices'])};" if meta["choices"] else ""
             print(f"  {name} = {spec.default!r}{unit}:{choices} {meta['doc']}{only}")
         print()
+    print("cost guard (every scene; comparisons.guard): a run predicted past a limit stops before it starts")
+    for name, spec in fields(guard.GuardLimits).items():
+        print(f"  {name} = {spec.default!r}: {spec.metadata['doc']}")
 
 
 def _check_writable(out: Path) -> None:
@@ -113,7 +123,10 @@ def _run(args: argparse.Namespace) -> int:
             f"available: {', '.join(scene.methods)}"
         )
     config = read_config(args.config) if args.config else {}
-    params = resolve(scene.params, method, config, parse_assignments(args.assignments), scene=scene.name)
+    layers, limits = guard.split_limits(config, parse_assignments(args.assignments))
+    args.overrides = {k: v for layer in layers for k, v in layer.items()}
+    check = guard.hook(scene.name, method, guard.limits_from(limits), frames=not args.no_vtk)
+    params = resolve(scene.params, method, *layers, scene=scene.name, check=check)
     out = Path(args.out or f"runs/{scene.name}-{method}")
     _check_writable(out)
 
@@ -136,7 +149,7 @@ def _run(args: argparse.Namespace) -> int:
             if last is not None:
                 from comparisons.output import write_failure
 
-                saved = write_failure(out, str(failure), last)
+                saved = write_failure(out, str(failure), last, times=getattr(failure, "times", {}), params=params)
                 raise NumericalFailure(f"{failure} (last accepted state saved in {saved})") from failure
             raise
         wall = time.perf_counter() - start
@@ -168,9 +181,16 @@ def _bench(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from comparisons import sweep
 
-    # Everything is checked (every grid point resolved, the folder, the cluster) before any run.
-    fixed = parse_assignments(args.assignments)
-    plan = sweep.plan_sweep(args.scene, args.method, sweep.parse_grids(args.grids, fixed), fixed)
+    # Everything is checked (every grid point resolved and guarded, the folder, the cluster) before any run.
+    (fixed,), limits = guard.split_limits(parse_assignments(args.assignments))
+    args.overrides = fixed
+    grids = sweep.parse_grids(args.grids, fixed)
+    for name in grids:
+        if name in guard.LIMITS:
+            raise InputError(f"--grid {name}: a guard limit is not a grid parameter; set it with --set")
+    limits = guard.limits_from(limits)
+    plan = sweep.plan_sweep(args.scene, args.method, grids, fixed,
+                            check=lambda scene, method: guard.hook(scene, method, limits, frames=False))
     jobs = sweep.default_jobs() if args.jobs is None else args.jobs
     if jobs < 1:
         raise InputError(f"--jobs must be at least 1, got {jobs}")
@@ -180,47 +200,103 @@ def _sweep(args: argparse.Namespace) -> int:
     make_executor = (lambda n: client.get_executor()) if client is not None else sweep.local_executor(jobs)
     try:
         return sweep.sweep(plan, out, make_executor, fresh=args.fresh)
-    except KeyboardInterrupt:
-        sys.stderr.write(f"pvcell: interrupted; the finished points are in {out / 'points'}, "
-                         f"and the same command resumes from them\n")
-        return 130
+    except KeyboardInterrupt as interrupt:
+        sys.stderr.write(f"pvcell: interrupted ({_signal_name(interrupt)}); the finished points are in "
+                         f"{out / 'points'}, and the same command resumes from them\n")
+        return interrupts.exit_code(interrupt)
     finally:
         if client is not None:
             client.close()
 
 
+def _signal_name(interrupt: BaseException) -> str:
+    return str(interrupt) if isinstance(interrupt, interrupts.Interrupted) else "SIGINT"
+
+
+def _one_line(error: BaseException) -> str:
+    text = " ".join(str(error).split()) or type(error).__name__
+    return text if len(text) <= 400 else text[:397] + "..."
+
+
+def _from_gmsh(error: BaseException) -> bool:
+    """Whether ``error`` was raised by the gmsh API (which raises bare ``Exception``s)."""
+    tb = error.__traceback__
+    while tb is not None:
+        if Path(tb.tb_frame.f_code.co_filename).name == "gmsh.py":
+            return True
+        tb = tb.tb_next
+    return False
+
+
+def _inputs(args: argparse.Namespace) -> str:
+    overrides = getattr(args, "overrides", None)
+    if not overrides:
+        return "the defaults"
+    return ", ".join(f"{k} = {v}" for k, v in overrides.items())
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "scenes":
+        _list_scenes()
+        return 0
+    if args.command == "run":
+        return _run(args)
+    if args.command == "bench":
+        return _bench(args)
+    if args.command == "sweep":
+        return _sweep(args)
+    if args.command == "report":
+        from comparisons.report import write_report
+
+        out = Path(args.out)
+        _check_writable(out)
+        cache = None if args.cache == "none" else Path(args.cache)
+        if cache is not None:
+            _check_writable(cache)
+        write_report(out, quick=args.quick, cache=cache, fresh=args.fresh)
+        return 0
+    return 2
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``pvcell`` console script."""
+    """Entry point of the ``pvcell`` console script.
+
+    Every outcome is an exit code and, for an error, one line on stderr
+    (module doc); ``--debug`` prints the traceback before that line.
+    """
     import comparisons.scenes  # noqa: F401  (registers the scenes)
 
     args = _parser().parse_args(argv)
-    try:
-        if args.command == "scenes":
-            _list_scenes()
-            return 0
-        if args.command == "run":
-            return _run(args)
-        if args.command == "bench":
-            return _bench(args)
-        if args.command == "sweep":
-            return _sweep(args)
-        if args.command == "report":
-            from comparisons.report import write_report
 
-            out = Path(args.out)
-            _check_writable(out)
-            cache = None if args.cache == "none" else Path(args.cache)
-            if cache is not None:
-                _check_writable(cache)
-            write_report(out, quick=args.quick, cache=cache, fresh=args.fresh)
-            return 0
+    def fail(code: int, line: str, error: BaseException) -> int:
+        if args.debug:
+            import traceback
+
+            traceback.print_exception(error)
+        sys.stderr.write(line + "\n")
+        return code
+
+    try:
+        with interrupts.handling():
+            return _dispatch(args)
     except InputError as error:
-        sys.stderr.write(f"pvcell: error: {error}\n")
-        return 2
+        return fail(2, f"pvcell: error: {error}", error)
     except NumericalFailure as error:
-        sys.stderr.write(f"pvcell: numerical failure: {error}\n")
-        return 1
-    return 2
+        return fail(1, f"pvcell: numerical failure: {_one_line(error)}", error)
+    except KeyboardInterrupt as interrupt:
+        out = getattr(args, "out", None)
+        kept = f"; nothing was written to {out}, which is as it was" if out and args.command in ("run", "report") else ""
+        return fail(interrupts.exit_code(interrupt), f"pvcell: interrupted ({_signal_name(interrupt)}){kept}",
+                    interrupt)
+    except MemoryError as error:
+        return fail(2, f"pvcell: error: out of memory ({_one_line(error)}) with {_inputs(args)}; "
+                       f"ask for a smaller problem", error)
+    except Exception as error:  # noqa: BLE001  (never a traceback without --debug)
+        if _from_gmsh(error):
+            return fail(2, f"pvcell: error: gmsh cannot mesh the domain with {_inputs(args)}: "
+                           f"{_one_line(error)}", error)
+        return fail(1, f"pvcell: failed: {type(error).__name__}: {_one_line(error)} (with {_inputs(args)}; "
+                       f"--debug shows the traceback)", error)
 
 
 if __name__ == "__main__":

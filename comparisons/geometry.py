@@ -22,8 +22,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from matplotlib.path import Path
+
+if TYPE_CHECKING:
+    from matplotlib.path import Path
 
 WALL, INLET, OUTLET = "wall", "inlet", "outlet"
 #: Segments of the polyline that stands for each rounded corner's quarter circle.
@@ -112,6 +116,8 @@ class ChannelGeometry:
 
     @cached_property
     def _path(self) -> Path:
+        from matplotlib.path import Path  # here, not at import: it costs every command 0.2 s
+
         return Path(self._outline[0])
 
     def outline(self) -> tuple[np.ndarray, list[str]]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 import subprocess
 import tempfile
@@ -82,26 +83,50 @@ def result_document(scene: str, method: str, params: Any, result: RunResult, wal
 
 
 @contextmanager
+def _parent_locked(folder: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``folder`` (a directory: nothing is left behind to clean up)."""
+    import fcntl
+
+    handle = os.open(folder, os.O_RDONLY)
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(handle)  # releases the lock
+
+
+@contextmanager
 def atomic_folder(out: Path) -> Iterator[Path]:
     """Yield a temporary sibling of ``out`` to write into; rename it onto ``out`` on success.
 
-    On any exception the temporary folder is removed and an existing ``out``
-    is left as it was.
+    On any exception, an interrupt included, the temporary folder is removed
+    and an existing ``out`` is left as it was.  The swap of the old ``out``
+    for the new one holds a lock on the parent folder, so that concurrent
+    writers to one ``out`` take turns (the last one's folder stays, whole),
+    and holds SIGINT and SIGTERM back (:func:`comparisons.interrupts.deferred`),
+    so that no moment between its two renames leaves ``out`` missing.
     """
+    from comparisons.interrupts import deferred
+
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    staging = None
     try:
+        with deferred():
+            staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
         yield staging
-        if out.exists():
-            retired = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
-            out.rename(retired / out.name)
+        with deferred(), _parent_locked(out.parent):
+            retired = None
+            if out.exists():
+                retired = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+                out.rename(retired / out.name)
             staging.rename(out)
-            shutil.rmtree(retired, ignore_errors=True)
-        else:
-            staging.rename(out)
+            if retired is not None:
+                shutil.rmtree(retired, ignore_errors=True)
     except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
+        if staging is not None:
+            with deferred():
+                shutil.rmtree(staging, ignore_errors=True)
         raise
 
 
@@ -116,13 +141,16 @@ def write_run(out: Path, document: dict, result: RunResult, *, write_vtk: bool) 
         (staging / "result.json").write_text(json.dumps(document, indent=1, allow_nan=False) + "\n")
 
 
-def write_failure(out: Path, message: str, frame) -> Path:
+def write_failure(out: Path, message: str, frame, *, times: dict[str, float], params: Any) -> Path:
     """Save the last accepted state of a failed run as ``<out>.failed/`` (``failure.json`` and
-    ``last_state.vtu``), whole or not at all; ``out`` itself is left untouched."""
+    ``last_state.vtu``), whole or not at all; ``out`` itself is left untouched.
+
+    ``failure.json`` holds the message, ``times`` (the state's time: ``t_s`` and, for the
+    channel, ``t_min``), every resolved parameter and the code version.
+    """
     failed = out.with_name(out.name + ".failed")
+    document = {"message": message, **times, "params": as_dict(params), "version": version()}
     with atomic_folder(failed) as staging:
         vtk.write_series([frame], staging, "last_state")
-        (staging / "failure.json").write_text(
-            json.dumps(to_json({"message": message, "t": frame.t, "version": version()}), indent=1) + "\n"
-        )
+        (staging / "failure.json").write_text(json.dumps(to_json(document), indent=1) + "\n")
     return failed

@@ -16,7 +16,7 @@ import math
 import tomllib
 import typing
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 
 class InputError(ValueError):
@@ -141,8 +141,13 @@ def read_config(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def resolve(cls: type, method: str, *layers: Mapping[str, Any], scene: str = "") -> Any:
+def resolve(cls: type, method: str, *layers: Mapping[str, Any], scene: str = "",
+            check: Callable[[Any], None] | None = None) -> Any:
     """Build a parameter instance from defaults overridden by ``layers`` in order.
+
+    ``check(instance)``, if given, runs after the per-parameter checks and
+    before the class's own ``validate`` (the cost guard, :mod:`comparisons.guard`:
+    a validation may build a little of the problem, which must not be huge).
 
     Raises
     ------
@@ -178,6 +183,8 @@ def resolve(cls: type, method: str, *layers: Mapping[str, Any], scene: str = "")
                 f"{nearest(value, meta['choices'])}"
             )
     instance = cls(**values)
+    if check is not None:
+        check(instance)
     validate = getattr(instance, "validate", None)
     if validate is not None:
         validate(method)

@@ -118,7 +118,8 @@ def parse_grids(items: Sequence[str], fixed: Mapping[str, str]) -> dict[str, lis
 
 
 def plan_sweep(scene: str, method: str | None, grids: Mapping[str, Sequence[str]],
-               fixed: Mapping[str, str]) -> Plan:
+               fixed: Mapping[str, str], *, check: Callable[[str, str], Callable[[Any], None]] | None = None
+               ) -> Plan:
     """Resolve every point of the Cartesian product of ``grids``, before anything runs.
 
     Parameters
@@ -129,6 +130,10 @@ def plan_sweep(scene: str, method: str | None, grids: Mapping[str, Sequence[str]
         From :func:`parse_grids`.
     fixed : mapping of str to str
         The ``--set`` overrides shared by every point.
+    check : callable, optional
+        ``check(scene, method)`` gives the callback that :func:`comparisons.params.resolve`
+        runs on every point before its validation (the CLI's cost guard,
+        :func:`comparisons.guard.hook`).
 
     Raises
     ------
@@ -147,6 +152,7 @@ def plan_sweep(scene: str, method: str | None, grids: Mapping[str, Sequence[str]
             f"available: {', '.join(spec.methods)}"
         )
     names = list(grids)
+    guard = check(scene, method) if check is not None else None
     points: list[Point] = []
     seen: dict[str, Point] = {}
     for values in itertools.product(*(grids[name] for name in names)):
@@ -154,7 +160,7 @@ def plan_sweep(scene: str, method: str | None, grids: Mapping[str, Sequence[str]
         label = ", ".join(f"{k}={v}" for k, v in chosen.items())
         overrides = {**fixed, **chosen}
         try:
-            params = resolve(spec.params, method, overrides, scene=scene)
+            params = resolve(spec.params, method, overrides, scene=scene, check=guard)
         except InputError as error:
             raise InputError(f"grid point {label}: {error}") from None
         point = Point(

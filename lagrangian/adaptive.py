@@ -159,7 +159,7 @@ import scipy.integrate
 import scipy.sparse as sp
 
 from lagrangian.diagnostics import NumericalFailure
-from lagrangian.integrators import shifted_solver
+from lagrangian.integrators import keeps_last_accepted, shifted_solver
 
 __all__ = [
     "ADAPTIVE",
@@ -588,6 +588,7 @@ def _worst_component(error: np.ndarray, y: np.ndarray, y_new: np.ndarray, rtol: 
     return str(tuple(int(i) for i in np.unravel_index(int(np.argmax(ratio)), y.shape)))
 
 
+@keeps_last_accepted
 def integrate_adaptive(
     rhs: RHS,
     y0: np.ndarray,
@@ -661,7 +662,9 @@ def integrate_adaptive(
         When a step would fall below ``dt_min`` (a non-finite *trial* state is
         rejected and retried with a five times smaller step, so a state that
         stays non-finite ends here, and the message says so), when ``rhs`` is
-        not finite at an accepted state, or after ``max_steps``.
+        not finite at an accepted state, or after ``max_steps``; it carries the
+        last accepted step as ``t_last`` and ``y_last``
+        (:func:`lagrangian.integrators.keeps_last_accepted`).
     """
     if isinstance(scheme, str):
         if scheme not in ADAPTIVE:

@@ -27,6 +27,7 @@ lists the others, for scenes that have none to give.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Callable, ClassVar
@@ -35,6 +36,8 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
+
+from lagrangian.diagnostics import NumericalFailure
 
 RHS = Callable[[float, np.ndarray], np.ndarray]
 Step = Callable[[float, np.ndarray], np.ndarray]
@@ -197,6 +200,36 @@ def steps_per_interval(interval: float, dt: float) -> int:
     return max(1, math.ceil(interval / dt * (1.0 - 1e-9)))
 
 
+def keeps_last_accepted(integrator: Callable) -> Callable:
+    """Make ``integrator`` hand its last accepted step to the :class:`NumericalFailure` it lets through.
+
+    The one place where a failure gets its state: ``failure.t_last`` and
+    ``failure.y_last`` (a copy) are the time and state of the last step that
+    was accepted *and* passed ``check`` (the initial state if none was),
+    whatever raised, the scheme, ``rhs`` or ``check``.  The integrator's
+    ``check`` is wrapped to record each state it passes, so the stepping
+    loops themselves are untouched.
+    """
+
+    @functools.wraps(integrator)
+    def wrapper(rhs, y0, t_out, *args, check=None, **kwargs):
+        last = [float(np.asarray(t_out, dtype=float).ravel()[0]), np.array(y0, dtype=float)]
+
+        def checked(t: float, y: np.ndarray) -> None:
+            if check is not None:
+                check(t, y)
+            last[:] = float(t), np.array(y, dtype=float)  # a copy: a scheme may reuse its buffers
+
+        try:
+            return integrator(rhs, y0, t_out, *args, check=checked, **kwargs)
+        except NumericalFailure as failure:
+            failure.t_last, failure.y_last = last
+            raise
+
+    return wrapper
+
+
+@keeps_last_accepted
 def integrate(
     rhs: RHS,
     y0: np.ndarray,
@@ -236,6 +269,12 @@ def integrate(
     -------
     int
         Number of steps taken.
+
+    Raises
+    ------
+    NumericalFailure
+        From ``rhs`` or ``check``, carrying the last accepted step as
+        ``t_last`` and ``y_last`` (:func:`keeps_last_accepted`).
     """
     y = np.array(y0, dtype=float)
     if on_output is not None:

@@ -304,9 +304,10 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
             jacobian=model.jacobian if ADAPTIVE[p.integrator].needs_jacobian else None,
         )
     except NumericalFailure as failure:
-        # Keep the last accepted output state with the failure, for the CLI to save beside the run.
-        X, s = last["y"]
-        failure.last_state = Frame(t=last["t"] / SECONDS_PER_MINUTE, points=X, triangles=triangles,
+        # The integrator's last accepted step (not the last output sample), for the CLI to save.
+        X, s = failure.y_last[0], failure.y_last[1]
+        failure.times = {"t_s": failure.t_last, "t_min": failure.t_last / SECONDS_PER_MINUTE}
+        failure.last_state = Frame(t=failure.times["t_min"], points=X, triangles=triangles,
                                    cell_data={"J": jacobians(deformation_gradient(X, s, triangles))})
         raise
     wall = time.perf_counter() - start
