@@ -20,6 +20,7 @@ import argparse
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Sequence
 
@@ -277,7 +278,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code
 
     try:
-        with interrupts.handling():
+        with interrupts.handling(), warnings.catch_warnings():
+            if not args.debug:
+                # numpy's overflow and invalid-value warnings would add lines to the one of a
+                # failure; the failure's message says where and why (--debug shows them).
+                warnings.simplefilter("ignore", RuntimeWarning)
             return _dispatch(args)
     except InputError as error:
         return fail(2, f"pvcell: error: {error}", error)
@@ -288,6 +293,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         kept = f"; nothing was written to {out}, which is as it was" if out and args.command in ("run", "report") else ""
         return fail(interrupts.exit_code(interrupt), f"pvcell: interrupted ({_signal_name(interrupt)}){kept}",
                     interrupt)
+    except OverflowError as error:  # Python float arithmetic: an input of no physical size
+        return fail(2, f"pvcell: error: a value left the floating-point range ({_one_line(error)}) with "
+                       f"{_inputs(args)}; choose values of a physical size", error)
     except MemoryError as error:
         return fail(2, f"pvcell: error: out of memory ({_one_line(error)}) with {_inputs(args)}; "
                        f"ask for a smaller problem", error)

@@ -75,6 +75,10 @@ class ChannelGeometry:
                 f"corner_radius = {self.corner_radius} must be at least 0 and below the step height {step:g} "
                 f"and half the narrow length {0.5 * self.narrow_length:g} (0 for a straight channel)"
             )
+        if 0.0 < self.corner_radius < 1e-6 * self.narrow_width:
+            # Its arc's chords would be shorter than round-off can orient (NaN tangents).
+            raise ValueError(f"corner_radius = {self.corner_radius} is too small to draw: use 0 for sharp "
+                             f"corners, or at least {1e-6 * self.narrow_width:g}")
 
     @property
     def half_height(self) -> float:

@@ -7,10 +7,10 @@ matrix of 535 TiB.  Before any work starts, :func:`check` predicts from the
 resolved parameters alone (nothing is meshed or allocated):
 
 * the nodes of every gmsh mesh, from its area and perimeter over the target
-  edge length (gmsh's Frontal-Delaunay meshes have about ``1.16 A/h²``
-  nodes: 255 predicted 240 for the paper's disk, 3,012 predicted 3,001 for
-  the square at ``h = 0.02``); graded FEM meshes add the refinement disks
-  around corners and loads;
+  edge length (gmsh's Frontal-Delaunay meshes have about ``1.16 A/h² + 0.75
+  P/h`` nodes: 253 predicted for the paper's disk's 255, 3,051 for the
+  square's 3,012 at ``h = 0.02``, 61 for the cell's 66); graded FEM meshes
+  add the refinement disks around corners and loads;
 * the FEM degrees of freedom (P2 vectors: 8 per vertex; Taylor-Hood: 9);
 * the bytes of the dense Stokeslet matrix (``(2 n_points + 1)²`` doubles,
   times 3.5 for the kernel's temporaries: 3.2 measured at wall spacings 0.4
@@ -92,9 +92,11 @@ def _safe(compute: Callable[[], float]) -> float:
     return math.inf if math.isnan(value) else value
 
 
-def mesh_nodes(area: float, perimeter: float, h: float) -> float:
-    """Nodes of a gmsh mesh of target edge ``h`` (module doc)."""
-    return _safe(lambda: 1.16 * (area / h) / h + 0.5 * perimeter / h + 1.0)
+def mesh_nodes(extent: float, h: float, area: float, perimeter: float) -> float:
+    """Nodes of a gmsh mesh of target edge ``h`` of a domain of area ``area extent²`` and
+    perimeter ``perimeter extent`` (module doc); from the ratio ``extent / h``, so that a
+    huge domain with a huge mesh size is not taken for a huge mesh."""
+    return _safe(lambda: 1.16 * area * (extent / h) ** 2 + 0.75 * perimeter * (extent / h) + 1.0)
 
 
 def graded_triangles(h_fine: float, h: float, distance: float) -> float:
@@ -139,12 +141,8 @@ def _outputs(t_end: float, interval: float) -> float:
     return _safe(lambda: math.floor(t_end / interval) + 2.0)
 
 
-def _square(p) -> tuple[float, float]:
-    return _safe(lambda: p.length * p.length), _safe(lambda: 4.0 * p.length)
-
-
-def _disk(radius: float) -> tuple[float, float]:
-    return _safe(lambda: math.pi * radius * radius), _safe(lambda: 2.0 * math.pi * radius)
+def _disk_nodes(radius: float, h: float) -> float:
+    return mesh_nodes(radius, h, math.pi, 2.0 * math.pi)
 
 
 def _channel(p) -> dict[str, float]:
@@ -181,8 +179,7 @@ def _stored(n_out: float, nodes: float, frames: bool) -> float:
 
 
 def _shear(p, method: str, frames: bool) -> list[Cost]:
-    area, perimeter = _square(p)
-    nodes = mesh_nodes(area, perimeter, p.mesh_size)
+    nodes = mesh_nodes(p.length, p.mesh_size, 1.0, 4.0)
     n_out = _outputs(p.t_end, p.output_dt)
     geometry = ("mesh_size", "length")
     costs = [Cost(nodes, "mesh nodes", "max_nodes", geometry),
@@ -204,7 +201,7 @@ def _expansion(p, method: str, frames: bool) -> list[Cost]:
     n_out = _outputs(p.t_end, p.output_dt)
     costs = [Cost(n_out, "output times", "max_outputs", ("output_dt", "t_end"))]
     if method == "lagrangian":
-        nodes = mesh_nodes(*_disk(p.radius), p.mesh_size)
+        nodes = _disk_nodes(p.radius, p.mesh_size)
         costs += [
             Cost(nodes, "mesh nodes", "max_nodes", ("mesh_size", "radius")),
             Cost(_fixed_steps(p.t_end, p.output_dt, p.dt), "time steps", "max_steps",
@@ -213,7 +210,7 @@ def _expansion(p, method: str, frames: bool) -> list[Cost]:
                  ("output_dt", "mesh_size", "t_end", "radius")),
         ]
     else:
-        vertices = mesh_nodes(*_disk(p.radius), p.fem_mesh_size)
+        vertices = _disk_nodes(p.radius, p.fem_mesh_size)
         dofs = _safe(lambda: (17.0 if p.model == "coupled" else 8.0) * vertices)
         steps = _safe(lambda: math.ceil(p.t_end / p.fem_dt * (1 - 1e-9)))
         costs += [
@@ -239,7 +236,7 @@ def _channel_flow(p, method: str, frames: bool) -> list[Cost]:
 
 
 def _cell_channel(p, method: str, frames: bool) -> list[Cost]:
-    nodes = mesh_nodes(*_disk(p.radius), p.mesh_size)
+    nodes = _disk_nodes(p.radius, p.mesh_size)
     n_out = _outputs(p.t_end, p.output_interval)
     costs = [
         Cost(nodes, "cell mesh nodes", "max_nodes", ("mesh_size", "radius")),

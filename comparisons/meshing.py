@@ -12,12 +12,29 @@ handles): ``points`` of shape ``(n_nodes, 2)`` and ``triangles`` of shape
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Iterator
 
 import gmsh
 import numpy as np
 
+from comparisons.params import InputError
 from pvfem.mesh import elements, gmsh_model
+
+
+@contextmanager
+def _meshing(what: str) -> Iterator[None]:
+    """Turn gmsh's refusal (a bare ``Exception`` from its API, or no triangles) into an
+    :class:`InputError` naming ``what``: a domain that OpenCASCADE cannot build at this
+    scale is bad input, not a numerical failure."""
+    try:
+        yield
+    except InputError:
+        raise
+    except Exception as error:  # noqa: BLE001  (gmsh raises bare Exceptions)
+        detail = " ".join(str(error).split()) or type(error).__name__
+        raise InputError(f"gmsh cannot mesh {what}: {detail}") from error
 
 
 @dataclass(frozen=True)
@@ -65,6 +82,8 @@ def _extract(mesh_size: float) -> TriangleMesh:
     gmsh.option.setNumber("Mesh.MeshSizeMax", mesh_size)
     gmsh.model.mesh.generate(2)
     points, triangles, index = elements(2, 3)
+    if len(triangles) == 0:
+        raise InputError("gmsh made no triangles")
     boundary_tags, _, _ = gmsh.model.mesh.getNodes(1, -1, includeBoundary=True)
     boundary = np.array(sorted({index[t] for t in boundary_tags.astype(np.int64).tolist() if t in index}),
                         dtype=np.int64)
@@ -83,7 +102,7 @@ def square(length: float, mesh_size: float) -> TriangleMesh:
     The square is centred on the origin so that a shear ``x += g(t) y`` moves
     its top and bottom edges by equal and opposite amounts.
     """
-    with gmsh_model("square"):
+    with _meshing(f"the square of length {length} at mesh_size {mesh_size}"), gmsh_model("square"):
         gmsh.model.occ.addRectangle(-length / 2, -length / 2, 0.0, length, length)
         gmsh.model.occ.synchronize()
         return _extract(mesh_size)
@@ -91,7 +110,7 @@ def square(length: float, mesh_size: float) -> TriangleMesh:
 
 def disk(radius: float, mesh_size: float) -> TriangleMesh:
     """Mesh the disk of ``radius`` centred on the origin, target edge ``mesh_size``."""
-    with gmsh_model("disk"):
+    with _meshing(f"the disk of radius {radius} at mesh_size {mesh_size}"), gmsh_model("disk"):
         gmsh.model.occ.addDisk(0.0, 0.0, 0.0, radius, radius)
         gmsh.model.occ.synchronize()
         return _extract(mesh_size)

@@ -573,6 +573,8 @@ def _initial_step(rhs: RHS, t: float, y: np.ndarray, f0: np.ndarray, rtol: float
     d0 = float(np.sqrt(np.mean(np.square(y / scale))))
     d1 = float(np.sqrt(np.mean(np.square(f0 / scale))))
     h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    if not (math.isfinite(h0) and h0 > 0.0):  # a tolerance so small that the norms overflow
+        h0 = 1e-6
     f1 = rhs(t + h0, y + h0 * f0)
     d2 = float(np.sqrt(np.mean(np.square((f1 - f0) / scale)))) / h0
     if not math.isfinite(d2):

@@ -9,6 +9,8 @@ reads the generated elements through :func:`elements`.
 
 from __future__ import annotations
 
+import signal
+import threading
 from contextlib import contextmanager
 from typing import Iterator
 
@@ -23,6 +25,7 @@ def gmsh_model(name: str) -> Iterator[None]:
     owner = not gmsh.isInitialized()
     if owner:
         gmsh.initialize(interruptible=False)
+        _restore_signal_handlers()
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add(name)
@@ -33,6 +36,19 @@ def gmsh_model(name: str) -> Iterator[None]:
     finally:
         if owner:
             gmsh.finalize()
+            _restore_signal_handlers()
+
+
+def _restore_signal_handlers() -> None:
+    # gmsh's initialisation puts back the default (fatal) SIGTERM action at the C level,
+    # under Python's handler: install Python's handlers again, so that a SIGTERM still
+    # unwinds and cleans up (comparisons.interrupts).
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        handler = signal.getsignal(signum)
+        if handler is not None:
+            signal.signal(signum, handler)
 
 
 def elements(element_type: int, nodes_per_element: int) -> tuple[np.ndarray, np.ndarray, dict[int, int]]:
