@@ -131,16 +131,18 @@ def test_two_runs_to_one_folder_end_with_one_whole_result(tmp_path):
     assert gamma in (0.5, 0.25)
 
 
-# Two processes swapping their folders onto one ``out`` as fast as they can: without the
+# Three processes swapping their folders onto one ``out`` as fast as they can: without the
 # lock, one renames the other's folder away between its two renames (or onto a non-empty
 # folder) and fails; with it, every swap succeeds and the folder is always one writer's.
 _SWAPPER = textwrap.dedent("""
     import sys
+    import time
     from pathlib import Path
     from comparisons.output import atomic_folder
 
-    token, out = sys.argv[1], Path(sys.argv[2])
-    for i in range(60):
+    token, out, start = sys.argv[1], Path(sys.argv[2]), float(sys.argv[3])
+    time.sleep(max(0.0, start - time.time()))  # both at once, after their imports
+    for i in range(400):
         with atomic_folder(out) as staging:
             for name in ("a", "b", "c"):
                 (staging / name).write_text(f"{token} {i}")
@@ -149,10 +151,11 @@ _SWAPPER = textwrap.dedent("""
 
 def test_concurrent_swaps_onto_one_folder_never_fail_or_mix(tmp_path):
     out = tmp_path / "out"
-    swappers = [subprocess.Popen([sys.executable, "-c", _SWAPPER, token, str(out)], stderr=subprocess.PIPE)
-                for token in ("first", "second")]
+    start = str(time.time() + 6.0)
+    swappers = [subprocess.Popen([sys.executable, "-c", _SWAPPER, token, str(out), start], stderr=subprocess.PIPE)
+                for token in ("first", "second", "third")]
     for process in swappers:
         assert process.wait(timeout=120) == 0, process.stderr.read().decode()[-2000:]
     contents = {(out / name).read_text() for name in ("a", "b", "c")}
-    assert len(contents) == 1 and contents.pop().endswith(" 59")
+    assert len(contents) == 1 and contents.pop().endswith(" 399")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
