@@ -129,6 +129,7 @@ def _run(args: argparse.Namespace) -> int:
     check = guard.hook(scene.name, method, guard.limits_from(limits), frames=not args.no_vtk)
     params = resolve(scene.params, method, *layers, scene=scene.name, check=check)
     out = Path(args.out or f"runs/{scene.name}-{method}")
+    args.out = str(out)  # for the messages
     _check_writable(out)
 
     from tqdm import tqdm
@@ -214,9 +215,10 @@ def _signal_name(interrupt: BaseException) -> str:
     return str(interrupt) if isinstance(interrupt, interrupts.Interrupted) else "SIGINT"
 
 
-def _one_line(error: BaseException) -> str:
+def _one_line(error: BaseException, limit: int | None = 400) -> str:
+    """The message on one line; cut to ``limit`` characters (a library's message can be pages)."""
     text = " ".join(str(error).split()) or type(error).__name__
-    return text if len(text) <= 400 else text[:397] + "..."
+    return text if limit is None or len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _from_gmsh(error: BaseException) -> bool:
@@ -287,10 +289,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as error:
         return fail(2, f"pvcell: error: {error}", error)
     except NumericalFailure as error:
-        return fail(1, f"pvcell: numerical failure: {_one_line(error)}", error)
+        return fail(1, f"pvcell: numerical failure: {_one_line(error, limit=None)}", error)
     except KeyboardInterrupt as interrupt:
         out = getattr(args, "out", None)
-        kept = f"; nothing was written to {out}, which is as it was" if out and args.command in ("run", "report") else ""
+        kept = f"; no partial result was written to {out}" if out and args.command in ("run", "report") else ""
         return fail(interrupts.exit_code(interrupt), f"pvcell: interrupted ({_signal_name(interrupt)}){kept}",
                     interrupt)
     except OverflowError as error:  # Python float arithmetic: an input of no physical size

@@ -155,10 +155,25 @@ def _channel(p) -> dict[str, float]:
     }
 
 
+def _wall_length(p) -> float:
+    """Length of the Stokeslet walls: the channel's walls moved ``wall_offset_ratio ε`` outward
+    (a large offset pushes the corners far out), or the straight walls' if the geometry is invalid."""
+    import numpy as np
+
+    from lagrangian.stokeslets import offset_segments
+
+    try:
+        segments = p.geometry.wall_segments()
+    except ValueError:  # the validation will say why
+        return _channel(p)["walls"]
+    with np.errstate(all="ignore"):
+        moved = offset_segments(segments, p.wall_offset_ratio * p.epsilon)
+        return _safe(lambda: np.linalg.norm(moved[:, 1] - moved[:, 0], axis=1).sum() + len(segments) * p.wall_spacing)
+
+
 def _stokeslet_bytes(p) -> float:
     """Peak bytes of the dense Stokeslet system: ``(2 n_points + 1)²`` doubles, times the peak factor."""
-    c = _channel(p)
-    n_points = _safe(lambda: (c["walls"] + c["ends"]) / p.wall_spacing + 16.0)
+    n_points = _safe(lambda: (_wall_length(p) + _channel(p)["ends"]) / p.wall_spacing)
     return _safe(lambda: DENSE_PEAK_FACTOR * 8.0 * (2.0 * n_points + 1.0) ** 2)
 
 
@@ -224,13 +239,16 @@ def _expansion(p, method: str, frames: bool) -> list[Cost]:
 
 
 def _channel_flow(p, method: str, frames: bool) -> list[Cost]:
-    if method == "lagrangian":
-        return [Cost(_stokeslet_bytes(p), "bytes for the dense Stokeslet system", "max_memory_fraction",
-                     ("wall_spacing", "height", "inlet_length", "outlet_length", "narrow_length"))]
     n_load = p.ring_points if p.load == "ring" else 0
+    # The ring is built by the validation itself (its points must lie inside the channel).
+    ring = Cost(float(n_load), "ring forces", "max_nodes", ("ring_points",))
+    if method == "lagrangian":
+        return [ring, Cost(_stokeslet_bytes(p), "bytes for the dense Stokeslet system", "max_memory_fraction",
+                           ("wall_spacing", "wall_offset_ratio", "height", "inlet_length", "outlet_length",
+                            "narrow_length"))]
     dofs = _channel_fem_dofs(p, n_load, max(p.fem_corner_size, p.epsilon))
     names = ("fem_mesh_size", "fem_corner_size", "ring_points")
-    return [Cost(_safe(lambda: dofs / 9.0), "mesh nodes", "max_nodes", names),
+    return [ring, Cost(_safe(lambda: dofs / 9.0), "mesh nodes", "max_nodes", names),
             Cost(dofs, "degrees of freedom", "max_dofs", names),
             Cost(_safe(lambda: FEM_BYTES_PER_DOF * dofs), "bytes for the FEM", "max_memory_fraction", names)]
 
@@ -243,7 +261,8 @@ def _cell_channel(p, method: str, frames: bool) -> list[Cost]:
         Cost(n_out, "output times", "max_outputs", ("output_interval", "t_end")),
         Cost(_safe(lambda: _stokeslet_bytes(p) + _stored(n_out, nodes, frames)),
              "bytes for the dense Stokeslet system and the outputs", "max_memory_fraction",
-             ("wall_spacing", "height", "inlet_length", "outlet_length", "narrow_length", "output_interval")),
+             ("wall_spacing", "wall_offset_ratio", "height", "inlet_length", "outlet_length", "narrow_length",
+              "output_interval")),
     ]
     if method == "fem":
         dofs = _channel_fem_dofs(p, nodes, max(p.fem_corner_size, 0.5 * p.cell_epsilon))

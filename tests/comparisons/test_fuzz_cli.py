@@ -137,6 +137,9 @@ def _exercise(scene: str, method: str, chosen: dict, via_config: bool) -> None:
             assert err.count("\n") == 1 and err.endswith("\n"), f"{argv}: not one line: {err!r}"
             # Classified: bad input, or a numerical failure; never an unforeseen exception.
             assert err.startswith(("pvcell: error: ", "pvcell: numerical failure: ")), f"{argv}: {err}"
+            # Memory running out is caught, but the guard should have seen it coming (outside a
+            # test, the kernel's OOM killer may strike before Python's MemoryError).
+            assert "out of memory" not in err, f"{argv}: {err}"
         # Nothing half-written: the result is whole or absent, and no temporary sibling remains.
         left = sorted(p.name for p in root.iterdir() if p.name != "fuzz.toml")
         if code == 0:
@@ -161,5 +164,7 @@ EXAMPLES = int(os.environ.get("PVCELL_FUZZ_EXAMPLES", "40"))
 @example(("channel", "lagrangian", {"atol": 1e-300}, False))  # ZeroDivisionError in the first step's estimate
 @example(("channel", "lagrangian", {"cell_epsilon_ratio": 1e300}, False))  # OverflowError in epsilon**2
 @example(("channel-flow", "lagrangian", {"corner_radius": 1e-300}, False))  # NaN tangents of a 1e-300 arc
+@example(("channel-flow", "lagrangian", {"load": "ring", "ring_points": 10**9}, False))  # 17 GB in validate
+@example(("channel", "lagrangian", {"wall_offset_ratio": 1e9}, False))  # corners moved 1e8 µm out: 7 GiB
 def test_any_parameters_give_a_classified_exit_and_no_partial_output(case):
     _exercise(*case)

@@ -1,8 +1,8 @@
 """The cost guard: impossible combinations refused before any work, with limits a user can raise."""
 
+import resource
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -31,15 +31,16 @@ TABLE = [
 
 @pytest.mark.parametrize("args, named, limit", TABLE, ids=["mesh_size", "dt", "wall_spacing", "length"])
 def test_the_issues_commands_exit_2_at_once_with_one_line_naming_the_parameter(args, named, limit, tmp_path):
-    start = time.perf_counter()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     done = subprocess.run([sys.executable, "-m", "comparisons.cli", "run", *args, "--no-vtk", "--quiet",
-                           "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=30)
-    elapsed = time.perf_counter() - start
+                           "--out", str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     assert done.returncode == 2, done.stderr
     assert done.stderr.count("\n") == 1 and named in done.stderr and limit in done.stderr
     assert f"--set {limit}=" in done.stderr  # how to raise it
-    # 1.2-1.4 s alone on the machine, almost all of it imports (README); generous for a loaded runner.
-    assert elapsed < 10.0
+    # CPU time, not wall time (a shared runner's load stretches the latter): about 0.8 s, nearly
+    # all of it imports; 1.2-1.4 s of wall time alone on the machine.
+    assert (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime) < 4.0
     assert not (tmp_path / "out").exists()
 
 
