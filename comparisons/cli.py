@@ -238,6 +238,14 @@ def _inputs(args: argparse.Namespace) -> str:
     return ", ".join(f"{k} = {v}" for k, v in overrides.items())
 
 
+def _warning_lines(caught: list[warnings.WarningMessage]) -> list[str]:
+    """One line per distinct warning, those meant for users only (no deprecations)."""
+    hidden = (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning)
+    lines = [f"pvcell: warning: {w.category.__name__}: {' '.join(str(w.message).split())}"
+             for w in caught if not issubclass(w.category, hidden)]
+    return list(dict.fromkeys(lines))
+
+
 def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "scenes":
         _list_scenes()
@@ -271,21 +279,30 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     args = _parser().parse_args(argv)
 
+    held: list[str] = []
+
     def fail(code: int, line: str, error: BaseException) -> int:
         if args.debug:
             import traceback
 
+            for warning in held:
+                sys.stderr.write(warning + "\n")
             traceback.print_exception(error)
         sys.stderr.write(line + "\n")
         return code
 
     try:
-        with interrupts.handling(), warnings.catch_warnings():
-            if not args.debug:
-                # numpy's overflow and invalid-value warnings would add lines to the one of a
-                # failure; the failure's message says where and why (--debug shows them).
-                warnings.simplefilter("ignore", RuntimeWarning)
-            return _dispatch(args)
+        # Warnings are held back: after a success each is one line, after an error they would
+        # add to its one line (numpy's overflow on the way to a blow-up), so only --debug shows them.
+        with interrupts.handling(), warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            try:
+                code = _dispatch(args)
+            finally:
+                held = _warning_lines(caught)
+        for line in held:
+            sys.stderr.write(line + "\n")
+        return code
     except InputError as error:
         return fail(2, f"pvcell: error: {error}", error)
     except NumericalFailure as error:
