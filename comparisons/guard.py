@@ -305,8 +305,9 @@ def check(scene: str, method: str, params: Any, limits: GuardLimits | None = Non
                 )
         elif not cost.figure <= getattr(limits, cost.limit):
             named, several = _describe(params, cost.names)
+            about = f"about {cost.figure:.2g}" if math.isfinite(cost.figure) else "more than 1e308"
             raise InputError(
-                f"{named} give{'' if several else 's'} about {cost.figure:.2g} {cost.what}; the limit is "
+                f"{named} give{'' if several else 's'} {about} {cost.what}; the limit is "
                 f"{cost.limit} = {getattr(limits, cost.limit):g} (--set {cost.limit}=... raises it)"
             )
 

@@ -146,9 +146,10 @@ def _exercise(scene: str, method: str, chosen: dict, via_config: bool) -> None:
                 json.loads((root / "out.failed" / "failure.json").read_text())
 
 
-#: 40 examples keep the test near 30 s of CPU (about 0.6 s each; the channel's dominate);
-#: PVCELL_FUZZ_EXAMPLES=1000 for a longer search.
-EXAMPLES = int(os.environ.get("PVCELL_FUZZ_EXAMPLES", "40"))
+#: 30 examples (and the explicit ones) take about 20 s of CPU, 0.5 s each, the channel's the
+#: longest; 69 s of wall time for 40 in the full suite on the shared 2 cores.  Set
+#: PVCELL_FUZZ_EXAMPLES=1000 for a longer search (seeds 1-4, 250-400 each, found the examples).
+EXAMPLES = int(os.environ.get("PVCELL_FUZZ_EXAMPLES", "30"))
 
 
 @settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -81,9 +81,9 @@ def test_a_run_interrupted_while_computing_keeps_the_older_result(signum, tmp_pa
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_run_interrupted_while_writing_leaves_no_temporary_folder(signum, tmp_path):
     _old_result(tmp_path / "r")
-    # 5,001 VTK frames: seconds of writing into the temporary sibling.
-    process, err = _start(["run", "shear", "--set", "dt=1e-3", "--set", "output_dt=1e-3", "--quiet",
-                           "--out", "r"], tmp_path)
+    # 2,501 VTK frames: seconds of writing into the temporary sibling.
+    process, err = _start(["run", "shear", "--set", "t_end=2.5", "--set", "dt=1e-3", "--set", "output_dt=1e-3",
+                           "--quiet", "--out", "r"], tmp_path)
     _wait_for(lambda: any(p.name.endswith(".partial") for p in tmp_path.iterdir()), process)
     _finish(process, signum, err)
     assert (tmp_path / "r" / "result.json").read_text() == '{"old": true}\n'
