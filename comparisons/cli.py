@@ -310,7 +310,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as interrupt:
         out = getattr(args, "out", None)
         kept = f"; no partial result was written to {out}" if out and args.command in ("run", "report") else ""
-        return fail(interrupts.exit_code(interrupt), f"pvcell: interrupted ({_signal_name(interrupt)}){kept}",
+        # A progress bar cut short may have left its line open: start a fresh one.
+        fresh = "\n" if args.command == "run" and not args.quiet else ""
+        return fail(interrupts.exit_code(interrupt), f"{fresh}pvcell: interrupted ({_signal_name(interrupt)}){kept}",
                     interrupt)
     except OverflowError as error:  # Python float arithmetic: an input of no physical size
         return fail(2, f"pvcell: error: a value left the floating-point range ({_one_line(error)}) with "
