@@ -9,8 +9,11 @@ does), ``pvcell sweep`` runs a grid of
 parameter sets on a process pool or a Dask cluster (:mod:`comparisons.sweep`),
 ``pvcell bench`` times the benchmark settings (:mod:`comparisons.bench`).
 
-Exit codes: 0 success, 1 numerical failure during a run, 2 bad input (always
-detected before any work starts).
+Exit codes: 0 success, 1 numerical failure during a run, 2 bad input (detected
+before any work starts, the cost guard's predictions included; an input
+that gmsh or the memory turns down during the run is named the same way),
+130 and 143 for SIGINT and SIGTERM.  Every error is one line on stderr;
+``--debug`` adds the traceback.
 """
 
 from __future__ import annotations
@@ -19,9 +22,11 @@ import argparse
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Sequence
 
+from comparisons import guard, interrupts
 from comparisons.params import InputError, fields, nearest, parse_assignments, read_config, resolve
 from comparisons.registry import SCENES, NumericalFailure
 
@@ -34,11 +39,13 @@ class _Parser(argparse.ArgumentParser):
 
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pvcell", description=__doc__.split("\n\n")[0])
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", help="show the traceback of an error")
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    commands.add_parser("scenes", help="list scenes, their methods and parameters")
+    commands.add_parser("scenes", help="list scenes, their methods and parameters", parents=[common])
 
-    run = commands.add_parser("run", help="run one scene with one method")
+    run = commands.add_parser("run", help="run one scene with one method", parents=[common])
     run.add_argument("scene")
     run.add_argument("--method", help="method (default: the scene's first)")
     run.add_argument("--set", dest="assignments", action="append", default=[], metavar="KEY=VALUE",
@@ -48,7 +55,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-vtk", action="store_true", help="do not write the VTK series")
     run.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
 
-    report = commands.add_parser("report", help="write the verification report")
+    report = commands.add_parser("report", help="write the verification report", parents=[common])
     report.add_argument("--out", default="report", help="report folder (default: report)")
     report.add_argument("--quick", action="store_true", help="coarse settings, for the test suite")
     report.add_argument("--fresh", action="store_true",
@@ -60,14 +67,15 @@ def _parser() -> argparse.ArgumentParser:
                         help="also copy the report's summary table of claims into FILE, between its "
                              "claims:start and claims:end markers (make report passes README.md)")
 
-    bench = commands.add_parser("bench", help="time the benchmark settings against their targets")
+    bench = commands.add_parser("bench", help="time the benchmark settings against their targets", parents=[common])
     bench.add_argument("--only", action="append", metavar="NAME", help="run only this benchmark (repeatable)")
     bench.add_argument("--repeat", type=int, default=5, help="timed runs per benchmark (default 5)")
     bench.add_argument("--json", help="also write the measurements to this JSON file")
     bench.add_argument("--markdown", action="store_true",
                        help="print the measurements as Markdown tables (for docs/benchmarks.md)")
 
-    sweep = commands.add_parser("sweep", help="run a scene over a grid of parameters, gather one table")
+    sweep = commands.add_parser("sweep", help="run a scene over a grid of parameters, gather one table",
+                                parents=[common])
     sweep.add_argument("scene")
     sweep.add_argument("--method", help="method (default: the scene's first)")
     sweep.add_argument("--grid", dest="grids", action="append", default=[], metavar="KEY=V1,V2,...",
@@ -94,6 +102,9 @@ def _list_scenes() -> None:
             choices = f" one of {', '.join(meta['choices'])};" if meta["choices"] else ""
             print(f"  {name} = {spec.default!r}{unit}:{choices} {meta['doc']}{only}")
         print()
+    print("cost guard (every scene; comparisons.guard): a run predicted past a limit stops before it starts")
+    for name, spec in fields(guard.GuardLimits).items():
+        print(f"  {name} = {spec.default!r}: {spec.metadata['doc']}")
 
 
 def _check_writable(out: Path) -> None:
@@ -120,8 +131,12 @@ def _run(args: argparse.Namespace) -> int:
             f"available: {', '.join(scene.methods)}"
         )
     config = read_config(args.config) if args.config else {}
-    params = resolve(scene.params, method, config, parse_assignments(args.assignments), scene=scene.name)
+    layers, limits = guard.split_limits(config, parse_assignments(args.assignments))
+    args.overrides = {k: v for layer in layers for k, v in layer.items()}
+    check = guard.hook(scene.name, method, guard.limits_from(limits), frames=not args.no_vtk)
+    params = resolve(scene.params, method, *layers, scene=scene.name, check=check)
     out = Path(args.out or f"runs/{scene.name}-{method}")
+    args.out = str(out)  # for the messages
     _check_writable(out)
 
     from tqdm import tqdm
@@ -143,7 +158,7 @@ def _run(args: argparse.Namespace) -> int:
             if last is not None:
                 from comparisons.output import write_failure
 
-                saved = write_failure(out, str(failure), last)
+                saved = write_failure(out, str(failure), last, times=getattr(failure, "times", {}), params=params)
                 raise NumericalFailure(f"{failure} (last accepted state saved in {saved})") from failure
             raise
         wall = time.perf_counter() - start
@@ -175,9 +190,16 @@ def _bench(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from comparisons import sweep
 
-    # Everything is checked (every grid point resolved, the folder, the cluster) before any run.
-    fixed = parse_assignments(args.assignments)
-    plan = sweep.plan_sweep(args.scene, args.method, sweep.parse_grids(args.grids, fixed), fixed)
+    # Everything is checked (every grid point resolved and guarded, the folder, the cluster) before any run.
+    (fixed,), limits = guard.split_limits(parse_assignments(args.assignments))
+    args.overrides = fixed
+    grids = sweep.parse_grids(args.grids, fixed)
+    for name in grids:
+        if name in guard.LIMITS:
+            raise InputError(f"--grid {name}: a guard limit is not a grid parameter; set it with --set")
+    limits = guard.limits_from(limits)
+    plan = sweep.plan_sweep(args.scene, args.method, grids, fixed,
+                            check=lambda scene, method: guard.hook(scene, method, limits, frames=False))
     jobs = sweep.default_jobs() if args.jobs is None else args.jobs
     if jobs < 1:
         raise InputError(f"--jobs must be at least 1, got {jobs}")
@@ -187,10 +209,10 @@ def _sweep(args: argparse.Namespace) -> int:
     make_executor = (lambda n: client.get_executor()) if client is not None else sweep.local_executor(jobs)
     try:
         return sweep.sweep(plan, out, make_executor, fresh=args.fresh)
-    except KeyboardInterrupt:
-        sys.stderr.write(f"pvcell: interrupted; the finished points are in {out / 'points'}, "
-                         f"and the same command resumes from them\n")
-        return 130
+    except KeyboardInterrupt as interrupt:
+        sys.stderr.write(f"pvcell: interrupted ({_signal_name(interrupt)}); the finished points are in "
+                         f"{out / 'points'}, and the same command resumes from them\n")
+        return interrupts.exit_code(interrupt)
     finally:
         if client is not None:
             client.close()
@@ -224,43 +246,126 @@ def _copy_claims(report_readme: Path, readme: Path, *, quick: bool) -> None:
     readme.write_text(update_claims_block(readme.read_text(), table, source=source))
 
 
+def _signal_name(interrupt: BaseException) -> str:
+    return str(interrupt) if isinstance(interrupt, interrupts.Interrupted) else "SIGINT"
+
+
+def _one_line(error: BaseException, limit: int | None = 400) -> str:
+    """The message on one line; cut to ``limit`` characters (a library's message can be pages)."""
+    text = " ".join(str(error).split()) or type(error).__name__
+    return text if limit is None or len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _from_gmsh(error: BaseException) -> bool:
+    """Whether ``error`` was raised by the gmsh API (which raises bare ``Exception``s)."""
+    tb = error.__traceback__
+    while tb is not None:
+        if Path(tb.tb_frame.f_code.co_filename).name == "gmsh.py":
+            return True
+        tb = tb.tb_next
+    return False
+
+
+def _inputs(args: argparse.Namespace) -> str:
+    overrides = getattr(args, "overrides", None)
+    if not overrides:
+        return "the defaults"
+    return ", ".join(f"{k} = {v}" for k, v in overrides.items())
+
+
+def _warning_lines(caught: list[warnings.WarningMessage]) -> list[str]:
+    """One line per distinct warning, those meant for users only (no deprecations)."""
+    hidden = (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning)
+    lines = [f"pvcell: warning: {w.category.__name__}: {' '.join(str(w.message).split())}"
+             for w in caught if not issubclass(w.category, hidden)]
+    return list(dict.fromkeys(lines))
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "scenes":
+        _list_scenes()
+        return 0
+    if args.command == "run":
+        return _run(args)
+    if args.command == "bench":
+        return _bench(args)
+    if args.command == "sweep":
+        return _sweep(args)
+    if args.command == "report":
+        from comparisons.report import write_report
+
+        out = Path(args.out)
+        _check_writable(out)
+        cache = None if args.cache == "none" else Path(args.cache)
+        if cache is not None:
+            _check_writable(cache)
+        readme = Path(args.readme) if args.readme else None
+        if readme is not None:
+            _check_readme(readme)
+        written = write_report(out, quick=args.quick, cache=cache, fresh=args.fresh)
+        if readme is not None:
+            _copy_claims(written, readme, quick=args.quick)
+        return 0
+    return 2
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``pvcell`` console script."""
+    """Entry point of the ``pvcell`` console script.
+
+    Every outcome is an exit code and, for an error, one line on stderr
+    (module doc); ``--debug`` prints the traceback before that line.
+    """
     import comparisons.scenes  # noqa: F401  (registers the scenes)
 
     args = _parser().parse_args(argv)
-    try:
-        if args.command == "scenes":
-            _list_scenes()
-            return 0
-        if args.command == "run":
-            return _run(args)
-        if args.command == "bench":
-            return _bench(args)
-        if args.command == "sweep":
-            return _sweep(args)
-        if args.command == "report":
-            from comparisons.report import write_report
 
-            out = Path(args.out)
-            _check_writable(out)
-            cache = None if args.cache == "none" else Path(args.cache)
-            if cache is not None:
-                _check_writable(cache)
-            readme = Path(args.readme) if args.readme else None
-            if readme is not None:
-                _check_readme(readme)
-            written = write_report(out, quick=args.quick, cache=cache, fresh=args.fresh)
-            if readme is not None:
-                _copy_claims(written, readme, quick=args.quick)
-            return 0
+    held: list[str] = []
+
+    def fail(code: int, line: str, error: BaseException) -> int:
+        if args.debug:
+            import traceback
+
+            for warning in held:
+                sys.stderr.write(warning + "\n")
+            traceback.print_exception(error)
+        sys.stderr.write(line + "\n")
+        return code
+
+    try:
+        # Warnings are held back: after a success each is one line, after an error they would
+        # add to its one line (numpy's overflow on the way to a blow-up), so only --debug shows them.
+        with interrupts.handling(), warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("default")
+            try:
+                code = _dispatch(args)
+            finally:
+                held = _warning_lines(caught)
+        for line in held:
+            sys.stderr.write(line + "\n")
+        return code
     except InputError as error:
-        sys.stderr.write(f"pvcell: error: {error}\n")
-        return 2
+        return fail(2, f"pvcell: error: {error}", error)
     except NumericalFailure as error:
-        sys.stderr.write(f"pvcell: numerical failure: {error}\n")
-        return 1
-    return 2
+        return fail(1, f"pvcell: numerical failure: {_one_line(error, limit=None)}", error)
+    except KeyboardInterrupt as interrupt:
+        out = getattr(args, "out", None)
+        kept = f"; no partial result was written to {out}" if out and args.command in ("run", "report") else ""
+        # A progress bar cut short may have left its line open: start a fresh one.
+        fresh = "\n" if args.command == "run" and not args.quiet else ""
+        return fail(interrupts.exit_code(interrupt), f"{fresh}pvcell: interrupted ({_signal_name(interrupt)}){kept}",
+                    interrupt)
+    except OverflowError as error:  # Python float arithmetic: an input of no physical size
+        return fail(2, f"pvcell: error: a value left the floating-point range ({_one_line(error)}) with "
+                       f"{_inputs(args)}; choose values of a physical size", error)
+    except MemoryError as error:
+        return fail(2, f"pvcell: error: out of memory ({_one_line(error)}) with {_inputs(args)}; "
+                       f"ask for a smaller problem", error)
+    except Exception as error:  # noqa: BLE001  (never a traceback without --debug)
+        if _from_gmsh(error):
+            return fail(2, f"pvcell: error: gmsh cannot mesh the domain with {_inputs(args)}: "
+                           f"{_one_line(error)}", error)
+        return fail(1, f"pvcell: failed: {type(error).__name__}: {_one_line(error)} (with {_inputs(args)}; "
+                       f"--debug shows the traceback)", error)
 
 
 if __name__ == "__main__":

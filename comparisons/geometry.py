@@ -22,8 +22,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from matplotlib.path import Path
+
+if TYPE_CHECKING:
+    from matplotlib.path import Path
 
 WALL, INLET, OUTLET = "wall", "inlet", "outlet"
 #: Segments of the polyline that stands for each rounded corner's quarter circle.
@@ -71,6 +75,10 @@ class ChannelGeometry:
                 f"corner_radius = {self.corner_radius} must be at least 0 and below the step height {step:g} "
                 f"and half the narrow length {0.5 * self.narrow_length:g} (0 for a straight channel)"
             )
+        if 0.0 < self.corner_radius < 1e-6 * self.narrow_width:
+            # Its arc's chords would be shorter than round-off can orient (NaN tangents).
+            raise ValueError(f"corner_radius = {self.corner_radius} is too small to draw: use 0 for sharp "
+                             f"corners, or at least {1e-6 * self.narrow_width:g}")
 
     @property
     def half_height(self) -> float:
@@ -112,6 +120,8 @@ class ChannelGeometry:
 
     @cached_property
     def _path(self) -> Path:
+        from matplotlib.path import Path  # here, not at import: it costs every command 0.2 s
+
         return Path(self._outline[0])
 
     def outline(self) -> tuple[np.ndarray, list[str]]:

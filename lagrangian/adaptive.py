@@ -160,7 +160,7 @@ import scipy.integrate
 import scipy.sparse as sp
 
 from lagrangian.diagnostics import NumericalFailure
-from lagrangian.integrators import shifted_solver, stages, weighted_sum
+from lagrangian.integrators import keeps_last_accepted, shifted_solver, stages, weighted_sum
 
 __all__ = [
     "ADAPTIVE",
@@ -554,6 +554,8 @@ def _initial_step(rhs: RHS, t: float, y: np.ndarray, f0: np.ndarray, rtol: float
     d0 = float(np.sqrt(np.mean(np.square(y / scale))))
     d1 = float(np.sqrt(np.mean(np.square(f0 / scale))))
     h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    if not (math.isfinite(h0) and h0 > 0.0):  # a tolerance so small that the norms overflow
+        h0 = 1e-6
     f1 = rhs(t + h0, y + h0 * f0)
     d2 = float(np.sqrt(np.mean(np.square((f1 - f0) / scale)))) / h0
     if not math.isfinite(d2):
@@ -569,6 +571,7 @@ def _worst_component(error: np.ndarray, y: np.ndarray, y_new: np.ndarray, rtol: 
     return str(tuple(int(i) for i in np.unravel_index(int(np.argmax(ratio)), y.shape)))
 
 
+@keeps_last_accepted
 def integrate_adaptive(
     rhs: RHS,
     y0: np.ndarray,
@@ -642,7 +645,9 @@ def integrate_adaptive(
         When a step would fall below ``dt_min`` (a non-finite *trial* state is
         rejected and retried with a five times smaller step, so a state that
         stays non-finite ends here, and the message says so), when ``rhs`` is
-        not finite at an accepted state, or after ``max_steps``.
+        not finite at an accepted state, or after ``max_steps``; it carries the
+        last accepted step as ``t_last`` and ``y_last``
+        (:func:`lagrangian.integrators.keeps_last_accepted`).
     """
     if isinstance(scheme, str):
         if scheme not in ADAPTIVE:

@@ -257,11 +257,9 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
     trajectory: dict[str, list[float]] = {key: [] for key in keys}
     out_frames: list[Frame] = []
     snapshots: list[tuple[float, np.ndarray, np.ndarray]] = []
-    last = {}
 
     def record(t: float, y: np.ndarray) -> None:
         X, s = relaxation.unpack(y)
-        last.update(t=t, y=y.copy())
         A = relaxation.deformation_gradient(X, s)
         W, J = law.energy_density(A), jacobians(A)
         gap, _ = model.wall_distance(X[loop])
@@ -291,9 +289,10 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
             jacobian=model.jacobian if ADAPTIVE[p.integrator].needs_jacobian else None,
         )
     except NumericalFailure as failure:
-        # Keep the last accepted output state with the failure, for the CLI to save beside the run.
-        X, s = relaxation.unpack(last["y"])
-        failure.last_state = Frame(t=last["t"] / SECONDS_PER_MINUTE, points=X, triangles=triangles,
+        # The integrator's last accepted step (not the last output sample), for the CLI to save.
+        X, s = relaxation.unpack(failure.y_last)
+        failure.times = {"t_s": failure.t_last, "t_min": failure.t_last / SECONDS_PER_MINUTE}
+        failure.last_state = Frame(t=failure.times["t_min"], points=X, triangles=triangles,
                                    cell_data={"J": jacobians(relaxation.deformation_gradient(X, s)),
                                               "reference_area": relaxation.reference_areas(s)})
         raise
