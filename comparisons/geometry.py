@@ -164,6 +164,14 @@ class ChannelGeometry:
         narrow = (x >= 0.0) & (x <= self.narrow_length)
         return np.where(narrow, 0.5 * self.narrow_width, self.half_height)
 
+    def narrow_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance from each point to the narrow section, the rectangle ``[0, narrow_length] x
+        [-w/2, w/2]`` (0 inside it): how far a wall point is from where the cell is squeezed."""
+        points = np.atleast_2d(np.asarray(points, dtype=float))
+        dx = np.maximum(np.maximum(-points[:, 0], points[:, 0] - self.narrow_length), 0.0)
+        dy = np.maximum(np.abs(points[:, 1]) - 0.5 * self.narrow_width, 0.0)
+        return np.hypot(dx, dy)
+
     def contains(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """Whether each point lies inside the channel, at least ``margin`` from every wall
         and strictly between the inlet and outlet lines."""

@@ -225,3 +225,77 @@ def stokeslet_matrix(targets, sources, epsilon, scale, out):
             out[2 * t, 2 * k + 1] = b * dx * dy
             out[2 * t + 1, 2 * k] = b * dx * dy
             out[2 * t + 1, 2 * k + 1] = a + b * dy * dy
+
+
+@njit(cache=True)
+def stokeslet_sum_pair(targets, target_epsilon, sources, forces, epsilon, iso, dyad, iso_back, dyad_back, out):
+    """:func:`stokeslet_sum` where the targets' own forces have their own blob sizes: the sum
+    is the same, and each pair also keeps the coefficients with the target's ``ε`` for the
+    flow back (:func:`stokeslet_sum_back` with ``iso_back``, ``dyad_back``).  A pair whose two
+    sizes are equal computes its coefficients once.
+
+    Parameters
+    ----------
+    targets : ndarray, shape (n_t, 2)
+    target_epsilon : ndarray, shape (n_t,)
+        Blob size of the forces that will sit at the targets.
+    sources, forces : ndarray, shape (n_s, 2)
+    epsilon : float
+        Blob size of ``forces``.
+    iso, dyad, iso_back, dyad_back : ndarray, shape (n_t, n_s)
+        Output: the coefficients with ``epsilon`` and with the target's size.
+    out : ndarray, shape (n_t, 2)
+        Output, as in :func:`stokeslet_sum`.
+    """
+    for t in range(targets.shape[0]):
+        ux, uy = 0.0, 0.0
+        own = target_epsilon[t]
+        for k in range(sources.shape[0]):
+            dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
+            r2 = dx * dx + dy * dy
+            a, b = _stokeslet_coefficients(r2, epsilon)
+            iso[t, k], dyad[t, k] = a, b
+            if own == epsilon:
+                iso_back[t, k], dyad_back[t, k] = a, b
+            else:
+                iso_back[t, k], dyad_back[t, k] = _stokeslet_coefficients(r2, own)
+            fx, fy = forces[k, 0], forces[k, 1]
+            along = b * (fx * dx + fy * dy)
+            ux += a * fx + along * dx
+            uy += a * fy + along * dy
+        out[t, 0], out[t, 1] = ux, uy
+
+
+@njit(cache=True)
+def stokeslet_matrix_pair(targets, target_epsilon, sources, epsilon, scale, out, out_back):
+    """:func:`stokeslet_matrix` (sources of size ``epsilon``) and, in ``out_back``, the same
+    layout with each target's own size: ``out_back.T`` is the matrix of the velocity at the
+    sources of forces at the targets (the kernel is even in the offset).
+
+    Parameters
+    ----------
+    targets : ndarray, shape (n_t, 2)
+    target_epsilon : ndarray, shape (n_t,)
+    sources : ndarray, shape (n_s, 2)
+    epsilon, scale : float
+    out, out_back : ndarray, shape (2 n_t, 2 n_s)
+        Output.
+    """
+    for t in range(targets.shape[0]):
+        own = target_epsilon[t]
+        for k in range(sources.shape[0]):
+            dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
+            r2 = dx * dx + dy * dy
+            a, b = _stokeslet_coefficients(r2, epsilon)
+            a, b = a * scale, b * scale
+            out[2 * t, 2 * k] = a + b * dx * dx
+            out[2 * t, 2 * k + 1] = b * dx * dy
+            out[2 * t + 1, 2 * k] = b * dx * dy
+            out[2 * t + 1, 2 * k + 1] = a + b * dy * dy
+            if own != epsilon:
+                a, b = _stokeslet_coefficients(r2, own)
+                a, b = a * scale, b * scale
+            out_back[2 * t, 2 * k] = a + b * dx * dx
+            out_back[2 * t, 2 * k + 1] = b * dx * dy
+            out_back[2 * t + 1, 2 * k] = b * dx * dy
+            out_back[2 * t + 1, 2 * k + 1] = a + b * dy * dy

@@ -67,6 +67,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -219,6 +220,21 @@ def points_on_segments(segments: np.ndarray, spacing: float, corner_angle: float
     not put its every vertex, much closer than ``spacing``, in the system.
     """
     segments = np.asarray(segments, dtype=float)
+    points = []
+    for piece in _pieces(segments, corner_angle):
+        vertices = np.concatenate([piece[:, 0], piece[-1:, 1]])
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(vertices, axis=0), axis=1))])
+        n = max(1, math.ceil(arc[-1] / spacing * (1.0 - 1e-12)))
+        at = np.linspace(0.0, arc[-1], n + 1)
+        points.append(np.column_stack([np.interp(at, arc, vertices[:, 0]), np.interp(at, arc, vertices[:, 1])]))
+    points = np.concatenate(points)
+    # Drop repeated corners (exact copies: both pieces compute the same end point).
+    _, first = np.unique(np.round(points / spacing, 9), axis=0, return_index=True)
+    return points[np.sort(first)]
+
+
+def _pieces(segments: np.ndarray, corner_angle: float) -> list[np.ndarray]:
+    """Joined segments that turn by less than ``corner_angle`` (:func:`points_on_segments`)."""
     pieces, current = [], [segments[0]]
     for previous, segment in zip(segments[:-1], segments[1:]):
         t0, t1 = previous[1] - previous[0], segment[1] - segment[0]
@@ -229,17 +245,82 @@ def points_on_segments(segments: np.ndarray, spacing: float, corner_angle: float
             pieces.append(np.array(current))
             current = [segment]
     pieces.append(np.array(current))
-    points = []
-    for piece in pieces:
+    return pieces
+
+
+def _vertex_normals(segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Outward unit normal of every segment, and the offset direction of every segment's end
+    (``(n1 + n2)/(1 + n1·n2)`` where it meets the next segment, as :func:`offset_segments`
+    moves a corner; its own normal at a free end)."""
+    tangent = segments[:, 1] - segments[:, 0]
+    tangent = tangent / np.linalg.norm(tangent, axis=1)[:, None]
+    normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])
+    at_end = normal.copy()
+    for i in range(len(segments)):
+        j = (i + 1) % len(segments)
+        if np.allclose(segments[i, 1], segments[j, 0]):
+            at_end[i] = (normal[i] + normal[j]) / (1.0 + normal[i] @ normal[j])
+    at_start = np.roll(at_end, 1, axis=0)
+    for i in range(len(segments)):
+        if not np.allclose(segments[i - 1, 1], segments[i, 0]):
+            at_start[i] = normal[i]
+    return normal, np.stack([at_start, at_end], axis=1)
+
+
+def graded_points_on_segments(segments: np.ndarray, spacing: Callable[[np.ndarray], np.ndarray],
+                              offset: Callable[[np.ndarray], np.ndarray] | None = None,
+                              corner_angle: float = math.radians(30.0)) -> tuple[np.ndarray, np.ndarray]:
+    r"""Points along polyline segments spaced by a field ``h(x)``: the graded form of
+    :func:`points_on_segments`, and each point's local spacing.
+
+    Along each piece (between corners) the points sit at equal steps of
+    :math:`\int ds/h`, so that neighbours are about ``h`` apart wherever ``h``
+    changes slowly on the scale of ``h``; both ends of every piece are points.
+    ``offset(x)`` (optional) then moves every point that far along the wall's
+    outward normal (at a corner, along the direction :func:`offset_segments`
+    moves it), so a spacing-dependent ``ε`` can keep its wall offset
+    proportional to it.
+
+    Returns
+    -------
+    points : ndarray, shape (n, 2)
+    h : ndarray, shape (n,)
+        ``spacing`` at each point (before the offset).
+    """
+    segments = np.asarray(segments, dtype=float)
+    normal, ends = _vertex_normals(segments)
+    first = 0
+    points, directions = [], []
+    for piece in _pieces(segments, corner_angle):
+        k = np.arange(first, first + len(piece))
+        first += len(piece)
         vertices = np.concatenate([piece[:, 0], piece[-1:, 1]])
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(vertices, axis=0), axis=1))])
-        n = max(1, math.ceil(arc[-1] / spacing * (1.0 - 1e-12)))
-        at = np.linspace(0.0, arc[-1], n + 1)
+        # Sample 1/h finely (a twentieth of the smallest spacing at the vertices) and integrate.
+        h_vertices = spacing(vertices)
+        step = max(arc[-1] / 20_000, 0.05 * float(np.min(h_vertices)))
+        s = np.union1d(np.linspace(0.0, arc[-1], max(2, math.ceil(arc[-1] / step) + 1)), arc)
+        xy = np.column_stack([np.interp(s, arc, vertices[:, 0]), np.interp(s, arc, vertices[:, 1])])
+        density = 1.0 / spacing(xy)
+        count = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(s))])
+        n = max(1, math.ceil(count[-1] * (1.0 - 1e-12)))
+        at = np.interp(np.linspace(0.0, count[-1], n + 1), count, s)
+        at[0], at[-1] = 0.0, arc[-1]
         points.append(np.column_stack([np.interp(at, arc, vertices[:, 0]), np.interp(at, arc, vertices[:, 1])]))
-    points = np.concatenate(points)
-    # Drop repeated corners (exact copies: both pieces compute the same end point).
-    _, first = np.unique(np.round(points / spacing, 9), axis=0, return_index=True)
-    return points[np.sort(first)]
+        # The normal of the segment each point lies on; the corner direction at the piece's ends.
+        which = np.clip(np.searchsorted(arc, at, side="right") - 1, 0, len(piece) - 1)
+        direction = normal[k[which]]
+        direction[0], direction[-1] = ends[k[0], 0], ends[k[-1], 1]
+        directions.append(direction)
+    points, directions = np.concatenate(points), np.concatenate(directions)
+    scale = float(np.min(spacing(points)))
+    _, unique = np.unique(np.round(points / scale, 9), axis=0, return_index=True)
+    unique = np.sort(unique)
+    points, directions = points[unique], directions[unique]
+    h = spacing(points)
+    if offset is not None:
+        points = points + offset(points)[:, None] * directions
+    return points, h
 
 
 @dataclass(frozen=True)
@@ -276,8 +357,9 @@ class ChannelStokeslets:
         Points on the inlet and outlet lines, where ``u = u_max v(y)``.
     half_height : float
         ``R`` of Eq. 64 (the inlet and outlet are in the wide sections).
-    epsilon : float
-        Blob size of the channel's own forces (walls, inlet, outlet).
+    epsilon : float or ndarray, shape (n_w + n_i + n_o,)
+        Blob size of the channel's own forces (walls, inlet, outlet): one for
+        all, or one per point (graded walls, :meth:`from_graded_walls`).
     mu : float
         Viscosity.
     inlet_line, outlet_line : PressureLine
@@ -311,6 +393,36 @@ class ChannelStokeslets:
                    outlet_line=gauss_line(x_outlet, R, -pressure_inset), force_epsilon=force_epsilon,
                    backend=backend)
 
+    @classmethod
+    def from_graded_walls(cls, wall_segments: np.ndarray, x_inlet: float, x_outlet: float, half_height: float, *,
+                          spacing: Callable[[np.ndarray], np.ndarray], fine_spacing: float,
+                          epsilon_ratio: float, epsilon_slope: float, mu: float, pressure_inset: float,
+                          offset_ratio: float = 0.0, force_epsilon: float,
+                          backend: str = "numba") -> "ChannelStokeslets":
+        """The channel with points spaced by the field ``spacing(x)`` (at least ``fine_spacing``)
+        on the walls and across the inlet and outlet lines
+        (:func:`graded_points_on_segments`), each point's blob ``ε = epsilon_ratio h_f +
+        epsilon_slope (h - h_f)`` with its local spacing ``h`` and ``h_f = fine_spacing``
+        (a slope above ``epsilon_ratio`` makes coarse walls leak less), and each wall point
+        moved ``offset_ratio ε`` outward (its own ε: the offset that keeps a regularized wall
+        where the wall is scales with ε, :mod:`comparisons.scenes.channel_flow`)."""
+        def eps_of(h):
+            return epsilon_ratio * fine_spacing + epsilon_slope * (h - fine_spacing)
+
+        wall, h_wall = graded_points_on_segments(
+            wall_segments, spacing, offset=lambda x: offset_ratio * eps_of(spacing(x)))
+        R = half_height
+        lines = []
+        for x in (x_inlet, x_outlet):
+            points, h = graded_points_on_segments(np.array([[[x, -R], [x, R]]]), spacing)
+            lines.append((points[1:-1], h[1:-1]))  # strictly inside |y| < R
+        (inlet, h_inlet), (outlet, h_outlet) = lines
+        epsilon = eps_of(np.concatenate([h_wall, h_inlet, h_outlet]))
+        return cls(wall, inlet, outlet, half_height=R, epsilon=epsilon, mu=mu,
+                   inlet_line=gauss_line(x_inlet, R, pressure_inset),
+                   outlet_line=gauss_line(x_outlet, R, -pressure_inset), force_epsilon=force_epsilon,
+                   backend=backend)
+
     def __init__(self, wall_points: np.ndarray, inlet_points: np.ndarray, outlet_points: np.ndarray, *,
                  half_height: float, epsilon: float, mu: float,
                  inlet_line: PressureLine, outlet_line: PressureLine, force_epsilon: float | None = None,
@@ -321,12 +433,23 @@ class ChannelStokeslets:
         start = time.perf_counter()
         self.points = np.concatenate([wall_points, inlet_points, outlet_points]).astype(float)
         self.n_wall, self.n_inlet, self.n_outlet = len(wall_points), len(inlet_points), len(outlet_points)
-        self.half_height, self.epsilon, self.mu = float(half_height), float(epsilon), float(mu)
-        self.force_epsilon = self.epsilon if force_epsilon is None else float(force_epsilon)
+        self.half_height, self.mu = float(half_height), float(mu)
+        self.epsilons = np.broadcast_to(np.asarray(epsilon, dtype=float), len(self.points)).copy()
+        # A scalar where one ε serves every point (the kernels' fast paths), else the array.
+        uniform = bool(np.all(self.epsilons == self.epsilons[0]))
+        self.epsilon = float(self.epsilons[0]) if uniform else self.epsilons
+        if force_epsilon is None:
+            if not uniform:
+                raise ValueError("force_epsilon is required with one ε per point")
+            force_epsilon = self.epsilon
+        self.force_epsilon = float(force_epsilon)
+        # One ε for the channel's points and the external forces: the kernel of a pair serves
+        # both directions (velocity_at_forces, mobility).
+        self._shared = uniform and self.epsilon == self.force_epsilon
         self.inlet_line, self.outlet_line = inlet_line, outlet_line
         n = 2 * len(self.points)
         A = np.zeros((n + 1, n + 1))
-        A[:n, :n] = velocity_matrix(self.points, self.points, epsilon, mu)
+        A[:n, :n] = velocity_matrix(self.points, self.points, self.epsilon, mu)
         # u = u_max v(y) at the inlet and outlet points: -v in the u_max column (Eq. 66).
         self._profile = np.zeros(n)
         io = np.arange(self.n_wall, len(self.points))
@@ -340,12 +463,28 @@ class ChannelStokeslets:
         self._lu = scipy.linalg.lu_factor(A, overwrite_a=True, check_finite=False)
         self._lu_single = None  # the factors rounded to single precision, on first use (mobility)
         self.factorisation_s = time.perf_counter() - start
+        self.far_field: FarFieldExchange | None = None
+        self._far_field_settings: tuple | None = None
+
+    def compress_far_field(self, corridor: tuple[float, float, float, float], distance: float,
+                           tolerance: float) -> None:
+        """Make :meth:`velocity_at_forces` and :meth:`mobility` use :class:`FarFieldExchange`
+        for forces inside ``corridor`` (the exact exchange elsewhere); ``solve`` is unchanged.
+        The exchange is built on first use (a channel that only solves never pays for it)."""
+        self.far_field, self._far_field_settings = None, (corridor, distance, tolerance)
+
+    def _far_field_for(self, X: np.ndarray) -> "FarFieldExchange | None":
+        if self._far_field_settings is None or self.backend != "numba":
+            return None
+        if self.far_field is None:
+            self.far_field = FarFieldExchange(self, *self._far_field_settings)
+        return self.far_field if self.far_field.covers(X) else None
 
     @property
     def n_unknowns(self) -> int:
         return 2 * len(self.points) + 1
 
-    def _pressure_row(self, sources: np.ndarray, epsilon: float) -> np.ndarray:
+    def _pressure_row(self, sources: np.ndarray, epsilon: float | np.ndarray) -> np.ndarray:
         """``S Π``: the mean-pressure difference (inlet - outlet) per unit force at ``sources``."""
         inlet = self.inlet_line.weights @ pressure_matrix(self.inlet_line.points, sources, epsilon)
         outlet = self.outlet_line.weights @ pressure_matrix(self.outlet_line.points, sources, epsilon)
@@ -381,13 +520,23 @@ class ChannelStokeslets:
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
         F = np.ascontiguousarray(forces, dtype=float).reshape(-1, 2)
         scale = 1.0 / (4.0 * math.pi * self.mu)
+        far = self._far_field_for(X)
+        if far is not None:
+            return self._compressed_velocity(far, pressure_drop, X, F, scale, start)
         rhs = np.empty(self.n_unknowns)
         if self.backend == "numba":
-            from lagrangian.compiled import stokeslet_sum, stokeslet_sum_back
+            from lagrangian.compiled import stokeslet_sum, stokeslet_sum_back, stokeslet_sum_pair
 
-            iso, dyad = np.empty((len(self.points), len(X))), np.empty((len(self.points), len(X)))
+            shape = (len(self.points), len(X))
+            iso, dyad = np.empty(shape), np.empty(shape)
             at_points = np.empty((len(self.points), 2))
-            stokeslet_sum(self.points, X, F, self.force_epsilon, iso, dyad, at_points)
+            if self._shared:
+                stokeslet_sum(self.points, X, F, self.force_epsilon, iso, dyad, at_points)
+                iso_back, dyad_back = iso, dyad
+            else:  # the channel's forces spread with their own ε: a second pair of coefficients
+                iso_back, dyad_back = np.empty(shape), np.empty(shape)
+                stokeslet_sum_pair(self.points, self.epsilons, X, F, self.force_epsilon, iso, dyad,
+                                   iso_back, dyad_back, at_points)
         else:
             x = _offsets(self.points, X)
             r2 = np.einsum("tsk,tsk->ts", x, x)
@@ -399,13 +548,9 @@ class ChannelStokeslets:
         wall_forces = z[:-1].reshape(-1, 2)
         if self.backend == "numba":
             U = np.empty_like(X)
-            if self.epsilon == self.force_epsilon:
-                stokeslet_sum_back(self.points, X, wall_forces, iso, dyad, U)
-            else:  # the channel's own forces spread with their own ε: new coefficients
-                scratch = np.empty(iso.T.shape), np.empty(iso.T.shape)
-                stokeslet_sum(X, self.points, wall_forces, self.epsilon, *scratch, U)
+            stokeslet_sum_back(self.points, X, wall_forces, iso_back, dyad_back, U)
             U *= scale
-        elif self.epsilon == self.force_epsilon:
+        elif self._shared:
             U = scale * _sum_over_targets(x, iso, dyad, wall_forces)
         else:
             U = velocity(X, self.points, wall_forces, self.epsilon, self.mu)
@@ -413,6 +558,36 @@ class ChannelStokeslets:
         solution = ChannelSolution(u_max=float(z[-1]), forces=wall_forces, force_points=X, external_forces=F,
                                    solve_s=time.perf_counter() - start)
         return U, solution
+
+    def _compressed_velocity(self, far: "FarFieldExchange", pressure_drop: float, X: np.ndarray, F: np.ndarray,
+                             scale: float, start: float) -> tuple[np.ndarray, ChannelSolution]:
+        """:meth:`velocity_at_forces` through ``far`` (:class:`FarFieldExchange`)."""
+        from lagrangian.compiled import stokeslet_sum, stokeslet_sum_back, stokeslet_sum_pair
+
+        shape = (len(far.points), len(X))
+        iso, dyad = np.empty(shape), np.empty(shape)
+        at_points = np.empty((len(far.points), 2))
+        if self._shared:
+            stokeslet_sum(far.points, X, F, self.force_epsilon, iso, dyad, at_points)
+            iso_back, dyad_back = iso, dyad
+        else:
+            iso_back, dyad_back = np.empty(shape), np.empty(shape)
+            stokeslet_sum_pair(far.points, far.epsilons, X, F, self.force_epsilon, iso, dyad, iso_back, dyad_back,
+                               at_points)
+        r = np.empty(len(far.take) + 1)
+        r[:-1] = -scale * at_points.ravel()[far.take]
+        r[-1] = pressure_drop - self._pressure_row(X, self.force_epsilon) @ F.ravel()
+        out = far.T @ r
+        reduced = np.zeros(2 * len(far.points))
+        reduced[far.take] = out[:-1]
+        U = np.empty_like(X)
+        stokeslet_sum_back(far.points, X, reduced.reshape(-1, 2), iso_back, dyad_back, U)
+        U *= scale
+        U += velocity(X, X, F, self.force_epsilon, self.mu)
+        # The far points' own forces are not formed (only their skeleton's): NaN there.
+        forces = np.full((len(self.points), 2), np.nan)
+        return U, ChannelSolution(u_max=float(out[-1]), forces=forces, force_points=X, external_forces=F,
+                                  solve_s=time.perf_counter() - start)
 
     def mobility(self, force_points: np.ndarray, single: bool = False) -> np.ndarray:
         """The channel's mobility at ``force_points``: the matrix ``M``, shape ``(2n, 2n)``, with
@@ -429,12 +604,23 @@ class ChannelStokeslets:
         does not cancel with it.)
         """
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
+        far = self._far_field_for(X)
+        if far is not None:
+            return self._compressed_mobility(far, X)
         rhs = np.empty((self.n_unknowns, 2 * len(X)), dtype=np.float32 if single else float)
+        scale = 1.0 / (4.0 * math.pi * self.mu)
+        to_channel = np.empty((2 * len(self.points), 2 * len(X)))
+        back = None
         if self.backend == "numba":
-            from lagrangian.compiled import stokeslet_matrix
+            from lagrangian.compiled import stokeslet_matrix, stokeslet_matrix_pair
 
-            to_channel = np.empty((2 * len(self.points), 2 * len(X)))
-            stokeslet_matrix(self.points, X, self.force_epsilon, 1.0 / (4.0 * math.pi * self.mu), to_channel)
+            if self._shared:
+                stokeslet_matrix(self.points, X, self.force_epsilon, scale, to_channel)
+            else:
+                from_channel = np.empty_like(to_channel)
+                stokeslet_matrix_pair(self.points, self.epsilons, X, self.force_epsilon, scale, to_channel,
+                                      from_channel)
+                back = from_channel.T
         else:
             to_channel = velocity_matrix(self.points, X, self.force_epsilon, self.mu)
         rhs[:-1] = -to_channel
@@ -447,9 +633,28 @@ class ChannelStokeslets:
             response = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)[:-1]
         # The kernel is even in the offset and its 2x2 blocks symmetric: with one ε the
         # matrix back from the channel's points is the transpose of the one to them.
-        back = to_channel.T if self.epsilon == self.force_epsilon else velocity_matrix(
-            X, self.points, self.epsilon, self.mu)
+        if back is None:
+            back = to_channel.T if self._shared else velocity_matrix(X, self.points, self.epsilon, self.mu)
         return back @ response + velocity_matrix(X, X, self.force_epsilon, self.mu)
+
+    def _compressed_mobility(self, far: "FarFieldExchange", X: np.ndarray) -> np.ndarray:
+        """:meth:`mobility` through ``far`` (in double precision: the product with ``T`` is
+        small enough)."""
+        from lagrangian.compiled import stokeslet_matrix, stokeslet_matrix_pair
+
+        scale = 1.0 / (4.0 * math.pi * self.mu)
+        to_points = np.empty((2 * len(far.points), 2 * len(X)))
+        if self._shared:
+            stokeslet_matrix(far.points, X, self.force_epsilon, scale, to_points)
+            from_points = to_points
+        else:
+            from_points = np.empty_like(to_points)
+            stokeslet_matrix_pair(far.points, far.epsilons, X, self.force_epsilon, scale, to_points, from_points)
+        r = np.empty((len(far.take) + 1, 2 * len(X)))
+        r[:-1] = -to_points[far.take]
+        r[-1] = -self._pressure_row(X, self.force_epsilon)
+        response = far.T[:-1] @ r
+        return from_points[far.take].T @ response + velocity_matrix(X, X, self.force_epsilon, self.mu)
 
     def velocity(self, solution: ChannelSolution, targets: np.ndarray) -> np.ndarray:
         """Fluid velocity at ``targets``, shape ``(n, 2)``."""
@@ -480,3 +685,117 @@ class ChannelStokeslets:
         p_in = self.inlet_line.weights @ self.pressure(solution, self.inlet_line.points)
         p_out = self.outlet_line.weights @ self.pressure(solution, self.outlet_line.points)
         return float(p_in - p_out + gradient * (self.inlet_line.inset + self.outlet_line.inset))
+
+
+class FarFieldExchange:
+    r"""The channel's response at forces inside a corridor, with the far points compressed.
+
+    The exchange of :meth:`ChannelStokeslets.velocity_at_forces` is, for
+    forces ``F`` at points ``X``,
+
+    .. math:: U = K(X, P)\,A^{-1} b + K(X, X) F, \qquad
+              b = \begin{pmatrix} -K(P, X) F \\ \Delta P - S\Pi(X) F \end{pmatrix},
+
+    with ``A`` the system of Eq. 65 and ``P`` all its points.  Split ``P``
+    into near points and **far** points, those at least a distance ``D``
+    from a corridor ``Ω`` that holds every ``X``.  Seen from the far points,
+    every force in ``Ω`` makes a field that is smooth on the scale ``D``: the
+    rows of ``K(P_far, Y)`` for all ``Y ∈ Ω`` span a space of small dimension
+    ``k``, and an interpolative decomposition (Cheng, Gimbutas, Martinsson &
+    Rokhlin, SIAM J. Sci. Comput. 26, 2005; ``scipy.linalg.interpolative``)
+    picks ``k`` skeleton rows with ``K(P_far, Y) ≈ I K(Q, Y)`` to a relative
+    ``tolerance``.  The kernel is even in the offset with symmetric 2x2
+    blocks, so the far points' flow back at ``X`` is the transpose,
+    ``K(X, P_far) z_far ≈ K(X, Q) I^T z_far`` (the decomposition is of the
+    rows for both blob sizes, the cell's and the walls', stacked).  With
+    ``W`` the map from ``(b_near, b_Q, ΔP - SΠF)`` to ``b`` and ``V^T`` the
+    map from ``z`` to ``(z_near, I^T z_far, u_max)``, the matrix
+
+    .. math:: T = V^T A^{-1} W
+
+    is computed once (one multi-right-hand-side solve), and then every
+    right-hand side costs the Stokeslet sums at the near and skeleton
+    points only and one product with ``T``, of order
+    ``(2 n_near + k)^2`` instead of ``(2 n)^2``; the mobility likewise.
+    This is the far walls' Schur complement, eliminated once, with their
+    coupling to the corridor written in its low-rank form.
+
+    ``Ω`` is sampled by a grid (the interior) and a finer line of points (its
+    boundary, nearest the far points); the tests hold the exchange to the
+    exact one to ``1e-8`` of the velocity's size, and a set of forces outside
+    ``Ω`` falls back to the exact exchange.
+
+    Parameters
+    ----------
+    channel : ChannelStokeslets
+    corridor : tuple of float
+        ``(x0, x1, y0, y1)``: the box ``Ω``.
+    distance : float
+        ``D``: a point of the channel is far when at least this far from ``Ω``.
+    tolerance : float
+        Relative accuracy of the decomposition.
+    """
+
+    def __init__(self, channel: "ChannelStokeslets", corridor: tuple[float, float, float, float],
+                 distance: float, tolerance: float) -> None:
+        import scipy.linalg.interpolative as sli
+
+        start = time.perf_counter()
+        self.corridor = tuple(float(c) for c in corridor)
+        x0, x1, y0, y1 = self.corridor
+        P = channel.points
+        gap = np.hypot(np.maximum(np.maximum(x0 - P[:, 0], P[:, 0] - x1), 0.0),
+                       np.maximum(np.maximum(y0 - P[:, 1], P[:, 1] - y1), 0.0))
+        far = np.flatnonzero(gap >= distance)
+        near = np.flatnonzero(gap < distance)
+        # Ω sampled: a grid inside, a finer line on its boundary (nearest the far points).
+        step = 0.5 * distance
+        gx = np.linspace(x0, x1, max(2, math.ceil((x1 - x0) / step) + 1))
+        gy = np.linspace(y0, y1, max(2, math.ceil((y1 - y0) / step) + 1))
+        grid = np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2)
+        fine = 0.1 * distance
+        edges = []
+        for a, b in (((x0, y0), (x1, y0)), ((x1, y0), (x1, y1)), ((x1, y1), (x0, y1)), ((x0, y1), (x0, y0))):
+            n = max(2, math.ceil(math.dist(a, b) / fine) + 1)
+            edges.append(np.linspace(a, b, n))
+        samples = np.concatenate([grid] + edges)
+        # The far rows seen from Ω, for both blob sizes: the cell's forces' flow at the far
+        # points and (transposed, by symmetry) the far points' flow at the cell.
+        rows = velocity_matrix(P[far], samples, channel.force_epsilon, channel.mu)
+        if not channel._shared:
+            rows = np.hstack([rows, velocity_matrix(samples, P[far], channel.epsilons[far], channel.mu).T])
+        k, idx, proj = sli.interp_decomp(np.asfortranarray(rows.T), tolerance)
+        interpolation = sli.reconstruct_interp_matrix(idx, proj).T  # rows ≈ interpolation @ rows[idx[:k]]
+        skeleton = idx[:k]
+        n_far_rows = 2 * len(far)
+        # Unknown indices of the full system.
+        near_rows = (2 * near[:, None] + np.arange(2)).ravel()
+        far_rows = (2 * far[:, None] + np.arange(2)).ravel()
+        n_unknowns = channel.n_unknowns
+        m = len(near_rows) + k + 1
+        W = np.zeros((n_unknowns, m))
+        W[near_rows, np.arange(len(near_rows))] = 1.0
+        W[far_rows, len(near_rows):len(near_rows) + k] = interpolation
+        W[-1, -1] = 1.0
+        Z = scipy.linalg.lu_solve(channel._lu, W, check_finite=False)
+        T = np.empty((m, m))
+        T[:len(near_rows)] = Z[near_rows]
+        T[len(near_rows):-1] = interpolation.T @ Z[far_rows]
+        T[-1] = Z[-1]
+        self.T = np.ascontiguousarray(T)
+        # The points the sums run over: the near ones and the skeleton rows' points.
+        skeleton_points = np.unique(far[skeleton // 2])
+        self.points = np.ascontiguousarray(np.concatenate([P[near], P[skeleton_points]]))
+        self.epsilons = np.concatenate([channel.epsilons[near], channel.epsilons[skeleton_points]])
+        position = {int(p): len(near) + j for j, p in enumerate(skeleton_points)}
+        # Entry of each reduced input among the sums' outputs (2 per point, raveled).
+        self.take = np.concatenate([np.arange(2 * len(near)),
+                                    [2 * position[int(far[r // 2])] + r % 2 for r in skeleton]]).astype(np.intp)
+        self.n_near, self.rank, self.n_far = len(near), int(k), len(far)
+        self.n_far_rows = n_far_rows
+        self.setup_s = time.perf_counter() - start
+
+    def covers(self, X: np.ndarray) -> bool:
+        """Whether every point of ``X`` lies in the corridor."""
+        x0, x1, y0, y1 = self.corridor
+        return bool(np.all((X[:, 0] >= x0) & (X[:, 0] <= x1) & (X[:, 1] >= y0) & (X[:, 1] <= y1)))

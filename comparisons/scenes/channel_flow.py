@@ -54,6 +54,53 @@ Methods
     * The kernels stay numpy: for a new force set the velocity sums at the
       1,078 system points take 1.0 ms and the LU solve 1.4 ms (median of 50),
       so a compiled kernel could save at most a third of a 2.7 ms solve.
+    * ``far_field_tolerance = 1e-10``, ``far_field_distance = 8``: the
+      exchange with immersed forces (the cell's right-hand side and its
+      Jacobian's mobility, :meth:`ChannelStokeslets.velocity_at_forces` and
+      :meth:`~ChannelStokeslets.mobility`) compresses the channel points at
+      least 8 µm from the corridor ``x_inlet + 8 ≤ x ≤ x_outlet - 8``,
+      ``|y| ≤ R - 8`` (the wide sections' walls and the inlet and outlet
+      lines, 666 of 1,078 points of the cell's channel): their coupling to any
+      force in the corridor has rank 349 to 1e-10
+      (:class:`lagrangian.stokeslets.FarFieldExchange`, the far walls'
+      Schur complement eliminated once).  A right-hand side then sums the
+      Stokeslets over 576 points instead of 1,078 and multiplies by a
+      1,154-square matrix instead of solving with 2,157 unknowns (a sixth of
+      the memory the solve streams); a Jacobian's mobility is one product of
+      that matrix with 132 columns instead of a 132-column triangular solve
+      (a third of the operations, in double precision).  The velocities
+      differ from the exact exchange's by 1e-10 to 2e-9 of their size; forces
+      outside the corridor take the exact exchange.  ``solve`` stays exact,
+      so this scene's ``u_max``, flow rate and probes, and the cell's FEM
+      snapshot check, are the exact exchange's.  ``far_field_tolerance = 0``
+      is the exact exchange everywhere (the ``-baseline`` benchmarks).
+    * Measured and not kept (issue 18's candidates):
+
+      - graded walls (``wall_grading > 0``: spacing growing from
+        ``wall_spacing`` at ``wall_fine_distance`` from the narrow section
+        and the inlet and outlet lines to ``wall_spacing_max``, ε following
+        it): fewer points (2,157 unknowns to 905-1,393), but the wall's leak
+        and offset change with ε/h where the spacing changes, and ``u_max``
+        leaves its band.  Stepped ``u_max`` against the FEM (load none, ring),
+        flow rate, straight-channel ``u_max`` error, with ε = h: +6.1 %,
+        +6.4 %, -0.21 %, 0.38 % (g = 0.25 to 2 µm, lines graded too); lines
+        kept fine and ε growing twice as fast as h beyond the fine spacing
+        (the defaults of ``far_epsilon_ratio`` and the line distance):
+        +0.35 %, +0.46 %, -0.78 %, 0.20 %; ε three times as fast: -1.9 %,
+        -1.8 %, -2.6 %, 1.1 %.  Today's: -0.20 %, -0.12 %, -1.05 %, 0.018 %.
+      - single-precision LU factors with one step of refinement: the
+        residual needs the double-precision matrix, whose product streams
+        the same memory as the double solve, so the pair cannot beat it; the
+        compressed exchange removes most of that matrix instead.
+      - the compressed matrix rounded to single precision for the Jacobian:
+        1.7e-4 from the exact mobility (the single-precision LU's is 2e-6),
+        the cancellation near a wall that ruled out the explicit inverse.
+      - a coarser channel (wall spacing 0.8 µm) for the Jacobian's mobility
+        only, the right-hand side exact: the λ_T = 2 min membrane crossed the
+        narrow section's wall at t = 5.0 s.
+      - batching the stages' solves: BDF's Newton iterations are sequential,
+        one new state each.
+
 ``fem``
     Taylor–Hood P2/P1 on a gmsh mesh graded toward the four re-entrant
     corners (size ``fem_corner_size`` there, growing to ``fem_mesh_size`` over
@@ -105,6 +152,20 @@ class ChannelParams:
                                      methods=("lagrangian",))
     pressure_inset: float = param(11.0, unit="µm", doc="mean pressures evaluated this far inside the inlet/outlet",
                                   positive=True, methods=("lagrangian",))
+    wall_grading: float = param(0.0, doc="growth of the wall spacing per µm from the narrow section (0: uniform; "
+                                         "module doc)", methods=("lagrangian",))
+    wall_fine_distance: float = param(2.0, unit="µm", doc="the spacing stays wall_spacing this close to the "
+                                                          "narrow section", methods=("lagrangian",))
+    wall_spacing_max: float = param(2.0, unit="µm", doc="largest wall spacing of graded walls",
+                                    positive=True, methods=("lagrangian",))
+    far_field_tolerance: float = param(1e-10, doc="relative accuracy of the compressed far walls in the exchange "
+                                                  "with forces (0: exact; module doc)", methods=("lagrangian",))
+    far_field_distance: float = param(8.0, unit="µm", doc="a channel point is far when this far from the "
+                                                          "corridor of the forces (module doc)", positive=True,
+                                      methods=("lagrangian",))
+    far_epsilon_ratio: float = param(2.0, doc="graded walls: ε grows this much per µm of spacing beyond "
+                                              "wall_spacing (module doc: leak)", positive=True,
+                                     methods=("lagrangian",))
     fem_mesh_size: float = param(1.0, unit="µm", doc="element size away from the corners", positive=True,
                                  methods=("fem",))
     fem_corner_size: float = param(
@@ -135,10 +196,35 @@ class ChannelParams:
             raise InputError(f"fem_corner_size = {self.fem_corner_size} is larger than fem_mesh_size = "
                              f"{self.fem_mesh_size}")
 
+    def wall_spacing_at(self, points: np.ndarray) -> np.ndarray:
+        """The wall spacing field ``h(x) = min(h_max, h + g max(0, d(x) - d_fine))``, with ``d``
+        the distance from the narrow section or the inlet or outlet line, whichever is nearer
+        (module doc)."""
+        g = self.geometry
+        d = np.minimum(g.narrow_distance(points),
+                       np.minimum(np.abs(points[:, 0] - g.x_inlet), np.abs(points[:, 0] - g.x_outlet)))
+        return np.minimum(max(self.wall_spacing_max, self.wall_spacing),
+                          self.wall_spacing + self.wall_grading * np.maximum(d - self.wall_fine_distance, 0.0))
+
     def stokeslets(self, force_epsilon: float | None = None) -> ChannelStokeslets:
         """The factorised regularized-Stokeslet channel of these parameters (module doc);
         external forces get ``force_epsilon`` (by default the walls' ``ε``)."""
         g = self.geometry
+        channel = self._stokeslets(force_epsilon)
+        if self.far_field_tolerance > 0.0:
+            R, D = g.half_height, self.far_field_distance
+            channel.compress_far_field((g.x_inlet + D, g.x_outlet - D, -R + D, R - D), D, self.far_field_tolerance)
+        return channel
+
+    def _stokeslets(self, force_epsilon: float | None) -> ChannelStokeslets:
+        g = self.geometry
+        if self.wall_grading > 0.0:
+            return ChannelStokeslets.from_graded_walls(
+                g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, spacing=self.wall_spacing_at,
+                fine_spacing=self.wall_spacing, epsilon_ratio=self.epsilon_ratio, mu=self.mu, pressure_inset=self.pressure_inset,
+                offset_ratio=self.wall_offset_ratio, epsilon_slope=self.far_epsilon_ratio,
+                force_epsilon=self.epsilon if force_epsilon is None else force_epsilon,
+            )
         return ChannelStokeslets.from_walls(
             g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, wall_spacing=self.wall_spacing,
             epsilon=self.epsilon, mu=self.mu, pressure_inset=self.pressure_inset,

@@ -10,6 +10,8 @@ import pytest
 from lagrangian.stokeslets import (
     ChannelStokeslets,
     blob,
+    gauss_line,
+    graded_points_on_segments,
     pressure,
     pressure_matrix,
     points_on_segments,
@@ -212,3 +214,120 @@ def test_single_precision_mobility_keeps_the_digits_a_jacobian_needs(straight):
     # condition number; measured 3.3e-6 here. A Jacobian needs a few digits; a wrong solve
     # would be off by order one.
     assert np.linalg.norm(single - double) / np.linalg.norm(double) < 1e-4
+
+
+# The far-field exchange (FarFieldExchange) and the per-point blob sizes it and the graded
+# walls need.
+
+def _channel_like(straight, epsilon, force_epsilon, backend="numba"):
+    return ChannelStokeslets(
+        straight.points[:straight.n_wall], straight.points[straight.n_wall:straight.n_wall + straight.n_inlet],
+        straight.points[straight.n_wall + straight.n_inlet:], half_height=5.0, epsilon=epsilon, mu=0.5,
+        inlet_line=straight.inlet_line, outlet_line=straight.outlet_line, force_epsilon=force_epsilon,
+        backend=backend,
+    )
+
+
+@pytest.mark.parametrize("force_epsilon", [0.125, 0.3])
+def test_far_field_exchange_equals_the_exact_one_inside_its_corridor(straight, force_epsilon):
+    exact = _channel_like(straight, 0.125, force_epsilon)
+    compressed = _channel_like(straight, 0.125, force_epsilon)
+    # Corridor |y| <= 3 of the channel's |y| < 5, 2 from the inlet and outlet: the walls at
+    # |y| = 5 and the inlet and outlet lines are the far points.
+    compressed.compress_far_field((2.0, 28.0, -3.0, 3.0), 2.0, 1e-10)
+    rng = np.random.default_rng(7)
+    X = np.column_stack([rng.uniform(2.5, 27.5, 20), rng.uniform(-2.9, 2.9, 20)])
+    F = rng.normal(size=X.shape)
+    U_exact, solution = exact.velocity_at_forces(40.0, X, F)
+    U, reduced = compressed.velocity_at_forces(40.0, X, F)
+    far = compressed.far_field
+    assert far.n_far > 0 and far.rank < 2 * far.n_far  # something was compressed
+    # The decomposition's relative tolerance 1e-10 times the amplification of the solve:
+    # measured 1e-10 to 2e-9 of the largest velocity on this channel and the cell's.
+    np.testing.assert_allclose(U, U_exact, rtol=0, atol=1e-8 * np.abs(U_exact).max())
+    assert reduced.u_max == pytest.approx(solution.u_max, rel=1e-8)
+    M_exact, M = exact.mobility(X), compressed.mobility(X)
+    assert np.linalg.norm(M - M_exact) / np.linalg.norm(M_exact) < 1e-8
+
+
+def test_forces_outside_the_corridor_take_the_exact_exchange(straight):
+    exact = _channel_like(straight, 0.125, 0.125)
+    compressed = _channel_like(straight, 0.125, 0.125)
+    compressed.compress_far_field((2.0, 28.0, -3.0, 3.0), 2.0, 1e-10)
+    X, F = np.array([[10.0, 0.0], [12.0, 4.0]]), np.array([[1.0, 0.5], [-0.3, 2.0]])  # one at |y| = 4 > 3
+    U_exact, _ = exact.velocity_at_forces(40.0, X, F)
+    U, solution = compressed.velocity_at_forces(40.0, X, F)
+    np.testing.assert_array_equal(U, U_exact)  # the same code path: bit for bit
+    assert compressed.far_field is not None and not np.isnan(solution.forces).any()
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_one_blob_size_per_point_equals_the_sum_of_separate_kernels(straight, backend):
+    rng = np.random.default_rng(8)
+    n = len(straight.points)
+    eps = rng.uniform(0.1, 0.4, n)
+    channel = _channel_like(straight, eps, 0.2, backend)
+    X = np.column_stack([rng.uniform(5.0, 25.0, 6), rng.uniform(-4.0, 4.0, 6)])
+    F = rng.normal(size=X.shape)
+    U, _ = channel.velocity_at_forces(40.0, X, F)
+    solution = channel.solve(40.0, X, F)
+    # The velocity of the channel's forces point by point, each with its own ε.
+    expected = velocity(X, X, F, 0.2, 0.5) + sum(
+        velocity(X, channel.points[[k]], solution.forces[[k]], eps[k], 0.5) for k in range(n))
+    np.testing.assert_allclose(U, expected, rtol=0, atol=1e-10 * np.abs(expected).max())
+    u = channel.velocity(solution, X).ravel()
+    np.testing.assert_allclose(channel.mobility(X) @ F.ravel() + 0.0, u - channel.velocity(
+        channel.solve(40.0), X).ravel(), rtol=0, atol=1e-10 * np.abs(u).max())
+
+
+def test_one_blob_size_per_point_needs_the_forces_own():
+    with pytest.raises(ValueError, match="force_epsilon is required"):
+        ChannelStokeslets(np.array([[0.0, 0.0], [1.0, 0.0]]), np.zeros((0, 2)), np.zeros((0, 2)), half_height=1.0,
+                          epsilon=np.array([0.1, 0.2]), mu=1.0, inlet_line=gauss_line(0.0, 1.0, 0.5),
+                          outlet_line=gauss_line(2.0, 1.0, -0.5))
+
+
+def test_graded_points_follow_the_spacing_field_and_move_by_their_offset():
+    segments = np.array([[[0.0, 0.0], [10.0, 0.0]], [[10.0, 0.0], [10.0, 4.0]]])
+
+    def spacing(x):
+        return 0.2 + 0.1 * np.atleast_2d(x)[:, 0]  # 0.2 at x = 0 to 1.2 at x = 10
+
+    points, h = graded_points_on_segments(segments, spacing)
+    bottom = points[points[:, 1] == 0.0]
+    gaps = np.diff(bottom[:, 0])
+    # Equal steps of ∫ ds/h: each gap within a few per cent of h at its middle (h varies by
+    # 0.1 per unit length), the ends exact, the shared corner once.
+    np.testing.assert_allclose(gaps, spacing(np.column_stack([bottom[:-1, 0] + 0.5 * gaps, 0 * gaps])),
+                               rtol=0.05)
+    assert bottom[0, 0] == 0.0 and bottom[-1, 0] == 10.0 and np.sum(np.all(points == [10.0, 0.0], axis=1)) == 1
+    np.testing.assert_allclose(h, spacing(points))
+    moved, _ = graded_points_on_segments(segments, spacing, offset=lambda x: 0.5 * spacing(x))
+    # Outward is -y on the bottom, +x on the right side; the corner moves along both.
+    np.testing.assert_allclose(moved[1:len(bottom) - 1, 1], -0.5 * h[1:len(bottom) - 1])
+    corner = int(np.flatnonzero(np.all(points == [10.0, 0.0], axis=1))[0])
+    np.testing.assert_allclose(moved[corner], [10.0 + 0.5 * h[corner], -0.5 * h[corner]])
+
+
+def test_compiled_pair_kernels_equal_the_numpy_kernel_with_one_size_per_target():
+    from lagrangian.compiled import stokeslet_matrix_pair, stokeslet_sum_back, stokeslet_sum_pair
+
+    rng = np.random.default_rng(9)
+    targets, sources = rng.uniform(-2, 2, (30, 2)), rng.uniform(-2, 2, (5, 2))
+    own = rng.uniform(0.1, 0.5, 30)
+    own[:10] = EPS  # equal sizes take the shared branch
+    forces, back = rng.normal(size=(5, 2)), rng.normal(size=(30, 2))
+    shape = (30, 5)
+    iso, dyad, iso_b, dyad_b = (np.empty(shape) for _ in range(4))
+    out = np.empty((30, 2))
+    stokeslet_sum_pair(targets, own, sources, forces, EPS, iso, dyad, iso_b, dyad_b, out)
+    scale = 4.0 * math.pi * MU
+    np.testing.assert_allclose(out / scale, velocity(targets, sources, forces, EPS, MU), rtol=1e-12, atol=1e-14)
+    out_back = np.empty((5, 2))
+    stokeslet_sum_back(targets, sources, back, iso_b, dyad_b, out_back)
+    np.testing.assert_allclose(out_back / scale, velocity(sources, targets, back, own, MU), rtol=1e-12,
+                               atol=1e-14)
+    to, from_ = np.empty((60, 10)), np.empty((60, 10))
+    stokeslet_matrix_pair(targets, own, sources, EPS, 1.0 / scale, to, from_)
+    np.testing.assert_allclose(to, velocity_matrix(targets, sources, EPS, MU), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(from_.T, velocity_matrix(sources, targets, own, MU), rtol=1e-12, atol=1e-14)
