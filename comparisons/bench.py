@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
+import scipy.linalg
 
 import comparisons.scenes  # noqa: F401  (registers the scenes)
 from comparisons.params import InputError, resolve
@@ -41,6 +42,11 @@ class Benchmark:
         Targets; ``None`` when the benchmark is a baseline.
     doc : str
         What the setting is.
+    replaces : str or None
+        The benchmark of the design this one replaces: when both run, they are timed in
+        turns (one run of each per repeat) and the row gives the ratio of their medians.
+    min_speedup : float or None
+        Target of that ratio.
     """
 
     name: str
@@ -49,6 +55,8 @@ class Benchmark:
     max_seconds: float | None = None
     max_error: float | None = None
     doc: str = ""
+    replaces: str | None = None
+    min_speedup: float | None = None
 
 
 def scene_run(scene: str, method: str, overrides: dict[str, Any] | None = None, error: str = "U_r_L2_rel"):
@@ -103,21 +111,69 @@ def channel_solve_refactor() -> Run:
     return _ring_solves(reuse=False)
 
 
-def _cell(call: str, backend: str = "numba") -> Callable[[], Run]:
+def _cell(call: str, backend: str = "numba", overrides: dict[str, Any] | None = None) -> Callable[[], Run]:
     """One right-hand side (``call="rhs"``) or Jacobian (``"jacobian"``) of the paper's cell
     (66 nodes, 1,068 wall points) at its start; ``backend`` sums the channel's Stokeslets
-    (:class:`lagrangian.stokeslets.ChannelStokeslets`).  The value is the largest entry."""
+    (:class:`lagrangian.stokeslets.ChannelStokeslets`), ``overrides`` set the scene's
+    parameters.  The value is the largest entry."""
 
     def make() -> Run:
         from comparisons.scenes.channel import CellChannelParams, build
 
-        setup = build(CellChannelParams())
+        setup = build(CellChannelParams(**(overrides or {})))
         model, y = setup.model, setup.y0
         model.channel.backend = backend
         evaluate = model.jacobian if call == "jacobian" else model
 
         def run() -> tuple[float, int]:
             return float(np.abs(evaluate(0.0, y)).max()), 1
+
+        return run
+
+    return make
+
+
+def _cell_part(part: str, overrides: dict[str, Any] | None = None) -> Callable[[], Run]:
+    """One part of the paper's cell's right-hand side at its start (the channel of
+    :class:`~comparisons.scenes.channel.CellChannelParams` with ``overrides``):
+
+    * ``"local"``: the forces on the fluid (network, membrane, wall repulsion), at a state
+      that alternates between two so that no part reuses its last result;
+    * ``"sums"``: the Stokeslet sums of the exchange, to the channel's points and back;
+    * ``"solve"``: the wall solve (the product with the far-field exchange's matrix, or the
+      LU solve of the exact exchange).
+
+    The value is the largest entry of the part's output."""
+
+    def make() -> Run:
+        from comparisons.scenes.channel import CellChannelParams, build
+        from lagrangian.compiled import stokeslet_sum, stokeslet_sum_back
+
+        p = CellChannelParams(**(overrides or {}))
+        model, y = (setup := build(p)).model, setup.y0
+        X, s = y[0], y[1]
+        channel = model.channel
+        forces = model.fluid_forces(X, s)[0]
+        far = channel._far_field_for(X)
+        points = far.points if far is not None else channel.points
+        n_unknowns = len(far.take) + 1 if far is not None else channel.n_unknowns
+        shape = (len(points), len(X))
+        iso, dyad, out, back = np.empty(shape), np.empty(shape), np.empty((len(points), 2)), np.empty_like(X)
+        rhs = np.random.default_rng(0).normal(size=n_unknowns)
+        states = iter(np.resize([0.0, 1e-9], 10**7))
+
+        def run() -> tuple[float, int]:
+            if part == "local":
+                value = model.fluid_forces(X + next(states), s)[0]
+            elif part == "sums":
+                stokeslet_sum(points, X, forces, channel.force_epsilon, iso, dyad, out)
+                stokeslet_sum_back(points, X, out, iso, dyad, back)
+                value = back
+            elif far is not None:
+                value = far.T @ rhs
+            else:
+                value = scipy.linalg.lu_solve(channel._lu, rhs, check_finite=False)
+            return float(np.abs(value).max()), 1
 
         return run
 
@@ -156,10 +212,24 @@ BENCHMARKS: dict[str, Benchmark] = {
         Benchmark("channel-fem", scene_run("channel-flow", "fem", error="u_max", overrides=None),
                   error="u_max", max_seconds=10.0,
                   doc="Taylor-Hood reference of the default stepped channel (~1e5 DOFs), build and solve"),
+        Benchmark("channel-transit-2min-baseline",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "far_field_tolerance": 0.0},
+                            "transit_time_min"),
+                  error="transit_time_min",
+                  doc="the same transit with the exact exchange (every wall point, LU solve): the design of 896d8ca"),
         Benchmark("channel-transit-2min", scene_run("channel", "lagrangian", {"relaxation_time": 2.0},
                                                     "transit_time_min"),
-                  error="transit_time_min", max_seconds=60.0,
-                  doc="cell, lambda_T = 2 min, paper mesh (66 nodes), bdf, the whole transit (rear past x = 51)"),
+                  error="transit_time_min", max_seconds=10.0, replaces="channel-transit-2min-baseline",
+                  min_speedup=5.0,
+                  doc="cell, lambda_T = 2 min, paper mesh (66 nodes), bdf, the whole transit (rear past x = 51), "
+                      "far walls compressed (lagrangian.stokeslets.FarFieldExchange)"),
+        Benchmark("channel-transit-2min-graded",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "far_field_tolerance": 0.0,
+                                                      "wall_grading": 0.25}, "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-2min-baseline",
+                  doc="candidate not kept: graded walls (spacing 0.4 to 2 µm away from the narrow section and the "
+                      "inlet and outlet, ε following it), exact exchange; fails the u_max bands (module doc of "
+                      "comparisons.scenes.channel_flow)"),
         Benchmark("channel-transit-four", four_transits, error="transit_time_max", max_seconds=600.0,
                   doc="the four models of Fig. 9 (inf, 17, 5, 2 min), whole transits, two processes at a time"),
         Benchmark("channel-cell-bdf", scene_run("channel", "lagrangian", {"t_end": 0.02, "output_interval": 0.004},
@@ -174,8 +244,23 @@ BENCHMARKS: dict[str, Benchmark] = {
                   doc="one right-hand side of the paper's cell: forces, channel solve, velocities (numba sums)"),
         Benchmark("cell-rhs-numpy", _cell("rhs", "numpy"), error="max_abs",
                   doc="the same with the numpy Stokeslet sums (baseline of the compiled exchange)"),
+        Benchmark("cell-rhs-baseline", _cell("rhs", overrides={"far_field_tolerance": 0.0}), error="max_abs",
+                  doc="one right-hand side with the exact exchange (every wall point, LU solve): 896d8ca's"),
+        Benchmark("cell-rhs-local", _cell_part("local"), error="max_abs",
+                  doc="part of cell-rhs: the forces on the fluid (network, membrane, wall repulsion)"),
+        Benchmark("cell-rhs-sums", _cell_part("sums"), error="max_abs",
+                  doc="part of cell-rhs: the Stokeslet sums to the near and skeleton points and back"),
+        Benchmark("cell-rhs-solve", _cell_part("solve"), error="max_abs",
+                  doc="part of cell-rhs: the wall solve (product with the far-field exchange's matrix)"),
+        Benchmark("cell-rhs-solve-baseline", _cell_part("solve", {"far_field_tolerance": 0.0}), error="max_abs",
+                  doc="the same part of the exact exchange: the LU solve of the whole wall system"),
+        Benchmark("cell-rhs-sums-baseline", _cell_part("sums", {"far_field_tolerance": 0.0}), error="max_abs",
+                  doc="the same part of the exact exchange: sums over every wall point"),
         Benchmark("cell-jacobian", _cell("jacobian"), error="max_abs",
-                  doc="one bdf Jacobian of the paper's cell: grouped differences and the single-precision mobility"),
+                  doc="one bdf Jacobian of the paper's cell: grouped differences and the far-field mobility"),
+        Benchmark("cell-jacobian-baseline", _cell("jacobian", overrides={"far_field_tolerance": 0.0}),
+                  error="max_abs",
+                  doc="the same with the exact exchange's single-precision mobility (896d8ca)"),
         Benchmark("channel-solve", channel_solve, error="pressure_drop_rel", max_seconds=5e-3, max_error=1e-9,
                   doc="channel, ~1,000 wall points: one new force set after the one-time factorisation"),
         Benchmark("channel-solve-refactor", channel_solve_refactor, error="pressure_drop_rel", max_error=1e-9,
@@ -188,7 +273,11 @@ RATIOS = (("compiled kernel speed-up", "expansion-paper-numpy", "expansion-paper
           ("ros2 (dt 1e-3) over euler (dt 1e-5) at the same error", "expansion-paper", "expansion-ros2"),
           ("factorisation reuse per force set", "channel-solve-refactor", "channel-solve"),
           ("bdf over rkf45 for the cell", "channel-cell-rkf45", "channel-cell-bdf"),
-          ("compiled Stokeslet exchange per cell right-hand side", "cell-rhs-numpy", "cell-rhs"))
+          ("compiled Stokeslet exchange per cell right-hand side", "cell-rhs-numpy", "cell-rhs"),
+          ("far-field exchange per cell right-hand side", "cell-rhs-baseline", "cell-rhs"),
+          ("far-field exchange per cell Jacobian", "cell-jacobian-baseline", "cell-jacobian"),
+          ("far-field wall solve", "cell-rhs-solve-baseline", "cell-rhs-solve"),
+          ("far-field Stokeslet sums", "cell-rhs-sums-baseline", "cell-rhs-sums"))
 
 
 def run_benchmarks(names: list[str] | None = None, repeat: int = 5) -> tuple[list[dict], list[dict]]:
@@ -209,15 +298,28 @@ def run_benchmarks(names: list[str] | None = None, repeat: int = 5) -> tuple[lis
     if repeat < 1:
         raise InputError(f"--repeat must be at least 1, got {repeat}")
     runs = {n: BENCHMARKS[n].make() for n in names}  # all input checked before any timing
-    rows, medians = [], {}
-    for name, run in runs.items():
-        b = BENCHMARKS[name]
-        value, n_steps = run()  # warm-up (numba cache load, gmsh, BLAS), not timed
-        times = []
+    # A benchmark and the one it replaces are timed in turns, so that both see the same machine.
+    rounds: list[list[str]] = []
+    for name in names:
+        partner = BENCHMARKS[name].replaces
+        if partner in runs and any(partner in group for group in rounds):
+            next(group for group in rounds if partner in group).append(name)
+        else:
+            rounds.append([name])
+    rows, medians, measured = [], {}, {}
+    for group in rounds:
+        times: dict[str, list[float]] = {n: [] for n in group}
+        results = {n: runs[n]() for n in group}  # warm-up (numba cache load, gmsh, BLAS), not timed
         for _ in range(repeat):
-            start = time.perf_counter()
-            value, n_steps = run()
-            times.append(time.perf_counter() - start)
+            for name in group:
+                start = time.perf_counter()
+                results[name] = runs[name]()
+                times[name].append(time.perf_counter() - start)
+        for name in group:
+            measured[name] = (times[name], *results[name])
+    for name in names:
+        b = BENCHMARKS[name]
+        times, value, n_steps = measured[name]
         medians[name] = statistics.median(times)
         error = float(value)
         rows.append({
@@ -229,7 +331,14 @@ def run_benchmarks(names: list[str] | None = None, repeat: int = 5) -> tuple[lis
             "max_seconds": b.max_seconds, "max_error": b.max_error,
             "time_ratio": None if b.max_seconds is None else medians[name] / b.max_seconds,
             "error_ratio": None if b.max_error is None else error / b.max_error,
+            "replaces": b.replaces, "min_speedup": b.min_speedup,
         })
+    for row in rows:
+        partner = row["replaces"]
+        row["speedup"] = medians[partner] / row["median_s"] if partner in medians else None
+        row["replaced_median_s"] = medians.get(partner)
+        row["speedup_ok"] = (None if row["speedup"] is None or row["min_speedup"] is None
+                             else row["speedup"] >= row["min_speedup"])
     ratios = [
         {"name": label, "slow": slow, "fast": fast, "ratio": medians[slow] / medians[fast]}
         for label, slow, fast in RATIOS if slow in medians and fast in medians
@@ -249,9 +358,13 @@ def format_rows(rows: list[dict], ratios: list[dict]) -> str:
                     f"{mark(r['time_ok'])})" if r["max_seconds"] else "")
         target_e = (f" (target <= {r['max_error']:g}, measured/target {r['error_ratio']:.2g}{mark(r['error_ok'])})"
                     if r["max_error"] else "")
+        speedup = ""
+        if r.get("speedup") is not None:
+            wanted = f", target >= {r['min_speedup']:g}x{mark(r['speedup_ok'])}" if r["min_speedup"] else ""
+            speedup = f" ({r['speedup']:.2f}x faster than {r['replaces']}, run in turns{wanted})"
         lines.append(
             f"{r['name']:24s} {r['median_s']:9.4g} {r['min_s']:8.4g}-{r['max_s']:<8.4g} {r['n_steps']:6d}  "
-            f"{r['error']} = {r['value']:.3e}{target_e}{target_t}"
+            f"{r['error']} = {r['value']:.3e}{target_e}{target_t}{speedup}"
         )
     for q in ratios:
         lines.append(f"{q['name']}: {q['ratio']:.1f}x ({q['slow']} / {q['fast']}, medians of this run)")

@@ -44,3 +44,38 @@ def test_every_benchmark_setting_resolves_before_any_timing():
     # its scene rejects would otherwise surface only when someone runs the benchmark.
     for benchmark in BENCHMARKS.values():
         assert callable(benchmark.make())
+
+
+def test_a_benchmark_and_the_one_it_replaces_run_in_turns_and_give_their_ratio(monkeypatch, tmp_path):
+    from comparisons import bench
+
+    calls = []
+
+    def fake(name, value):
+        def make():
+            def run():
+                calls.append(name)
+                return value, 1
+            return run
+        return make
+
+    monkeypatch.setitem(bench.BENCHMARKS, "old", bench.Benchmark("old", fake("old", 1.0), error="x"))
+    monkeypatch.setitem(bench.BENCHMARKS, "new", bench.Benchmark("new", fake("new", 2.0), error="x", replaces="old",
+                                                                 min_speedup=1e9))
+    rows, _ = run_benchmarks(["old", "new"], repeat=3)
+    # One warm-up each, then the two alternate: both see the same machine.
+    assert calls == ["old", "new"] * 4
+    old, new = rows
+    assert new["speedup"] == old["median_s"] / new["median_s"] and new["replaced_median_s"] == old["median_s"]
+    assert new["speedup_ok"] is False and old["speedup"] is None  # an unreachable target is reported missed
+    assert "faster than old, run in turns, target >= 1e+09x MISSED" in format_rows(rows, [])
+    out = tmp_path / "b.json"
+    assert main(["bench", "--only", "old", "--only", "new", "--repeat", "1", "--json", str(out)]) == 0
+    document = json.loads(out.read_text())["benchmarks"]
+    assert {"median_s", "time_ratio", "speedup", "replaces"} <= set(document[1])
+
+
+def test_the_transit_benchmark_replaces_the_baseline_kept_beside_it():
+    b = BENCHMARKS["channel-transit-2min"]
+    assert b.replaces == "channel-transit-2min-baseline" and b.min_speedup == 5.0
+    assert b.replaces in BENCHMARKS
