@@ -89,13 +89,16 @@ class Cache:
     """Results on disk under ``folder``; ``fresh`` recomputes (and overwrites) every entry.
 
     ``hits`` and ``misses`` count lookups, for the report's front page.
-    ``folder=None`` disables the cache (every lookup computes).
+    ``folder=None`` disables the cache (every lookup computes).  ``observer``
+    (optional) is told of every ``"hit"``, ``"miss"`` and ``"store"`` (with the
+    value): the report's progress bars (:mod:`comparisons.progress`).
     """
 
     folder: Path | None
     fresh: bool = False
     hits: int = 0
     misses: int = 0
+    observer: Callable[..., None] | None = None
 
     def _path(self, name: str, args: tuple) -> Path:
         return Path(self.folder) / f"{key(name, *args)}.pickle"
@@ -111,14 +114,20 @@ class Cache:
                     pass  # an entry from an incompatible state: recompute it
                 else:
                     self.hits += 1
+                    if self.observer is not None:
+                        self.observer("hit")
                     return True, value
         self.misses += 1
+        if self.observer is not None:
+            self.observer("miss")
         return False, None
 
     def store(self, name: str, args: tuple, value: Any) -> None:
         """Keep ``value`` as the result of ``(name, args)`` (nothing when the cache is disabled)."""
         if self.folder is not None:
             atomic_write_bytes(self._path(name, args), pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
+        if self.observer is not None:
+            self.observer("store", value)
 
     def get(self, name: str, args: tuple, compute: Callable[[], T]) -> T:
         """``compute()``, or its stored value for ``(name, args)`` under the current code."""

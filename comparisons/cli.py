@@ -49,6 +49,7 @@ def _parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="write the verification report")
     report.add_argument("--out", default="report", help="report folder (default: report)")
     report.add_argument("--quick", action="store_true", help="coarse settings, for the test suite")
+    report.add_argument("--quiet", action="store_true", help="no progress on stderr")
     report.add_argument("--fresh", action="store_true",
                         help="recompute every result instead of reusing the cache's")
     report.add_argument("--cache", default=".pvcell-cache",
@@ -212,7 +213,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             cache = None if args.cache == "none" else Path(args.cache)
             if cache is not None:
                 _check_writable(cache)
-            write_report(out, quick=args.quick, cache=cache, fresh=args.fresh)
+            write_report(out, quick=args.quick, cache=cache, fresh=args.fresh, progress=not args.quiet)
             return 0
     except InputError as error:
         sys.stderr.write(f"pvcell: error: {error}\n")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import re
+import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -156,7 +157,8 @@ def markdown_table(header: list[str], rows: list[list]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, fresh: bool = False) -> Path:
+def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, fresh: bool = False,
+                 progress: bool = False) -> Path:
     """Run every registered section and write ``out/README.md``.
 
     Parameters
@@ -169,6 +171,10 @@ def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, f
         Folder of reusable results (:mod:`comparisons.cache`); ``None`` computes everything.
     fresh : bool
         Recompute every result (and overwrite its cache entry).
+    progress : bool
+        Show on stderr which section runs and how many of its runs are done, cached or
+        failed (:mod:`comparisons.progress`), and end with the report's path and how many
+        claims hold.
     """
     import matplotlib
 
@@ -177,7 +183,11 @@ def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, f
     from comparisons import cache as results
 
     out = Path(out)
-    store = results.Cache(folder=Path(cache) / ("quick" if quick else "full") if cache else None, fresh=fresh)
+    from comparisons.progress import HINTS, ReportProgress
+
+    folder = Path(cache) / ("quick" if quick else "full") if cache else None
+    bars = ReportProgress(sys.stderr if progress else None, hints=folder / HINTS if folder else None)
+    store = results.Cache(folder=folder, fresh=fresh, observer=bars)
     previous = results.use(store)
     CLAIMS.clear()
     start_all = time.perf_counter()
@@ -186,7 +196,9 @@ def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, f
             sections = []
             for sec in sorted(SECTIONS.values(), key=lambda s: s.order):
                 start, first = time.perf_counter(), len(CLAIMS)
+                bars.begin(sec.name, sec.title)
                 body = sec.build(staging, quick)
+                bars.end()
                 CLAIMS[first:] = [replace(c, section=sec.title.split(" (")[0]) for c in CLAIMS[first:]]
                 sections.append(f"## {sec.title}\n\n{body}\n_Section computed in {time.perf_counter() - start:.1f} s._\n")
             reuse = (f"{store.hits} of {store.hits + store.misses} results reused from `{cache}`"
@@ -207,4 +219,6 @@ def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, f
             (staging / "README.md").write_text("\n".join(parts))
     finally:
         results.use(previous)
+    bars.close(f"pvcell report: wrote {out / 'README.md'} in {time.perf_counter() - start_all:.0f} s; "
+               f"{held} of {len(CLAIMS)} claims hold")
     return out / "README.md"
