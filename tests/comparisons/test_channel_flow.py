@@ -77,6 +77,20 @@ def test_stokeslets_and_fem_agree_in_the_stepped_channel(load):
     # flow rate -1.1 % / -1.0 %, centreline 3.7 % / 3.5 % of u_max for none / ring).
     assert stokeslets["u_max"] == pytest.approx(fem["u_max"], rel=0.02)
     assert stokeslets["flow_rate"] == pytest.approx(fem["flow_rate"], rel=0.02)
+    # Issue 18's bands, which the faster exchange of the cell must not move: u_max within
+    # 0.3 % and the flow rate within 1.1 % of the FEM (measured at 896d8ca and after it:
+    # u_max -0.20 % / -0.12 %, flow rate -1.05 % / -0.99 %; the fine FEM mesh moves these
+    # by < 0.001 %).  The scene's solve is the exact one: the far-field exchange serves only
+    # forces that move with the fluid.
+    assert abs(stokeslets["u_max"] / fem["u_max"] - 1.0) < 3e-3
+    assert abs(stokeslets["flow_rate"] / fem["flow_rate"] - 1.0) < 1.1e-2
     centre = np.asarray(stokeslets["probes"]["y"]) == 0.0
     difference = np.abs(np.asarray(stokeslets["probes"]["u"]) - np.asarray(fem["probes"]["u"]))[centre]
     assert difference.max() < 0.05 * fem["u_max"]
+
+
+def test_straight_channel_u_max_is_within_a_thousandth_at_the_default_spacing():
+    # Issue 18's band at the default (cell's) wall spacing 0.4 µm: measured 1.8e-4 (the
+    # coarse STRAIGHT above, 0.8 µm, is 6e-4).
+    run = run_lagrangian(replace(P, narrow_width=44.0))
+    assert run.errors["u_max_rel"] < 1e-3
