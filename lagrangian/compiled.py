@@ -299,3 +299,30 @@ def stokeslet_matrix_pair(targets, target_epsilon, sources, epsilon, scale, out,
             out_back[2 * t, 2 * k + 1] = b * dx * dy
             out_back[2 * t + 1, 2 * k] = b * dx * dy
             out_back[2 * t + 1, 2 * k + 1] = a + b * dy * dy
+
+
+@njit(cache=True)
+def stokeslet_pressure_mean(targets, weights, sources, forces, epsilon):
+    """``Σ_t w_t p(targets_t)`` of regularized ``forces`` at ``sources``: a weighted mean of
+    the pressure (the formula of :func:`lagrangian.stokeslets.pressure_matrix`), for the
+    mean-pressure row of the channel's system.
+
+    Parameters
+    ----------
+    targets : ndarray, shape (n_t, 2)
+    weights : ndarray, shape (n_t,)
+    sources, forces : ndarray, shape (n_s, 2)
+    epsilon : float
+    """
+    e2 = epsilon * epsilon
+    total = 0.0
+    for t in range(targets.shape[0]):
+        p = 0.0
+        for k in range(sources.shape[0]):
+            dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
+            r2 = dx * dx + dy * dy
+            rho = math.sqrt(r2 + e2)
+            g = (r2 + 2.0 * e2 + epsilon * rho) / (2.0 * math.pi * rho**3 * (rho + epsilon))
+            p += g * (dx * forces[k, 0] + dy * forces[k, 1])
+        total += weights[t] * p
+    return total

@@ -61,6 +61,23 @@ default) both sum the kernel with the compiled loops of
 :mod:`lagrangian.compiled`; ``"numpy"`` uses the vectorised functions here,
 the reference the tests hold them to.  ``pvcell bench --only cell-rhs
 --only cell-rhs-numpy`` measures the difference.
+
+The far walls, compressed once
+-------------------------------
+Most of the channel's points (the wide sections' walls, the inlet and
+outlet lines) are far from anywhere the cell goes, and what they exchange
+with it is smooth: :class:`FarFieldExchange` (attached by
+:meth:`ChannelStokeslets.compress_far_field`) writes their coupling to a
+corridor of forces in a low-rank form once and eliminates them, so that a
+right-hand side and a mobility cost sums over the near and skeleton points
+and a product with one smaller matrix instead of the whole solve (the
+equations and their accuracy are in its docstring; the choice and the
+candidates measured against it in :mod:`comparisons.scenes.channel_flow`).
+:meth:`ChannelStokeslets.solve` always solves the whole system.
+
+Blob sizes may differ per point (``epsilon`` an array): the numpy kernels
+broadcast ε over the sources, and the compiled exchange keeps a second pair
+of coefficients for the way back (:func:`lagrangian.compiled.stokeslet_sum_pair`).
 """
 
 from __future__ import annotations
@@ -515,6 +532,11 @@ class ChannelStokeslets:
         at ``X``), and the regularized kernel is even in the offset, so one evaluation of
         the offsets and coefficients serves both (with ``backend="numba"``, in
         :func:`lagrangian.compiled.stokeslet_sum`).
+
+        With a far field attached (:meth:`compress_far_field`) and every point of ``X`` in its
+        corridor, the exchange goes through :class:`FarFieldExchange` (within its tolerance of
+        this one); the solution's ``forces`` are then NaN, the far points' forces not being
+        formed.
         """
         start = time.perf_counter()
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
@@ -562,7 +584,7 @@ class ChannelStokeslets:
     def _compressed_velocity(self, far: "FarFieldExchange", pressure_drop: float, X: np.ndarray, F: np.ndarray,
                              scale: float, start: float) -> tuple[np.ndarray, ChannelSolution]:
         """:meth:`velocity_at_forces` through ``far`` (:class:`FarFieldExchange`)."""
-        from lagrangian.compiled import stokeslet_sum, stokeslet_sum_back, stokeslet_sum_pair
+        from lagrangian.compiled import stokeslet_pressure_mean, stokeslet_sum, stokeslet_sum_back, stokeslet_sum_pair
 
         shape = (len(far.points), len(X))
         iso, dyad = np.empty(shape), np.empty(shape)
@@ -576,14 +598,19 @@ class ChannelStokeslets:
                                at_points)
         r = np.empty(len(far.take) + 1)
         r[:-1] = -scale * at_points.ravel()[far.take]
-        r[-1] = pressure_drop - self._pressure_row(X, self.force_epsilon) @ F.ravel()
+        mean = (stokeslet_pressure_mean(self.inlet_line.points, self.inlet_line.weights, X, F, self.force_epsilon)
+                - stokeslet_pressure_mean(self.outlet_line.points, self.outlet_line.weights, X, F,
+                                          self.force_epsilon))
+        r[-1] = pressure_drop - mean
         out = far.T @ r
         reduced = np.zeros(2 * len(far.points))
         reduced[far.take] = out[:-1]
         U = np.empty_like(X)
         stokeslet_sum_back(far.points, X, reduced.reshape(-1, 2), iso_back, dyad_back, U)
+        own, scratch = np.empty_like(X), np.empty((len(X), len(X)))
+        stokeslet_sum(X, X, F, self.force_epsilon, scratch, np.empty_like(scratch), own)
+        U += own
         U *= scale
-        U += velocity(X, X, F, self.force_epsilon, self.mu)
         # The far points' own forces are not formed (only their skeleton's): NaN there.
         forces = np.full((len(self.points), 2), np.nan)
         return U, ChannelSolution(u_max=float(out[-1]), forces=forces, force_points=X, external_forces=F,
@@ -601,7 +628,9 @@ class ChannelStokeslets:
         against 28 ms, and a mobility 5e-6 (Frobenius norm) from the double-precision one.
         (The explicit inverse in single precision, a faster product, was 3e-2 off: the wall's
         response nearly cancels the free-space flow near a wall, and the inverse's rounding
-        does not cancel with it.)
+        does not cancel with it.)  With a far field attached and ``X`` in its corridor, the
+        mobility is that of :class:`FarFieldExchange`, in double precision whatever ``single``
+        says: its matrix rounded to single precision was 1.7e-4 off.
         """
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
         far = self._far_field_for(X)
@@ -654,7 +683,9 @@ class ChannelStokeslets:
         r[:-1] = -to_points[far.take]
         r[-1] = -self._pressure_row(X, self.force_epsilon)
         response = far.T[:-1] @ r
-        return from_points[far.take].T @ response + velocity_matrix(X, X, self.force_epsilon, self.mu)
+        own = np.empty((2 * len(X), 2 * len(X)))
+        stokeslet_matrix(X, X, self.force_epsilon, scale, own)
+        return from_points[far.take].T @ response + own
 
     def velocity(self, solution: ChannelSolution, targets: np.ndarray) -> np.ndarray:
         """Fluid velocity at ``targets``, shape ``(n, 2)``."""

@@ -331,3 +331,14 @@ def test_compiled_pair_kernels_equal_the_numpy_kernel_with_one_size_per_target()
     stokeslet_matrix_pair(targets, own, sources, EPS, 1.0 / scale, to, from_)
     np.testing.assert_allclose(to, velocity_matrix(targets, sources, EPS, MU), rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(from_.T, velocity_matrix(sources, targets, own, MU), rtol=1e-12, atol=1e-14)
+
+
+def test_compiled_mean_pressure_equals_the_numpy_kernel():
+    from lagrangian.compiled import stokeslet_pressure_mean
+
+    rng = np.random.default_rng(10)
+    line = gauss_line(0.0, 2.0, 0.5)
+    sources, forces = rng.uniform(1.0, 3.0, (6, 2)), rng.normal(size=(6, 2))
+    expected = line.weights @ pressure(line.points, sources, forces, EPS)
+    assert stokeslet_pressure_mean(line.points, line.weights, sources, forces, EPS) == pytest.approx(expected,
+                                                                                                     rel=1e-12)
