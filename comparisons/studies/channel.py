@@ -4,8 +4,8 @@ Every number comes from the ``channel`` scene (:mod:`comparisons.scenes.channel`
 the transit of the four cytoskeleton models of Fig. 9, the entrance corner's
 radius that decides whether the cell passes at all, the transit's
 sensitivity to the discretisation, mesh quality over time, the cost of each
-integrator and the FEM check of the fluid solves.  Full runs go two at a
-time in a process pool (one BLAS thread each).
+integrator and the FEM check of the fluid solves.  Full runs go one per
+core in the sweep's process pool (one BLAS thread each).
 
 The sensitivity study varies one choice at a time (the discretisation,
 with two finer meshes of 123 and 195 nodes, and the details the paper
@@ -17,10 +17,8 @@ leaves open) for the two extreme models, the poroelastic and the
 from __future__ import annotations
 
 import math
-import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import replace
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -91,7 +89,7 @@ def _run(p: CellChannelParams, frames: bool = False) -> dict:
 
 
 def run_all(points: list[CellChannelParams], quick: bool, frames: bool | list[bool] = False) -> list[dict]:
-    """Run every parameter set: serially when quick (inside the test suite), else two at a time.
+    """Run every parameter set: serially when quick (inside the test suite), else one per core.
 
     Each run goes through the report's cache (:mod:`comparisons.cache`): only
     the runs it does not hold are computed, and each is stored as it arrives.
@@ -114,8 +112,10 @@ def run_all(points: list[CellChannelParams], quick: bool, frames: bool | list[bo
             cache.ACTIVE.store(CACHE_NAME, (points[k], flags[k]), value)
             results[k] = value
         return results
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # read by each spawned worker's numpy
-    with ProcessPoolExecutor(max_workers=2, mp_context=get_context("spawn")) as pool:
+    from comparisons.sweep import default_jobs, local_executor
+
+    # The sweep's pool: one spawned worker per core, one BLAS thread each (OPENBLAS_NUM_THREADS=1).
+    with local_executor(default_jobs())(len(todo)) as pool:
         futures = {pool.submit(_run, points[k], flags[k]): k for k in todo}
         for future in as_completed(futures):
             k = futures[future]
