@@ -487,8 +487,13 @@ class ChannelStokeslets:
                            tolerance: float) -> None:
         """Make :meth:`velocity_at_forces` and :meth:`mobility` use :class:`FarFieldExchange`
         for forces inside ``corridor`` (the exact exchange elsewhere); ``solve`` is unchanged.
-        The exchange is built on first use (a channel that only solves never pays for it)."""
-        self.far_field, self._far_field_settings = None, (corridor, distance, tolerance)
+        The exchange is built on first use (a channel that only solves never pays for it).
+        An empty corridor, or one with no point of the channel far from it, leaves the exact
+        exchange everywhere."""
+        x0, x1, y0, y1 = corridor
+        far = _corridor_gap(self.points, corridor) >= distance
+        usable = x0 < x1 and y0 < y1 and far.any() and tolerance > 0.0
+        self.far_field, self._far_field_settings = None, (corridor, distance, tolerance) if usable else None
 
     def _far_field_for(self, X: np.ndarray) -> "FarFieldExchange | None":
         if self._far_field_settings is None or self.backend != "numba":
@@ -718,6 +723,13 @@ class ChannelStokeslets:
         return float(p_in - p_out + gradient * (self.inlet_line.inset + self.outlet_line.inset))
 
 
+def _corridor_gap(points: np.ndarray, corridor: tuple[float, float, float, float]) -> np.ndarray:
+    """Distance from each point to the box ``corridor = (x0, x1, y0, y1)`` (0 inside)."""
+    x0, x1, y0, y1 = corridor
+    return np.hypot(np.maximum(np.maximum(x0 - points[:, 0], points[:, 0] - x1), 0.0),
+                    np.maximum(np.maximum(y0 - points[:, 1], points[:, 1] - y1), 0.0))
+
+
 class FarFieldExchange:
     r"""The channel's response at forces inside a corridor, with the far points compressed.
 
@@ -775,8 +787,7 @@ class FarFieldExchange:
         self.corridor = tuple(float(c) for c in corridor)
         x0, x1, y0, y1 = self.corridor
         P = channel.points
-        gap = np.hypot(np.maximum(np.maximum(x0 - P[:, 0], P[:, 0] - x1), 0.0),
-                       np.maximum(np.maximum(y0 - P[:, 1], P[:, 1] - y1), 0.0))
+        gap = _corridor_gap(P, self.corridor)
         far = np.flatnonzero(gap >= distance)
         near = np.flatnonzero(gap < distance)
         # Ω sampled: a grid inside, a finer line on its boundary (nearest the far points).

@@ -342,3 +342,14 @@ def test_compiled_mean_pressure_equals_the_numpy_kernel():
     expected = line.weights @ pressure(line.points, sources, forces, EPS)
     assert stokeslet_pressure_mean(line.points, line.weights, sources, forces, EPS) == pytest.approx(expected,
                                                                                                      rel=1e-12)
+
+
+def test_a_corridor_with_nothing_far_from_it_keeps_the_exact_exchange(straight):
+    channel = _channel_like(straight, 0.125, 0.125)
+    channel.compress_far_field((2.0, 28.0, -3.0, 3.0), 20.0, 1e-10)  # every point within 20 of it
+    X, F = np.array([[10.0, 0.0]]), np.array([[1.0, 0.5]])
+    channel.velocity_at_forces(40.0, X, F)
+    assert channel.far_field is None
+    channel.compress_far_field((2.0, 28.0, 3.0, -3.0), 1.0, 1e-10)  # empty box
+    channel.velocity_at_forces(40.0, X, F)
+    assert channel.far_field is None
