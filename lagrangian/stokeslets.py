@@ -809,7 +809,6 @@ class FarFieldExchange:
         k, idx, proj = sli.interp_decomp(np.asfortranarray(rows.T), tolerance)
         interpolation = sli.reconstruct_interp_matrix(idx, proj).T  # rows ≈ interpolation @ rows[idx[:k]]
         skeleton = idx[:k]
-        n_far_rows = 2 * len(far)
         # Unknown indices of the full system.
         near_rows = (2 * near[:, None] + np.arange(2)).ravel()
         far_rows = (2 * far[:, None] + np.arange(2)).ravel()
@@ -834,7 +833,6 @@ class FarFieldExchange:
         self.take = np.concatenate([np.arange(2 * len(near)),
                                     [2 * position[int(far[r // 2])] + r % 2 for r in skeleton]]).astype(np.intp)
         self.n_near, self.rank, self.n_far = len(near), int(k), len(far)
-        self.n_far_rows = n_far_rows
         self.setup_s = time.perf_counter() - start
 
     def covers(self, X: np.ndarray) -> bool:
