@@ -158,11 +158,12 @@ class ChannelParams:
                                                           "narrow section", methods=("lagrangian",))
     wall_spacing_max: float = param(2.0, unit="µm", doc="largest wall spacing of graded walls",
                                     positive=True, methods=("lagrangian",))
+    # Both methods: the cell scene's fem check reruns the Stokeslet transit (channel-flow's
+    # fem ignores them, as it has no moving forces).
     far_field_tolerance: float = param(1e-10, doc="relative accuracy of the compressed far walls in the exchange "
-                                                  "with forces (0: exact; module doc)", methods=("lagrangian",))
+                                                  "with moving forces (0: exact; module doc)")
     far_field_distance: float = param(8.0, unit="µm", doc="a channel point is far when this far from the "
-                                                          "corridor of the forces (module doc)", positive=True,
-                                      methods=("lagrangian",))
+                                                          "corridor of the forces (module doc)", positive=True)
     far_epsilon_ratio: float = param(2.0, doc="graded walls: ε grows this much per µm of spacing beyond "
                                               "wall_spacing (module doc: leak)", positive=True,
                                      methods=("lagrangian",))
