@@ -58,6 +58,7 @@ def _parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="write the verification report", parents=[common])
     report.add_argument("--out", default="report", help="report folder (default: report)")
     report.add_argument("--quick", action="store_true", help="coarse settings, for the test suite")
+    report.add_argument("--quiet", action="store_true", help="no progress on stderr")
     report.add_argument("--fresh", action="store_true",
                         help="recompute every result instead of reusing the cache's")
     report.add_argument("--cache", default=".pvcell-cache",
@@ -302,7 +303,7 @@ def _dispatch(args: argparse.Namespace) -> int:
         readme = Path(args.readme) if args.readme else None
         if readme is not None:
             _check_readme(readme)
-        written = write_report(out, quick=args.quick, cache=cache, fresh=args.fresh)
+        written = write_report(out, quick=args.quick, cache=cache, fresh=args.fresh, progress=not args.quiet)
         if readme is not None:
             _copy_claims(written, readme, quick=args.quick)
         return 0
