@@ -207,9 +207,10 @@ class CellModel:
         triangles, so columns that reach disjoint outputs share one
         evaluation of :meth:`fluid_forces` (a greedy colouring, about 40
         evaluations on the paper's 66-node cell instead of 264), the same
-        columns bit for bit; ``M`` in single
-        precision (:meth:`~lagrangian.stokeslets.ChannelStokeslets.mobility`,
-        5e-6 from double precision).  It drops the
+        columns bit for bit; ``M`` asked for in single precision
+        (:meth:`~lagrangian.stokeslets.ChannelStokeslets.mobility`: 5e-6 from
+        double precision, or the far-field exchange's, which is double
+        precision whatever is asked).  It drops the
         change of ``M`` and of the pressure-driven flow with the node
         positions, which vary on the cell's size but also steeply with the
         gap of a membrane node at a wall.  Measured with BDF at rtol 1e-3:
