@@ -352,7 +352,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         out = getattr(args, "out", None)
         kept = f"; no partial result was written to {out}" if out and args.command in ("run", "report") else ""
         # A progress bar cut short may have left its line open: start a fresh one.
-        fresh = "\n" if args.command == "run" and not args.quiet else ""
+        fresh = "\n" if args.command in ("run", "report") and not args.quiet else ""
         return fail(interrupts.exit_code(interrupt), f"{fresh}pvcell: interrupted ({_signal_name(interrupt)}){kept}",
                     interrupt)
     except OverflowError as error:  # Python float arithmetic: an input of no physical size

@@ -41,6 +41,9 @@ BASE = {
     ("channel", "lagrangian"): {"t_end": 0.002, "output_interval": 0.002, "mesh_size": 3.0, "wall_spacing": 1.6},
     ("channel", "fem"): {"t_end": 0.002, "output_interval": 0.002, "mesh_size": 3.0, "wall_spacing": 1.6,
                          "fem_mesh_size": 4.0, "fem_corner_size": 0.5, "fem_snapshots": 1},
+    ("cell-relaxation", "lagrangian"): {"t_end": 0.002, "n_outputs": 2, "mesh_size": 4.0},
+    ("cell-relaxation", "fem"): {"t_end": 0.002, "n_outputs": 2, "fem_mesh_size": 3.0, "fem_outer_ratio": 8.0,
+                                 "fem_dt": 0.001},
 }
 #: Never drawn: the length of the run.
 KEPT = {"t_end"}

@@ -8,6 +8,7 @@ temporary sibling folder, and keep the older result in its folder.
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -95,7 +96,11 @@ def test_a_report_interrupted_keeps_the_older_report(tmp_path):
     (tmp_path / "R" / "README.md").write_text("old report\n")
     process, err = _start(["report", "--quick", "--cache", "none", "--out", "R"], tmp_path)
     _wait_for(lambda: any(p.name.endswith(".partial") for p in tmp_path.iterdir()), process)
-    time.sleep(0.5)  # inside a section
+    # Inside a section, once its first run is done (the progress bar says so).  A SIGINT in the
+    # first half second of the report's first run (imports, gmsh, the first kernels) ended the
+    # process with SIGSEGV in 2 of 6 tries, before the CLI's handler ran; its cause is not found
+    # yet (the stop note of issue 15 says so), and this test checks the clean path.
+    _wait_for(lambda: re.search(r"done [1-9]", err.read_text()) is not None, process)
     _finish(process, signal.SIGINT, err)
     assert (tmp_path / "R" / "README.md").read_text() == "old report\n"
     assert sorted(p.name for p in (tmp_path / "R").iterdir()) == ["README.md"]
