@@ -72,11 +72,12 @@ def time_scale(overrides: dict) -> float:
 
 def reading_params(name: str, relaxation_time: float, base: CellChannelParams = FULL) -> CellChannelParams:
     """The channel parameters of a reading: ``base`` with its ``--set`` values and λ_T.  The output
-    interval stretches with the reading's time scale, so every reading has the same samples per transit."""
+    interval and the end time stretch with the reading's time scale, so every reading has the same
+    samples per transit; the end time never beyond the scene's 60 min (a run stops at its transit)."""
     overrides = READINGS[name]
-    return replace(base, **overrides, relaxation_time=relaxation_time,
-                   output_interval=base.output_interval * time_scale(overrides),
-                   t_end=base.t_end if base is FULL else base.t_end * time_scale(overrides))
+    scale = time_scale(overrides)
+    return replace(base, **overrides, relaxation_time=relaxation_time, output_interval=base.output_interval * scale,
+                   t_end=min(base.t_end * scale, FULL.t_end))
 
 
 def command(name: str, relaxation_time: float) -> str:
