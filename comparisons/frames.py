@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from comparisons.registry import Frame
-from lagrangian.elasticity import ConstitutiveLaw, jacobians
+from lagrangian.elasticity import ConstitutiveLaw, deformation_gradient, jacobians
 from lagrangian.relaxation import Relaxation
 
 
@@ -23,7 +23,7 @@ def particle_frame(
     elastic force density when the caller already has it.
     """
     grad_N, area0 = relaxation.geometry(reference)
-    A = relaxation.deformation_gradient(X, reference)
+    A = deformation_gradient(X, None, relaxation.triangles, grad_N)
     if force is None:
         force = relaxation.kernel.force_density_from(X, grad_N, area0, law)
     point_data = {"displacement": X - X0, "velocity": U, "elastic_force_density": force,

@@ -25,7 +25,7 @@ import scipy.sparse as sp
 
 from lagrangian.diagnostics import signed_areas
 from lagrangian.elasticity import ConstitutiveLaw, ForceKernel
-from lagrangian.relaxation import RELAXATIONS, Relaxation
+from lagrangian.relaxation import RELAXATIONS, Relaxation, triangle_incidence
 
 BACKENDS = ("numba", "numpy")
 
@@ -156,9 +156,7 @@ def state_sparsity(relaxation: Relaxation, extra_node_links: sp.spmatrix | None 
     -------
     scipy.sparse.csr_matrix of bool, shape (packed size, packed size)
     """
-    n_tri, n = len(relaxation.triangles), relaxation.n_nodes
-    T = sp.csr_matrix((np.ones(3 * n_tri), (np.repeat(np.arange(n_tri), 3), relaxation.triangles.ravel())),
-                      shape=(n_tri, n))
+    T = triangle_incidence(relaxation.triangles, relaxation.n_nodes)
     Z = relaxation.support()
     node_node = T.T @ T
     if extra_node_links is not None:
@@ -183,8 +181,7 @@ def column_groups(pattern: sp.spmatrix) -> list[np.ndarray]:
     return [np.flatnonzero(colour == c) for c in range(colour.max() + 1)]
 
 
-def grouped_differences(f, y: np.ndarray, pattern: sp.spmatrix, groups: list[np.ndarray],
-                        base: np.ndarray | None = None) -> np.ndarray:
+def grouped_differences(f, y: np.ndarray, pattern: sp.spmatrix, groups: list[np.ndarray]) -> np.ndarray:
     """Forward-difference Jacobian of ``f`` at ``y`` (flat), one evaluation per column group.
 
     ``f(y)`` returns a flat array; ``pattern`` (rows × columns) bounds where
@@ -198,7 +195,7 @@ def grouped_differences(f, y: np.ndarray, pattern: sp.spmatrix, groups: list[np.
     """
     pattern = sp.csc_matrix(pattern)
     v = np.ravel(y).astype(float)
-    f0 = np.ravel(f(v)) if base is None else base
+    f0 = np.ravel(f(v))
     columns = np.zeros((f0.size, v.size))
     steps = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(v), 1.0)
     for group in groups:

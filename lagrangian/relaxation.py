@@ -196,6 +196,13 @@ def ucm_rate(X: np.ndarray, H: np.ndarray, triangles: np.ndarray, relaxation_tim
     return (E_inv @ np.swapaxes(E_inv, -1, -2) - H) / relaxation_time
 
 
+def triangle_incidence(triangles: np.ndarray, n_nodes: int) -> sp.csr_matrix:
+    """``T[t, k] = 1`` where node ``k`` is a vertex of triangle ``t``, shape ``(n_triangles, n_nodes)``."""
+    n_tri = len(triangles)
+    return sp.csr_matrix((np.ones(3 * n_tri), (np.repeat(np.arange(n_tri), 3), np.ravel(triangles))),
+                         shape=(n_tri, n_nodes))
+
+
 class Relaxation:
     """One reference-relaxation strategy on one mesh: its state, rate and reference geometry.
 
@@ -272,12 +279,9 @@ class Relaxation:
     def support(self) -> sp.csr_matrix:
         """Which triangles each reference unit (a node, or a triangle) enters: shape
         ``(n_units, n_triangles)``, for the sparsity of finite-difference Jacobians."""
-        n_tri = len(self.triangles)
         if self.per_triangle:
-            return sp.identity(n_tri, format="csr")
-        rows = self.triangles.ravel()
-        return sp.csr_matrix((np.ones(rows.size), (rows, np.repeat(np.arange(n_tri), 3))),
-                             shape=(self.n_nodes, n_tri))
+            return sp.identity(len(self.triangles), format="csr")
+        return triangle_incidence(self.triangles, self.n_nodes).T.tocsr()
 
 
 class NodeRelaxation(Relaxation):
@@ -298,9 +302,6 @@ class NodeRelaxation(Relaxation):
 
     def rate(self, X: np.ndarray, reference: np.ndarray, relaxation_time: float) -> np.ndarray:
         return reference_rate(X, reference, self.kernel, relaxation_time, self.average)
-
-    def deformation_gradient(self, X: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        return deformation_gradient(X, reference, self.triangles)
 
     # The node state keeps the layout ``np.stack([X, s])`` of shape (2, n_nodes, 2) that
     # earlier results were computed in (the same numbers, in the same order, as ``pack``).
