@@ -196,6 +196,10 @@ def four_transits() -> Run:
     return run
 
 
+_TRANSIT_896D8CA = {"relaxation_time": 2.0, "far_field_tolerance": 0.0, "mobility_refresh_ratio": 0.0,
+                    "blas_threads": 0}
+"""The λ_T = 2 min transit with the design choices of 896d8ca (the baseline of the speed issue)."""
+
 BENCHMARKS: dict[str, Benchmark] = {
     b.name: b
     for b in (
@@ -219,19 +223,25 @@ BENCHMARKS: dict[str, Benchmark] = {
                   error="u_max", max_seconds=10.0,
                   doc="Taylor-Hood reference of the default stepped channel (~1e5 DOFs), build and solve"),
         Benchmark("channel-transit-2min-baseline",
-                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "far_field_tolerance": 0.0},
-                            "transit_time_min"),
+                  scene_run("channel", "lagrangian", _TRANSIT_896D8CA, "transit_time_min"),
                   error="transit_time_min",
-                  doc="the same transit with the exact exchange (every wall point, LU solve): the design of 896d8ca"),
+                  doc="the same transit with the design of 896d8ca: the exact exchange (every wall point, LU "
+                      "solve), the mobility formed at every Jacobian, the BLAS library's own threads (today's "
+                      "compiled node areas and wall distance speed it too)"),
+        Benchmark("channel-transit-2min-baseline-one-thread",
+                  scene_run("channel", "lagrangian", {**_TRANSIT_896D8CA, "blas_threads": 1}, "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-2min-baseline",
+                  doc="the baseline with one BLAS thread: the share of the speed-up that the thread choice "
+                      "alone gives (comparisons.scenes.channel, blas_threads)"),
         Benchmark("channel-transit-2min", scene_run("channel", "lagrangian", {"relaxation_time": 2.0},
                                                     "transit_time_min"),
                   error="transit_time_min", max_seconds=10.0, replaces="channel-transit-2min-baseline",
                   min_speedup=5.0,
                   doc="cell, lambda_T = 2 min, paper mesh (66 nodes), bdf, the whole transit (rear past x = 51), "
-                      "far walls compressed (lagrangian.stokeslets.FarFieldExchange)"),
+                      "far walls compressed (lagrangian.stokeslets.FarFieldExchange), the Jacobian's mobility "
+                      "kept while the nodes move less than ε (lagrangian.cell.CellModel), one BLAS thread"),
         Benchmark("channel-transit-2min-graded",
-                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "far_field_tolerance": 0.0,
-                                                      "wall_grading": 0.25}, "transit_time_min"),
+                  scene_run("channel", "lagrangian", {**_TRANSIT_896D8CA, "wall_grading": 0.25}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-2min-baseline",
                   doc="candidate not kept: graded walls (spacing 0.4 to 2 µm away from the narrow section and the "
                       "inlet and outlet, ε following it), exact exchange; fails the u_max bands (module doc of "

@@ -115,7 +115,7 @@ class ChannelGeometry:
         ends = np.roll(self._outline[0], -1, axis=0)
         segments = np.array([(a, b) for a, b, k in zip(self._outline[0], ends, self._outline[1]) if k == WALL])
         segments.setflags(write=False)
-        a, ab = segments[:, 0], segments[:, 1] - segments[:, 0]
+        a, ab = np.ascontiguousarray(segments[:, 0]), segments[:, 1] - segments[:, 0]
         return segments, a, ab, np.einsum("sk,sk->s", ab, ab)
 
     @cached_property
@@ -206,18 +206,12 @@ class ChannelGeometry:
         distance : ndarray, shape (n,)
         direction : ndarray, shape (n, 2)
         """
-        points = np.atleast_2d(np.asarray(points, dtype=float))
+        from lagrangian.compiled import nearest_on_segments  # numba compiles on first use only
+
+        points = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=float)))
         _, a, ab, length2 = self._walls
-        # Projection parameter of every point on every segment, clamped to the segment.
-        t = np.einsum("psk,sk->ps", points[:, None, :] - a[None], ab) / length2
-        nearest = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
-        offset = points[:, None, :] - nearest
-        dist = np.linalg.norm(offset, axis=-1)
-        k = np.argmin(dist, axis=1)
-        rows = np.arange(len(points))
-        distance = dist[rows, k]
-        direction = np.divide(offset[rows, k], distance[:, None], out=np.zeros((len(points), 2)),
-                              where=distance[:, None] > 0)
+        distance, direction = np.empty(len(points)), np.empty((len(points), 2))
+        nearest_on_segments(points, a, ab, length2, distance, direction)
         return distance, direction
 
 

@@ -96,6 +96,20 @@ class CellModel:
         A wall vertex may sit ``pierce_tolerance`` (µm) inside the membrane
         polygon, or the sagitta of its membrane chord over a corner of
         ``corner_radius`` if that is more.
+    mobility_refresh : float
+        :meth:`jacobian` forms the channel's mobility again once a node has
+        moved more than this (µm, any component) since it was last formed;
+        0 forms it at every Jacobian.  The mobility varies with a node's
+        position on the scale of the walls' blobs (ε, the wall points'
+        spacing): the scene passes ε.  Measured on the λ_T = 2 min transit at
+        the paper's resolution (``pvcell bench --only channel-transit-2min``
+        times the default): refreshing at every Jacobian, at 0.1, 0.3, 0.6
+        and 1.5 µm gave 734, 825, 720, 739 and 820 Jacobians and 734, 589,
+        167, 101 and 47 mobilities, the wall time falling by a quarter from
+        0.3 to 0.6 µm and rising again beyond, the transit time the same to
+        the error control's reach (0.0849-0.0851 min).  Each mobility is a
+        product with the far-field exchange's 1,155-square matrix, about
+        half a Jacobian.
     """
 
     rates: NetworkRates
@@ -114,6 +128,7 @@ class CellModel:
     wall_vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     pierce_tolerance: float = 0.0
     corner_radius: float = 0.0
+    mobility_refresh: float = 0.0
     pierced_cause: str = "a wall corner passed between two membrane nodes: round the corners or refine the cell"
     likely_cause: str = "time step or tolerance too large for the membrane and repulsion stiffness"
 
@@ -122,10 +137,11 @@ class CellModel:
         if self.membrane_relaxes and relaxation.per_triangle:
             raise ValueError(f"membrane_relaxes needs node reference positions; relaxation "
                              f"'{relaxation.name}' keeps one reference per triangle")
-        # Most columns of ``jacobian`` move an interior node (the membrane stays where it
-        # was) or a reference (the areas stay): each part keeps its last result.
+        # Most columns of ``jacobian`` move an interior node or a reference: the membrane
+        # stays where it was, and its forces keep their last result.
         self._membrane_forces = LastResult(self._membrane_and_wall)
-        self._node_areas = LastResult(relaxation.node_areas)
+        self._mobility_at: tuple[np.ndarray, np.ndarray] | None = None
+        self.n_mobilities = 0
         n = self.rates.kernel.n_nodes
         self._interior = np.ones(n, dtype=bool)
         self._interior[self.loop] = False
@@ -145,8 +161,9 @@ class CellModel:
         # A trial state of an implicit step (a Newton iterate) may invert a triangle on its
         # way to the solution: its forces are still defined (Eq. 9 divides by J², not log J),
         # so they are returned, and only an accepted state is judged, by ``check``.
-        density, reference_rate, _ = self.rates(X, s)
-        forces = density * self._node_areas(s)[:, None]
+        areas = np.empty(len(X))
+        density, reference_rate, _ = self.rates(X, s, areas)
+        forces = density * areas[:, None]
         boundary = X[self.loop]
         lengths = membrane.segment_lengths(s[self.loop]) if self.membrane_relaxes else self.membrane_lengths
         forces[self.loop] += self._membrane_forces(boundary, lengths)
@@ -242,10 +259,19 @@ class CellModel:
 
         columns = grouped_differences(local, y, self._pattern, self._groups)
         dF, dD, dR = columns[: 2 * n], columns[2 * n: 4 * n], columns[4 * n:]
-        dU = self.channel.mobility(X, single=True) @ dF
+        dU = self._mobility(X) @ dF
         interior = np.repeat(self._interior, 2)
         dU[interior] += dD[interior] / self.xi
         return np.vstack([dU, dR])
+
+    def _mobility(self, X: np.ndarray) -> np.ndarray:
+        """The channel's mobility at ``X`` for :meth:`jacobian`, kept until a node has moved
+        ``mobility_refresh`` from where it was formed (class doc)."""
+        if (self._mobility_at is None or self.mobility_refresh <= 0.0
+                or np.abs(X - self._mobility_at[0]).max() > self.mobility_refresh):
+            self._mobility_at = (X.copy(), self.channel.mobility(X, single=True))
+            self.n_mobilities += 1
+        return self._mobility_at[1]
 
     def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
         relaxation = self.rates.relaxation

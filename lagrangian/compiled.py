@@ -93,7 +93,7 @@ def _add_triangle(X, i, j, k, g1x, g1y, g2x, g2y, det, code, G, K, force, area):
 
 
 @njit(cache=True)
-def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate):
+def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate, area):
     """Elastic force density (Eq. 13) and node-level reference rate (Eq. 35) at every node.
 
     Parameters
@@ -110,6 +110,8 @@ def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate)
         ``1/λ_T``; 0 leaves ``rate`` zero (poroelastic network).
     force, rate : ndarray, shape (n_nodes, 2)
         Output: force density and ``ds/dt``, overwritten.
+    area : ndarray, shape (n_nodes,)
+        Output: the node areas ``dA_k`` of Eq. 13, overwritten.
 
     Returns
     -------
@@ -118,7 +120,7 @@ def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate)
         reference or current area, or -1 when there is none.
     """
     n_nodes = X.shape[0]
-    area = np.zeros(n_nodes)
+    area[:] = 0.0
     binv = np.zeros((n_nodes, 4))
     force[:, :] = 0.0
     bad = -1
@@ -152,7 +154,7 @@ def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate)
 
 
 @njit(cache=True)
-def network_rates_per_triangle(X, R, triangles, code, G, K, inv_relaxation_time, ucm, force, rate):
+def network_rates_per_triangle(X, R, triangles, code, G, K, inv_relaxation_time, ucm, force, rate, area):
     """Force density (Eq. 13) and the per-triangle reference rate of ``element`` or ``ucm``.
 
     The references and their rates are those of :mod:`lagrangian.relaxation`:
@@ -171,6 +173,7 @@ def network_rates_per_triangle(X, R, triangles, code, G, K, inv_relaxation_time,
     ucm : bool
     force : ndarray, shape (n_nodes, 2)
     rate : ndarray, shape (n_triangles, 2, 2)
+    area : ndarray, shape (n_nodes,)
         Outputs, overwritten.
 
     Returns
@@ -180,7 +183,7 @@ def network_rates_per_triangle(X, R, triangles, code, G, K, inv_relaxation_time,
         definite gives a NaN factor and is flagged too.
     """
     n_nodes = X.shape[0]
-    area = np.zeros(n_nodes)
+    area[:] = 0.0
     force[:, :] = 0.0
     bad = -1
     for T in range(triangles.shape[0]):
@@ -417,3 +420,42 @@ def stokeslet_pressure_mean(targets, weights, sources, forces, epsilon):
             p += g * (dx * forces[k, 0] + dy * forces[k, 1])
         total += weights[t] * p
     return total
+
+
+@njit(cache=True)
+def nearest_on_segments(points, a, ab, length2, distance, direction):
+    """Distance from each point to the nearest of the segments ``a + t ab`` (``t`` in [0, 1]),
+    and the unit vector from that nearest point toward the point (zero at distance 0).
+
+    Every point against every segment, the first of equally near segments winning
+    (:meth:`comparisons.geometry.ChannelGeometry.wall_distance`).  The cell's membrane
+    asks for its walls at every right-hand side and in a dozen columns of every
+    Jacobian, about 22 points against 74 segments: numpy's broadcast form of the same
+    loops spent 0.16 ms a call on temporaries, a tenth of a transit.
+
+    Parameters
+    ----------
+    points : ndarray, shape (n, 2)
+    a, ab : ndarray, shape (m, 2)
+        Each segment's start and its vector to the end.
+    length2 : ndarray, shape (m,)
+        ``|ab|^2``.
+    distance : ndarray, shape (n,)
+    direction : ndarray, shape (n, 2)
+        Outputs, overwritten.
+    """
+    for p in range(points.shape[0]):
+        best, bx, by = math.inf, 0.0, 0.0
+        for s in range(a.shape[0]):
+            t = ((points[p, 0] - a[s, 0]) * ab[s, 0] + (points[p, 1] - a[s, 1]) * ab[s, 1]) / length2[s]
+            t = min(max(t, 0.0), 1.0)
+            dx = points[p, 0] - (a[s, 0] + t * ab[s, 0])
+            dy = points[p, 1] - (a[s, 1] + t * ab[s, 1])
+            d = math.sqrt(dx * dx + dy * dy)
+            if d < best:
+                best, bx, by = d, dx, dy
+        distance[p] = best
+        if best > 0.0:
+            direction[p, 0], direction[p, 1] = bx / best, by / best
+        else:
+            direction[p, 0], direction[p, 1] = 0.0, 0.0

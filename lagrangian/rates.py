@@ -61,31 +61,38 @@ class NetworkRates:
             self._moduli = (float(law.shear_modulus), float(getattr(law, "bulk_modulus", 0.0)))
             self._inv_lambda = 0.0 if math.isinf(relaxation_time) else 1.0 / relaxation_time
 
-    def __call__(self, X: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    def __call__(self, X: np.ndarray, reference: np.ndarray, areas: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, int]:
         """``(force_density, reference_rate, bad)`` at positions ``X`` and ``reference``.
 
         ``bad`` is the index of a triangle whose reference or current area is
         not positive (or not finite), -1 when every triangle is sound; the
         caller turns it into a :class:`~lagrangian.diagnostics.NumericalFailure`
-        with the time and the likely cause.
+        with the time and the likely cause.  ``areas``, shape ``(n_nodes,)``,
+        if given, receives the node areas ``dA_k`` of Eq. 13 (the compiled
+        kernel forms them on its way to the density: the nodal force, density
+        times area, then costs nothing more).
         """
         relaxation = self.relaxation
         if self.backend == "numba":
             from lagrangian.compiled import network_rates, network_rates_per_triangle
 
             force, rate = np.empty_like(X), np.empty_like(reference)
+            area = np.empty(len(X)) if areas is None else areas
             if relaxation.per_triangle:
                 bad = network_rates_per_triangle(X, reference, self.kernel.triangles, self._code, *self._moduli,
-                                                 self._inv_lambda, relaxation.name == "ucm", force, rate)
+                                                 self._inv_lambda, relaxation.name == "ucm", force, rate, area)
             else:
                 bad = network_rates(X, reference, self.kernel.triangles, self._code, *self._moduli,
-                                    self._inv_lambda, force, rate)
+                                    self._inv_lambda, force, rate, area)
             return force, rate, int(bad)
         triangles = self.kernel.triangles
         grad_N, area0 = relaxation.geometry(reference)
         sound = (area0 > 0) & (signed_areas(X, triangles) > 0)
         bad = -1 if sound.all() else int(np.flatnonzero(~sound)[0])
         force = self.kernel.force_density_from(X, grad_N, area0, self.law)
+        if areas is not None:
+            areas[:] = self.kernel.areas_from(area0)
         return force, relaxation.rate(X, reference, self.relaxation_time), bad
 
     def jacobian_at_rest(self, s: np.ndarray, xi: float, prescribed: np.ndarray) -> sp.csr_matrix:

@@ -60,6 +60,14 @@ Choices the paper leaves open
     The membrane keeps its initial segment lengths; with ``true`` its
     reference lengths are those of the relaxing reference positions of its
     nodes (Eq. 35 applied to the membrane's nodes as to every other node).
+``blas_threads = 1``
+    The cell's dense algebra is small (the BDF Newton matrix of 264 to 532
+    unknowns, the far-field exchange's 1,155-square product): two BLAS
+    threads on two cores made the λ_T = 2 min transit about three times
+    slower than one, the second thread spinning between the short calls
+    (``pvcell bench --only channel-transit-2min --only
+    channel-transit-2min-threads`` measures both).  ``0`` leaves the choice to
+    the library (``threadpoolctl``).
 ``atol = 1e-4`` µm
     The error control's absolute tolerance on positions: at ``1e-3`` (a
     fiftieth of ``δ_w``) a BDF step carried a membrane node 0.058 µm through
@@ -95,6 +103,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from comparisons import meshing
 from comparisons.params import InputError, param
@@ -148,6 +157,11 @@ class CellChannelParams(ChannelParams):
                          positive=True)
     output_interval: float = param(0.25, unit="min", doc="time between trajectory samples and VTK frames",
                                    positive=True)
+    mobility_refresh_ratio: float = param(1.0, doc="the bdf Jacobian's channel mobility is formed again once a "
+                                                   "node has moved this many ε; 0: at every Jacobian "
+                                                   "(lagrangian.cell.CellModel)")
+    blas_threads: int = param(1, doc="BLAS threads during the integration; 0: the BLAS library's own "
+                                     "choice (module doc)")
     integrator: str = param("bdf", doc="adaptive scheme (lagrangian.adaptive)", choices=INTEGRATORS)
     rtol: float = param(1e-3, doc="relative tolerance of the error control (Section 4.3)", positive=True)
     atol: float = param(1e-4, unit="µm", doc="absolute tolerance on positions (module doc)", positive=True)
@@ -184,6 +198,11 @@ class CellChannelParams(ChannelParams):
             raise InputError(f"mesh_size = {self.mesh_size} µm is larger than the cell radius {self.radius} µm")
         if self.output_interval > self.t_end:
             raise InputError(f"output_interval = {self.output_interval} min is longer than t_end = {self.t_end}")
+        if self.mobility_refresh_ratio < 0.0:
+            raise InputError(f"mobility_refresh_ratio = {self.mobility_refresh_ratio} must be 0 (every Jacobian) "
+                             f"or more")
+        if self.blas_threads < 0:
+            raise InputError(f"blas_threads = {self.blas_threads} must be 0 (the library's choice) or more")
         if self.membrane_relaxes and RELAXATIONS[self.relaxation].per_triangle:
             raise InputError(f"membrane_relaxes needs node reference positions: use relaxation=node, not "
                              f"'{self.relaxation}' (one reference per triangle)")
@@ -225,6 +244,7 @@ def build(p: CellChannelParams) -> CellSetup:
         wall_distance=g.wall_distance, contains=g.contains, membrane_relaxes=p.membrane_relaxes,
         wall_vertices=np.unique(g.wall_segments().reshape(-1, 2), axis=0),
         pierce_tolerance=p.delta_w, corner_radius=p.corner_radius,
+        mobility_refresh=p.mobility_refresh_ratio * p.epsilon,
     )
     return CellSetup(model, rates.relaxation.initial_state(points), mesh.triangles, law)
 
@@ -283,11 +303,12 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
 
     start = time.perf_counter()
     try:
-        stats = integrate_adaptive(
-            model, setup.y0, t_out, scheme=p.integrator, rtol=p.rtol, atol=p.atol, dt_min=p.dt_min,
-            on_output=record, check=model.check, stop=passed, likely_cause=model.likely_cause,
-            jacobian=model.jacobian if ADAPTIVE[p.integrator].needs_jacobian else None,
-        )
+        with threadpool_limits(p.blas_threads or None, user_api="blas"):
+            stats = integrate_adaptive(
+                model, setup.y0, t_out, scheme=p.integrator, rtol=p.rtol, atol=p.atol, dt_min=p.dt_min,
+                on_output=record, check=model.check, stop=passed, likely_cause=model.likely_cause,
+                jacobian=model.jacobian if ADAPTIVE[p.integrator].needs_jacobian else None,
+            )
     except NumericalFailure as failure:
         # The integrator's last accepted step (not the last output sample), for the CLI to save.
         X, s = relaxation.unpack(failure.y_last)

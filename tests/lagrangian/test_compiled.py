@@ -41,11 +41,14 @@ def test_compiled_rates_equal_the_numpy_reference(disk, name, relaxation_time, r
     compiled = NetworkRates(kernel, law, relaxation_time, "numba", relaxation=relaxation)
     reference = NetworkRates(kernel, law, relaxation_time, "numpy", relaxation=relaxation)
     s = compiled.relaxation.initial(s)  # the reference of each strategy, from perturbed positions
-    force, rate, bad = compiled(X, s)
-    force_ref, rate_ref, bad_ref = reference(X, s)
+    areas, areas_ref = np.full(mesh.n_nodes, np.nan), np.full(mesh.n_nodes, np.nan)
+    force, rate, bad = compiled(X, s, areas)
+    force_ref, rate_ref, bad_ref = reference(X, s, areas_ref)
     # Same arithmetic in another order: round-off of a sum over <= 8 triangles, relative to the largest value.
     np.testing.assert_allclose(force, force_ref, rtol=0, atol=1e-13 * np.abs(force_ref).max())
     np.testing.assert_allclose(rate, rate_ref, rtol=0, atol=1e-13 * max(np.abs(rate_ref).max(), 1.0))
+    np.testing.assert_allclose(areas, areas_ref, rtol=1e-13)
+    np.testing.assert_allclose(areas, compiled.relaxation.node_areas(s), rtol=1e-13)
     assert bad == bad_ref == -1
     if math.isinf(relaxation_time):
         assert np.all(rate == 0.0)
@@ -86,3 +89,28 @@ def test_a_non_finite_position_is_flagged(disk, backend):
 def test_an_unknown_backend_is_refused(disk):
     with pytest.raises(ValueError, match="unknown backend"):
         NetworkRates(disk[1], _law("j-scaled"), 0.05, "fortran")
+
+
+def test_nearest_on_segments_is_the_brute_force_nearest_point():
+    from lagrangian.compiled import nearest_on_segments
+
+    rng = np.random.default_rng(3)
+    a = rng.uniform(-1.0, 1.0, (9, 2))
+    ab = rng.uniform(-1.0, 1.0, (9, 2))
+    points = np.vstack([rng.uniform(-2.0, 2.0, (200, 2)), a[2], a[4] + ab[4]])  # two segment ends
+    distance, direction = np.empty(len(points)), np.empty((len(points), 2))
+    nearest_on_segments(points, a, ab, np.einsum("sk,sk->s", ab, ab), distance, direction)
+    # The reference: a dense sampling of every segment (0.1 % of each length) bounds the
+    # nearest distance from above, and the exact projection from below by at most that.
+    t = np.linspace(0.0, 1.0, 1001)
+    samples = (a[:, None, :] + t[None, :, None] * ab[:, None, :]).reshape(-1, 2)
+    sampled = np.linalg.norm(points[:, None] - samples[None], axis=-1).min(axis=1)
+    step = 1e-3 * np.linalg.norm(ab, axis=1).max()
+    assert np.all(distance <= sampled + 1e-15) and np.all(distance >= sampled - step)
+    # The direction points from the nearest wall point to the point: stepping back along it
+    # by the distance lands on a segment.
+    assert distance[-2] == distance[-1] == 0.0 and np.all(direction[-2:] == 0.0)
+    landed = points[:-2] - distance[:-2, None] * direction[:-2]
+    np.testing.assert_allclose(np.linalg.norm(landed[:, None] - samples[None], axis=-1).min(axis=1), 0.0,
+                               atol=step)
+    np.testing.assert_allclose(np.linalg.norm(direction[:-2], axis=1), 1.0, rtol=1e-14)
