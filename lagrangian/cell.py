@@ -34,7 +34,7 @@ import numpy as np
 import scipy.sparse
 
 from lagrangian import membrane, walls
-from lagrangian.rates import NetworkRates, column_groups, grouped_differences, state_sparsity
+from lagrangian.rates import GroupedDifferences, NetworkRates, state_sparsity
 from lagrangian.stokeslets import ChannelStokeslets
 
 
@@ -99,17 +99,21 @@ class CellModel:
     mobility_refresh : float
         :meth:`jacobian` forms the channel's mobility again once a node has
         moved more than this (µm, any component) since it was last formed;
-        0 forms it at every Jacobian.  The mobility varies with a node's
-        position on the scale of the walls' blobs (ε, the wall points'
-        spacing): the scene passes ε.  Measured on the λ_T = 2 min transit at
-        the paper's resolution (``pvcell bench --only channel-transit-2min``
-        times the default): refreshing at every Jacobian, at 0.1, 0.3, 0.6
-        and 1.5 µm gave 734, 825, 720, 739 and 820 Jacobians and 734, 589,
-        167, 101 and 47 mobilities, the wall time falling by a quarter from
-        0.3 to 0.6 µm and rising again beyond, the transit time the same to
-        the error control's reach (0.0849-0.0851 min).  Each mobility is a
-        product with the far-field exchange's 1,155-square matrix, about
-        half a Jacobian.
+        0 forms it at every Jacobian.  The Jacobian already drops the
+        mobility's change with the positions (:meth:`jacobian`); keeping it
+        over a short travel drops a little more.  Each mobility is a product
+        with the far-field exchange's 1,155-square matrix, about half a
+        Jacobian, and BDF forms a Jacobian every second step or so.  The
+        scene passes ``mobility_refresh_ratio`` × ε (the walls' blob size and
+        point spacing, the scale on which the mobility varies along a wall).
+        Measured on the λ_T = 2 min transit at the paper's resolution, ratio
+        by ratio (0, 0.5, 0.75, 1, 1.5, 2.5, 4, 6): steps 1295, 1391, 1315,
+        1441, 1374, 1396, 1533, 1562 (their spread up to 2.5 is round-off's:
+        a different code path moves the count by ±5 %); mobilities 760,
+        364, 170, 145, 99, 67, 45, 32; wall time 24.2 s at 0 falling to
+        16-18 s at 2.5 and beyond; the transit time 0.0849-0.0851 min
+        throughout.  The default 2.5 (1 µm, half the membrane's node
+        spacing) is the largest before the step count grows.
     """
 
     rates: NetworkRates
@@ -151,8 +155,8 @@ class CellModel:
         links = scipy.sparse.csr_matrix((np.ones(2 * len(ring)), (ring.ravel(), ring[:, ::-1].ravel())),
                                         shape=(n, n))
         reach = state_sparsity(relaxation, links)
-        self._pattern = scipy.sparse.vstack([reach[: 2 * n], reach[: 2 * n], reach[2 * n:]], format="csc")
-        self._groups = column_groups(self._pattern)
+        self._differences = GroupedDifferences(
+            scipy.sparse.vstack([reach[: 2 * n], reach[: 2 * n], reach[2 * n:]], format="csc"))
 
     def fluid_forces(self, X: np.ndarray, s: np.ndarray, t: float = 0.0
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -170,8 +174,17 @@ class CellModel:
         return forces, density, reference_rate
 
     def _membrane_and_wall(self, boundary: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-        """Membrane (Eqs. 58-59) and wall (Eq. 60) forces on the membrane's nodes."""
+        """Membrane (Eqs. 58-59) and wall (Eq. 60) forces on the membrane's nodes (the compiled
+        kernel with the network's numba backend: numpy's per-call overhead was a tenth of a
+        transit; the tests hold the two to round-off)."""
         distance, direction = self.wall_distance(boundary)
+        if self.rates.backend == "numba":
+            from lagrangian.compiled import membrane_wall_forces
+
+            out = np.empty_like(boundary)
+            membrane_wall_forces(np.ascontiguousarray(boundary), np.ascontiguousarray(lengths, dtype=float),
+                                 self.gamma, self.k, distance, direction, self.k_repulsive, self.delta_w, out)
+            return out
         return membrane.forces(boundary, lengths, self.gamma, self.k) + walls.repulsion_forces(
             distance, direction, membrane.node_lengths(lengths), self.k_repulsive, self.delta_w)
 
@@ -218,7 +231,7 @@ class CellModel:
                   + P_{int}\,\partial D/\partial y/\xi \\ \partial R/\partial y \end{pmatrix},
 
         the derivatives of the local forces by forward differences (no
-        channel solve), grouped (:func:`lagrangian.rates.grouped_differences`):
+        channel solve), grouped (:class:`lagrangian.rates.GroupedDifferences`):
         every local force at node ``i`` depends only on ``i``'s neighbours in
         the mesh and along the membrane and on the references of their
         triangles, so columns that reach disjoint outputs share one
@@ -257,7 +270,7 @@ class CellModel:
         def local(v: np.ndarray) -> np.ndarray:
             return np.concatenate([np.ravel(part) for part in self.fluid_forces(*relaxation.unpack(v), t)])
 
-        columns = grouped_differences(local, y, self._pattern, self._groups)
+        columns = self._differences(local, y)
         dF, dD, dR = columns[: 2 * n], columns[2 * n: 4 * n], columns[4 * n:]
         dU = self._mobility(X) @ dF
         interior = np.repeat(self._interior, 2)

@@ -233,17 +233,26 @@ def network_rates_per_triangle(X, R, triangles, code, G, K, inv_relaxation_time,
     return bad
 
 
-@njit(cache=True, inline="always")
+#: Floating-point licences of the Stokeslet sums: reassociation, contraction to fused
+#: multiply-adds and reciprocals, which let LLVM vectorise the pair loops (0.54 to 0.47 ms for
+#: the cell's 673 x 66 sum, the largest part of a right-hand side), and not the no-NaN and
+#: no-infinity assumptions of ``fastmath=True``, so that a NaN position still propagates to
+#: the check that names it.
+STOKESLET_MATH = {"reassoc", "contract", "arcp"}
+
+
+@njit(cache=True, inline="always", fastmath=STOKESLET_MATH)
 def _stokeslet_coefficients(r2, epsilon):
     """The isotropic and dyadic coefficients (times 4πμ) at squared distance ``r2``: the
-    formulas of ``lagrangian.stokeslets._coefficients``."""
+    formulas of ``lagrangian.stokeslets._coefficients``, with one division."""
     rho = math.sqrt(r2 + epsilon * epsilon)
     rpe = rho + epsilon
-    iso = -(math.log(rpe) - epsilon * (rho + 2.0 * epsilon) / (rho * rpe))
-    return iso, (rho + 2.0 * epsilon) / (rho * rpe * rpe)
+    dyad = (rho + 2.0 * epsilon) / (rho * rpe * rpe)
+    # ε (ρ + 2ε) / (ρ (ρ + ε)) = ε (ρ + ε) dyad
+    return epsilon * rpe * dyad - math.log(rpe), dyad
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=STOKESLET_MATH)
 def stokeslet_sum(targets, sources, forces, epsilon, iso, dyad, out):
     """``4πμ u`` at ``targets`` of regularized ``forces`` at ``sources`` (the kernel of
     :mod:`lagrangian.stokeslets`), keeping the coefficients of every pair.
@@ -272,7 +281,7 @@ def stokeslet_sum(targets, sources, forces, epsilon, iso, dyad, out):
         out[t, 0], out[t, 1] = ux, uy
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=STOKESLET_MATH)
 def stokeslet_sum_back(targets, sources, forces_at_targets, iso, dyad, out):
     """The sum of :func:`stokeslet_sum` the other way: ``4πμ u`` at ``sources`` of forces at
     ``targets``, from the coefficients that call kept.
@@ -297,7 +306,7 @@ def stokeslet_sum_back(targets, sources, forces_at_targets, iso, dyad, out):
             out[k, 1] += a * gy + along * dy
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=STOKESLET_MATH)
 def stokeslet_matrix(targets, sources, epsilon, scale, out):
     """``out[2t + a, 2s + b] = scale (iso δ_ab + dyad x_a x_b)``: the matrix of
     :func:`lagrangian.stokeslets.velocity_matrix` (with ``scale = 1/(4πμ)``), filled in place.
@@ -321,7 +330,7 @@ def stokeslet_matrix(targets, sources, epsilon, scale, out):
             out[2 * t + 1, 2 * k + 1] = a + b * dy * dy
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=STOKESLET_MATH)
 def stokeslet_sum_pair(targets, target_epsilon, sources, forces, epsilon, iso, dyad, iso_back, dyad_back, out):
     """:func:`stokeslet_sum` where the targets' own forces have their own blob sizes: the sum
     is the same, and each pair also keeps the coefficients with the target's ``ε`` for the
@@ -360,7 +369,7 @@ def stokeslet_sum_pair(targets, target_epsilon, sources, forces, epsilon, iso, d
         out[t, 0], out[t, 1] = ux, uy
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=STOKESLET_MATH)
 def stokeslet_matrix_pair(targets, target_epsilon, sources, epsilon, scale, out, out_back):
     """:func:`stokeslet_matrix` (sources of size ``epsilon``) and, in ``out_back``, the same
     layout with each target's own size: ``out_back.T`` is the matrix of the velocity at the
@@ -459,3 +468,42 @@ def nearest_on_segments(points, a, ab, length2, distance, direction):
             direction[p, 0], direction[p, 1] = bx / best, by / best
         else:
             direction[p, 0], direction[p, 1] = 0.0, 0.0
+
+
+@njit(cache=True)
+def membrane_wall_forces(X, ds, gamma, k, distance, direction, k_repulsive, delta_w, out):
+    """Nodal membrane force (Eqs. 58-59) plus wall repulsion (Eq. 60) on a closed membrane: the
+    sum of :func:`lagrangian.membrane.forces` and :func:`lagrangian.walls.repulsion_forces` with
+    the reference node lengths, in one pass (pN/µm).
+
+    Parameters
+    ----------
+    X : ndarray, shape (N, 2)
+        Membrane nodes, counter-clockwise.
+    ds : ndarray, shape (N,)
+        Reference length of segment ``j -> j+1``.
+    gamma, k : float
+        Eq. 59's resting tension and stiffness.
+    distance, direction : ndarray, shapes (N,) and (N, 2)
+        Each node's distance to the nearest wall and the unit vector from the wall to it.
+    k_repulsive, delta_w : float
+        Eq. 60's stiffness and range.
+    out : ndarray, shape (N, 2)
+        Output, overwritten.
+    """
+    n = X.shape[0]
+    out[:, :] = 0.0
+    for j in range(n):
+        m = (j + 1) % n
+        ex, ey = X[m, 0] - X[j, 0], X[m, 1] - X[j, 1]
+        length = math.sqrt(ex * ex + ey * ey)
+        # T τ = T e / L on segment j: node j takes it, node j+1 gives it back.
+        pull = (gamma + k * (length / ds[j] - 1.0)) / length
+        out[j, 0] += pull * ex
+        out[j, 1] += pull * ey
+        out[m, 0] -= pull * ex
+        out[m, 1] -= pull * ey
+    for j in range(n):
+        push = k_repulsive * max(delta_w - distance[j], 0.0) * 0.5 * (ds[j] + ds[j - 1])
+        out[j, 0] += push * direction[j, 0]
+        out[j, 1] += push * direction[j, 1]

@@ -113,7 +113,7 @@ class NetworkRates:
         ``W``; this one is exact for the linearised problem.
 
         For the per-triangle strategies the same blocks are taken by grouped
-        forward differences of the rates at rest (:func:`grouped_differences`
+        forward differences of the rates at rest (:class:`GroupedDifferences`
         with the mesh's sparsity): exact to the difference error, prestress
         terms included, at a few dozen rate evaluations.
 
@@ -145,8 +145,7 @@ class NetworkRates:
             force, rate, _ = self(X, reference)
             return relaxation.pack(free.reshape(-1, 2) * force / xi, rate)
 
-        pattern = state_sparsity(relaxation)
-        return sp.csr_matrix(grouped_differences(f, y0, pattern, column_groups(pattern)))
+        return sp.csr_matrix(GroupedDifferences(state_sparsity(relaxation))(f, y0))
 
 
 def state_sparsity(relaxation: Relaxation, extra_node_links: sp.spmatrix | None = None) -> sp.csr_matrix:
@@ -188,28 +187,37 @@ def column_groups(pattern: sp.spmatrix) -> list[np.ndarray]:
     return [np.flatnonzero(colour == c) for c in range(colour.max() + 1)]
 
 
-def grouped_differences(f, y: np.ndarray, pattern: sp.spmatrix, groups: list[np.ndarray]) -> np.ndarray:
-    """Forward-difference Jacobian of ``f`` at ``y`` (flat), one evaluation per column group.
+class GroupedDifferences:
+    """Forward-difference Jacobians of functions with the sparsity ``pattern``, one evaluation
+    per column group.
 
-    ``f(y)`` returns a flat array; ``pattern`` (rows × columns) bounds where
-    each column can reach, and the columns of a group reach disjoint rows
-    (:func:`column_groups`), so each entry equals its column-by-column
-    difference.  Steps are ``sqrt(eps) max(|y_j|, 1)``.
-
-    Returns
-    -------
-    ndarray, shape (f(y).size, y.size)
+    ``pattern`` (rows × columns) bounds where each column can reach; the
+    columns of a group (:func:`column_groups`) reach disjoint rows, so each
+    entry equals its column-by-column difference.  Each group's stored
+    entries are listed once, here, so that a Jacobian scatters each group's
+    difference in one indexed assignment.  Steps are
+    ``sqrt(eps) max(|y_j|, 1)``.
     """
-    pattern = sp.csc_matrix(pattern)
-    v = np.ravel(y).astype(float)
-    f0 = np.ravel(f(v))
-    columns = np.zeros((f0.size, v.size))
-    steps = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(v), 1.0)
-    for group in groups:
-        w = v.copy()
-        w[group] += steps[group]
-        change = np.ravel(f(w)) - f0
-        for j in group:
-            rows = pattern.indices[pattern.indptr[j]:pattern.indptr[j + 1]]
-            columns[rows, j] = change[rows] / steps[j]
-    return columns
+
+    def __init__(self, pattern: sp.spmatrix) -> None:
+        self.pattern = pattern = sp.csc_matrix(pattern)
+        self.groups = column_groups(pattern)
+        counts = np.diff(pattern.indptr)
+        self._entries = []
+        for group in self.groups:
+            # Column j's run of ``pattern.indices`` is ``indptr[j]:indptr[j + 1]``.
+            n = counts[group]
+            runs = np.repeat(pattern.indptr[group] - (np.cumsum(n) - n), n) + np.arange(n.sum())
+            self._entries.append((pattern.indices[runs], np.repeat(group, n)))
+
+    def __call__(self, f, y: np.ndarray) -> np.ndarray:
+        """The Jacobian of ``f`` (flat array to flat array) at ``y``, shape ``(f(y).size, y.size)``."""
+        v = np.ravel(y).astype(float)
+        f0 = np.ravel(f(v))
+        columns = np.zeros((f0.size, v.size))
+        steps = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(v), 1.0)
+        for group, (rows, cols) in zip(self.groups, self._entries):
+            w = v.copy()
+            w[group] += steps[group]
+            columns[rows, cols] = (np.ravel(f(w)) - f0)[rows] / steps[cols]
+        return columns

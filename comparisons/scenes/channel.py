@@ -157,7 +157,7 @@ class CellChannelParams(ChannelParams):
                          positive=True)
     output_interval: float = param(0.25, unit="min", doc="time between trajectory samples and VTK frames",
                                    positive=True)
-    mobility_refresh_ratio: float = param(1.0, doc="the bdf Jacobian's channel mobility is formed again once a "
+    mobility_refresh_ratio: float = param(2.5, doc="the bdf Jacobian's channel mobility is formed again once a "
                                                    "node has moved this many ε; 0: at every Jacobian "
                                                    "(lagrangian.cell.CellModel)")
     blas_threads: int = param(1, doc="BLAS threads during the integration; 0: the BLAS library's own "

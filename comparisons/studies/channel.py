@@ -76,16 +76,14 @@ def _label(relaxation_time: float) -> str:
     return "poroelastic" if math.isinf(relaxation_time) else f"λ_T = {relaxation_time:g} min"
 
 
-def _slug(relaxation_time: float) -> str:
-    return "poroelastic" if math.isinf(relaxation_time) else f"lambda{relaxation_time:g}"
-
-
 def _run(p: CellChannelParams, frames: bool = False) -> dict:
     """One transit as plain data (picklable for the pool); a numerical failure is a result too."""
     try:
         result = run_lagrangian(p, frames=frames)
     except NumericalFailure as failure:
-        return {"params": p, "failure": str(failure)}
+        # The last accepted state, for the failures section to save beside the message.
+        return {"params": p, "failure": str(failure), "last_state": getattr(failure, "last_state", None),
+                "failure_times": getattr(failure, "times", {})}
     return {"params": p, "extra": result.extra, "frames": result.frames, "n_steps": result.n_steps}
 
 

@@ -13,7 +13,9 @@ one the run raised (``NumericalFailure``), quoted as the user sees it:
   is why the report measures it);
 - the cell in the channel: a sharp entrance corner piercing the membrane,
   a step size collapsing, and the membrane crossing a wall at a loose
-  tolerance.
+  tolerance;
+- every run of the readings study (:mod:`comparisons.studies.readings`) that
+  stopped, with its last accepted state saved beside the message.
 
 The measurements reuse the other sections' (through the cache, or the same
 deterministic runs) wherever they exist.
@@ -29,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from comparisons.cache import memo
+from comparisons.output import write_failure
 from comparisons.reporting import markdown_table, publish, save_table, section
 from comparisons.scenes.channel import CellChannelParams
 from comparisons.scenes.expansion import ExpansionParams, run_fem as _run_expansion_fem, \
@@ -36,6 +39,7 @@ from comparisons.scenes.expansion import ExpansionParams, run_fem as _run_expans
 from comparisons.studies import channel as cell_study
 from comparisons.studies import channel_flow as flow_study
 from comparisons.studies import expansion as expansion_study
+from comparisons.studies import readings
 from lagrangian.diagnostics import NumericalFailure
 
 #: Relaxation times of the inversion study (the expansion scene's arbitrary time unit).
@@ -199,16 +203,35 @@ def _cell(quick: bool) -> tuple[list[list], list[list]]:
     return rows, messages
 
 
+def _readings(out: Path, quick: bool) -> tuple[list[list], list[list]]:
+    """The readings study's failed runs (its cached runs): each message, and its last accepted
+    state saved as ``failed/<reading>-<model>.failed/`` (``failure.json``, ``last_state.vtu``)."""
+    rows, messages = [], []
+    for name, lam, run in readings.failed_runs(readings.run_readings(quick)):
+        setting = f"reading {name}, {cell_study._label(lam)}"
+        kind = run["failure"].split(" at t = ")[0]
+        saved = ""
+        if run.get("last_state") is not None:
+            slug = re.sub(r"[^a-z0-9]+", "-", f"{name} {cell_study._slug(lam)}".lower()).strip("-")
+            folder = write_failure(out / "failed" / slug, run["failure"], run["last_state"],
+                                   times=run.get("failure_times", {}), params=run["params"])
+            saved = f"last state: [{folder.relative_to(out)}/last_state.vtu]({folder.relative_to(out)}/last_state.vtu)"
+        rows.append(["cell", setting, kind, f"t = {_failure_time(run['failure']):.3g} s", saved])
+        messages.append([f"cell, {setting} (`{readings.command(name, lam)}`)", run["failure"]])
+    return rows, messages
+
+
 @section("failures", "Where each method fails", order=50)
 def build(out: Path, quick: bool) -> str:
     step_rows, step_messages = _step_limits(quick)
     inversion_text, inversion_messages = _inversion(out, quick)
     leak_rows = _leaks(quick)
     cell_rows, cell_messages = _cell(quick)
+    reading_rows, reading_messages = _readings(out, quick)
     header = ["method", "setting", "limit", "measured", "note"]
-    limits = step_rows + leak_rows + cell_rows
+    limits = step_rows + leak_rows + cell_rows + reading_rows
     table = save_table(out, "failures_limits", {k: [r[i] for r in limits] for i, k in enumerate(header)})
-    messages = step_messages + inversion_messages + cell_messages
+    messages = step_messages + inversion_messages + cell_messages + reading_messages
     message_table = save_table(out, "failures_messages", {"run": [m[0] for m in messages],
                                                           "message": [m[1] for m in messages]})
     quoted = "\n".join(f"- **{run}**:\n\n  ```\n  {text}\n  ```\n" for run, text in messages)

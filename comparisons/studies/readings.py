@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.reporting import claim, publish, section
+from comparisons.reporting import claim, markdown_table, publish, save_table, section
 from comparisons.scenes.channel import CellChannelParams
 from comparisons.studies.channel import CASES, FULL, QUICK, _label, run_all, transit_time
 
@@ -63,6 +63,11 @@ W_POSITION = 25.5
 #: The RKF45 window of each reading: the first COST_T_END of the λ_T = 2 min cell, in the reading's
 #: own time (stretched with μ).
 COST_T_END = 0.02
+#: The sensitivity study of the best reading, beside the same settings as printed (the cell
+#: section's): the discretisation's choices, one at a time, for the two extreme models.
+SENSITIVITY = (("mesh_size", 1.6), ("mesh_size", 1.2), ("cell_epsilon_ratio", 2.0), ("wall_spacing", 0.8),
+               ("delta_w", 0.1), ("rtol", 1e-4))
+QUICK_SENSITIVITY = (("mesh_size", 2.5),)
 
 
 def time_scale(overrides: dict) -> float:
@@ -143,6 +148,56 @@ def rkf45_steps(quick: bool, names) -> dict[str, float]:
     return out
 
 
+def sensitivity(quick: bool, names) -> dict[str, list[tuple[str, object, dict[float, dict]]]]:
+    """For each reading in ``names``: ``(parameter, value, measures by λ_T)`` of every setting of
+    :data:`SENSITIVITY`, the extremes only."""
+    base = QUICK if quick else FULL
+    settings = QUICK_SENSITIVITY if quick else SENSITIVITY
+    keys = [(name, setting, lam) for name in names for setting in settings for lam in EXTREMES]
+    params = [reading_params(name, lam, replace(base, **dict([setting]))) for name, setting, lam in keys]
+    out: dict[str, list] = {name: [] for name in names}
+    for (name, (parameter, value), lam), p, run in zip(keys, params, run_all(params, quick)):
+        if not out[name] or out[name][-1][:2] != (parameter, value):
+            out[name].append((parameter, value, {}))
+        out[name][-1][2][lam] = measures(run, p) | {"run": run}
+    return out
+
+
+def failed_runs(table: dict[str, dict[float, dict]]) -> list[tuple[str, float, dict]]:
+    """``(reading, λ_T, run)`` of every run of ``table`` that stopped on a numerical failure."""
+    return [(name, lam, m["run"]) for name, models in table.items() for lam, m in models.items()
+            if m["failure"] is not None]
+
+
+def _ratio(models: dict[float, dict]) -> float:
+    return models[math.inf]["transit_min"] / models[2.0]["transit_min"]
+
+
+def _sensitivity_text(study: dict[str, list], best: str) -> tuple[str, dict]:
+    """The sensitivity table of the best reading beside the as-printed one, and its data."""
+    as_printed = {(k, v): models for k, v, models in study.get(AS_PRINTED, [])}
+    rows, columns = [], {k: [] for k in ("parameter", "value", "reading", "transit_min_poroelastic",
+                                         "transit_min_lambda2", "ratio")}
+    for parameter, value, models in study[best]:
+        cells = [parameter, f"{value:g}" if isinstance(value, float) else str(value)]
+        for name, m in ((best, models), (AS_PRINTED, as_printed.get((parameter, value)))):
+            if m is None:
+                cells += ["", ""]
+                continue
+            ratio = _ratio(m)
+            times = " / ".join(_fmt(m[lam]["transit_min"]) if m[lam]["failure"] is None
+                               else "failed at " + m[lam]["failure"].split(":")[0] for lam in EXTREMES)
+            cells += [times, _fmt(ratio) + (" (ordered)" if ratio > 1.0 else " (reversed)" if ratio <= 1.0 else "")]
+            for key, item in (("parameter", parameter), ("value", str(value)), ("reading", name),
+                              ("transit_min_poroelastic", m[math.inf]["transit_min"]),
+                              ("transit_min_lambda2", m[2.0]["transit_min"]), ("ratio", ratio)):
+                columns[key].append(item)
+        rows.append(cells)
+    text = markdown_table(["parameter", "value", f"{best}: inf / λ2 (min)", "ratio",
+                           f"{AS_PRINTED} (as printed): inf / λ2 (min)", "ratio"], rows)
+    return text, columns
+
+
 def verdict(models: dict[float, dict]) -> dict[str, bool]:
     """(a) the ordering inf > 17 > 5 > 2, (b) a ratio inf/2 of at least 5, (c) a poroelastic transit
     within a factor 2 of 30 min."""
@@ -210,17 +265,21 @@ def build(out: Path, quick: bool) -> str:
     ax.set_ylabel("rear of the cell, x (µm)")
     ax.set_title(f"best reading: {best}")
     ax.legend(fontsize=8)
-    for name in (AS_PRINTED, best):
+    study = sensitivity(quick, list(dict.fromkeys([AS_PRINTED, best])))
+    for name in dict.fromkeys([AS_PRINTED, best]):
         models = table.get(name)
         if models is None:
             continue
         v = verdict(models)
-        ratio = models[math.inf]["transit_min"] / models[2.0]["transit_min"]
+        ratio = _ratio(models)
         met = sum(v.values())
+        kept = [r for r in (_ratio(m) for _, _, m in study[name]) if np.isfinite(r)]
+        survives = (f"; the order kept in {sum(r > 1.0 for r in kept)} of {len(study[name])} sensitivity "
+                    f"settings") if study[name] else ""
         claim("Fig. 9", f"transit: poroelastic ≈ 30 min, λ_T = 2 min ten times faster ({name})",
               f"{PAPER_POROELASTIC_MIN:g} min, ratio {PAPER_RATIO:g}",
               f"poroelastic {_fmt(models[math.inf]['transit_min'])} min, ratio {_fmt(ratio)}, ordering "
-              f"{'holds' if v['ordering'] else 'fails'}", command(name, 2.0),
+              f"{'holds' if v['ordering'] else 'fails'}{survives}", command(name, 2.0),
               "holds" if met == 3 else ("holds in part" if met else "does not hold"))
     text = publish(
         out, "readings", fig, columns,
@@ -236,4 +295,17 @@ def build(out: Path, quick: bool) -> str:
         ["reading", "transits (min)", "ratio inf/2", "(a)(b)(c)", "min gap λ2 (µm)", "mean gap λ2",
          "mean gap inf", "length λ2 (µm)", "length inf", "W λ2 (Pa)", "W inf", "RKF45 mean dt (min)"], rows,
     )
-    return text
+    sensitivity_rows, sensitivity_columns = _sensitivity_text(study, best)
+    sensitivity_table = save_table(out, "readings_sensitivity", sensitivity_columns)
+    failures = failed_runs(table)
+    return "\n".join([
+        text,
+        "\n### Does the best reading's order survive the discretisation?\n",
+        f"The cell section's sensitivity settings, one at a time, for the best reading ({best}) beside the "
+        "same settings as printed; each transit is poroelastic / λ_T = 2 min, and the ratio says whether the "
+        f"poroelastic cell is the slower (table: [{sensitivity_table}]({sensitivity_table})):\n",
+        sensitivity_rows,
+        "\n" + (f"{len(failures)} run(s) of the readings stopped on a numerical failure; the failures "
+                 "section quotes each message and saves its last state." if failures else
+                 "No run of the readings failed."),
+    ])

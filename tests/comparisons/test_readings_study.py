@@ -1,5 +1,6 @@
 """The readings study of Fig. 9: each reading is its --set values, Pa·min is Pa·s slowed 60 times."""
 
+import json
 import math
 import shlex
 from dataclasses import fields, replace
@@ -68,3 +69,20 @@ def test_quick_section_writes_the_readings_table(tmp_path):
     assert len(lines) >= 1 + 2 * len(readings.QUICK_READINGS)
     for name in readings.QUICK_READINGS:
         assert name in text
+
+
+def test_a_failed_reading_goes_to_the_failures_section_with_its_last_state(tmp_path, monkeypatch):
+    from comparisons.studies import failures
+
+    p = replace(readings.reading_params("Pa·s, paper, node", 2.0, QUICK), dt_min=1.0)
+    (run,) = run_all([p], quick=True)
+    table = {"Pa·s, paper, node": {2.0: readings.measures(run, p) | {"run": run}}}
+    monkeypatch.setattr(readings, "run_readings", lambda quick: table)
+    rows, messages = failures._readings(tmp_path, quick=True)
+    assert len(rows) == len(messages) == 1 and messages[0][1] == run["failure"]
+    assert "relaxation_time=2" in messages[0][0]  # the command that reproduces it
+    (saved,) = (tmp_path / "failed").glob("*.failed")
+    assert (saved / "last_state.vtu").stat().st_size > 0
+    document = json.loads((saved / "failure.json").read_text())
+    assert document["message"] == run["failure"] and document["params"]["dt_min"] == 1.0
+    assert document["t_s"] == pytest.approx(run["last_state"].t * 60.0, rel=1e-12)

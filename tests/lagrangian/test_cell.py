@@ -101,18 +101,18 @@ def _with_relaxation(cell, name):
 @pytest.mark.parametrize("relaxation", ["node", "element", "ucm"])
 def test_difference_groups_reach_disjoint_outputs(cell, relaxation):
     model, _, _ = _with_relaxation(cell, relaxation)
-    pattern = model._pattern.tocsc()
-    columns = np.concatenate(model._groups)
+    pattern = model._differences.pattern
+    columns = np.concatenate(model._differences.groups)
     assert sorted(columns.tolist()) == list(range(pattern.shape[1]))
-    for group in model._groups:
+    for group in model._differences.groups:
         reached = np.concatenate([pattern.indices[pattern.indptr[j]:pattern.indptr[j + 1]] for j in group])
         assert len(reached) == len(set(reached.tolist()))  # no row reached twice within a group
     # A greedy colouring needs at most one colour more than the largest number of columns
     # a column overlaps with; on this 28-node disk that is well below one evaluation per
     # column (the bound of the node-by-node grouping this replaced: 0.6 of them).
     overlap = (pattern.T.astype(float) @ pattern.astype(float)).tocsr()
-    assert len(model._groups) <= np.diff(overlap.indptr).max()
-    assert len(model._groups) <= 0.6 * pattern.shape[1]
+    assert len(model._differences.groups) <= np.diff(overlap.indptr).max()
+    assert len(model._differences.groups) <= 0.6 * pattern.shape[1]
 
 
 @pytest.mark.parametrize("relaxation", ["node", "element", "ucm"])

@@ -114,3 +114,23 @@ def test_nearest_on_segments_is_the_brute_force_nearest_point():
     np.testing.assert_allclose(np.linalg.norm(landed[:, None] - samples[None], axis=-1).min(axis=1), 0.0,
                                atol=step)
     np.testing.assert_allclose(np.linalg.norm(direction[:-2], axis=1), 1.0, rtol=1e-14)
+
+
+def test_compiled_membrane_and_wall_forces_equal_the_numpy_reference():
+    from lagrangian import membrane, walls
+    from lagrangian.compiled import membrane_wall_forces
+
+    rng = np.random.default_rng(5)
+    angle = np.sort(rng.uniform(0.0, 2.0 * np.pi, 24))
+    X = np.column_stack([np.cos(angle), np.sin(angle)]) * (8.0 + 0.3 * rng.standard_normal(24))[:, None]
+    ds = membrane.segment_lengths(X) * rng.uniform(0.8, 1.2, 24)  # stretched and compressed segments
+    distance = rng.uniform(0.0, 0.1, 24)  # about half the nodes inside δ_w = 0.05
+    direction = rng.standard_normal((24, 2))
+    direction /= np.linalg.norm(direction, axis=1)[:, None]
+    out = np.empty_like(X)
+    membrane_wall_forces(X, ds, 400.0, 1600.0, distance, direction, 19e3, 0.05, out)
+    reference = membrane.forces(X, ds, 400.0, 1600.0) + walls.repulsion_forces(
+        distance, direction, membrane.node_lengths(ds), 19e3, 0.05)
+    assert np.count_nonzero(distance < 0.05) >= 6  # the repulsion is in the comparison
+    # The same sums in another order: round-off relative to the largest force.
+    np.testing.assert_allclose(out, reference, rtol=0, atol=1e-13 * np.abs(reference).max())
