@@ -143,7 +143,7 @@ def write_run(out: Path, document: dict, result: RunResult, *, write_vtk: bool) 
 
 def write_failure(out: Path, message: str, frame, *, times: dict[str, float], params: Any) -> Path:
     """Save the last accepted state of a failed run as ``<out>.failed/`` (``failure.json`` and
-    ``last_state.vtu``), whole or not at all; ``out`` itself is left untouched.
+    ``last_state.pvd`` with its one ``.vtu``), whole or not at all; ``out`` itself is left untouched.
 
     ``failure.json`` holds the message, ``times`` (the state's time: ``t_s`` and, for the
     channel, ``t_min``), every resolved parameter and the code version.

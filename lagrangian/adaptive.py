@@ -157,6 +157,7 @@ from typing import Callable, ClassVar
 
 import numpy as np
 import scipy.integrate
+import scipy.linalg
 import scipy.sparse as sp
 
 from lagrangian.diagnostics import NumericalFailure
@@ -590,6 +591,7 @@ def integrate_adaptive(
     stop: Callable[[float, np.ndarray], bool] | None = None,
     max_steps: int | None = None,
     likely_cause: str = DEFAULT_CAUSE,
+    newton_blocks: tuple[int, int] | None = None,
 ) -> AdaptiveStats:
     """Integrate ``y' = rhs(t, y)`` with error control, reporting at every time of ``t_out``.
 
@@ -634,6 +636,11 @@ def integrate_adaptive(
         before stopping with :class:`NumericalFailure`.
     likely_cause : str, optional
         Cause named in the message when the step collapses; :data:`DEFAULT_CAUSE` by default.
+    newton_blocks : (int, int), optional
+        ``(n_dense, block)``: past its first ``n_dense`` entries the state's
+        Jacobian couples entries only within consecutive blocks of ``block``
+        (a per-triangle reference).  ``bdf`` then factorises its Newton matrix
+        by eliminating those blocks (:class:`BlockSchurLU`).
 
     Returns
     -------
@@ -686,7 +693,7 @@ def integrate_adaptive(
         n_jacobian = _run_scipy_bdf(
             f, y, t_out, rtol=rtol, atol=atol, dt=dt, dt_min=dt_min, dt_max=dt_max, jacobian=jacobian,
             on_output=on_output, check=check, stop=stop, max_steps=max_steps, likely_cause=likely_cause,
-            steps=steps, times=times,
+            steps=steps, times=times, newton_blocks=newton_blocks,
         )
         return AdaptiveStats(scheme=scheme.name, n_accepted=len(steps), n_rejected=-1, n_rhs=n_rhs,
                              n_jacobian=n_jacobian, steps=np.array(steps), times=np.array(times))
@@ -774,8 +781,65 @@ def integrate_adaptive(
     )
 
 
+def _use_block_lu(solver: scipy.integrate.BDF, schur: "BlockSchurLU") -> None:
+    """Give scipy's BDF the block elimination for its Newton matrix ``I - cJ``: its ``lu`` and
+    ``solve_lu`` are the two attributes its steps call (scipy 1.x, ``_ivp/bdf.py``)."""
+    def lu(A: np.ndarray):
+        solver.nlu += 1
+        return schur.factor(A)
+
+    solver.lu, solver.solve_lu = lu, schur.solve
+
+
+class BlockSchurLU:
+    r"""Factor and solve a Newton matrix whose trailing unknowns couple only within small blocks.
+
+    With the state split as ``(x, r)``, ``x`` its first ``n_dense`` entries
+    and ``r`` blocks of ``block`` entries, the matrix
+
+    .. math:: A = \begin{pmatrix} A_{11} & A_{12} \\ A_{21} & A_{22} \end{pmatrix},
+              \qquad A_{22} = \operatorname{diag}(B_1, \dots, B_m),
+
+    is solved through the Schur complement ``S = A11 - A12 A22⁻¹ A21``:
+    ``y = A22⁻¹ r2``, ``S x1 = r1 - A12 y``, ``x2 = y - A22⁻¹ A21 x1``.  For
+    the cell with a per-triangle reference, ``x`` is the node positions
+    (coupled to one another through the fluid: dense) and each block one
+    triangle's reference (its rate depends on its own reference and its three
+    nodes), so ``A22⁻¹ A21`` has six non-zero columns per row and ``S`` is
+    the size of the positions alone.  Measured on the paper's cell with
+    ``relaxation=ucm``: the dense LU of scipy's BDF took 3.8, 25 and 100 ms
+    at mesh sizes 2.3, 1.6 and 1.2 (564, 1,094 and 1,774 unknowns), scipy's
+    sparse LU 4.9, 18 and 50 ms (the positions' rows are dense).  ``A22`` is
+    ``I - c ∂(rate)/∂r``, the identity plus the relaxation's ``c/λ_T``:
+    eliminating it without pivoting across blocks is stable.
+    """
+
+    def __init__(self, n_dense: int, block: int) -> None:
+        self.n_dense, self.block = n_dense, block
+
+    def factor(self, A: np.ndarray):
+        n, b = self.n_dense, self.block
+        m = (len(A) - n) // b
+        if n + m * b != len(A):
+            raise ValueError(f"a matrix of size {len(A)} is not {n} dense unknowns and blocks of {b}")
+        blocks = n + np.arange(m)[:, None] * b + np.arange(b)
+        inverse = np.linalg.inv(A[blocks[:, :, None], blocks[:, None, :]])
+        # A22⁻¹ A21, kept sparse: each block row reaches only its own nodes' columns.
+        coupling = sp.csr_matrix((inverse @ A[n:, :n].reshape(m, b, n)).reshape(m * b, n))
+        A12 = A[:n, n:]
+        schur = A[:n, :n] - (coupling.T @ A12.T).T
+        return scipy.linalg.lu_factor(schur, overwrite_a=True, check_finite=False), inverse, coupling, A12
+
+    def solve(self, factors, rhs: np.ndarray) -> np.ndarray:
+        lu, inverse, coupling, A12 = factors
+        n = self.n_dense
+        y = (inverse @ rhs[n:].reshape(len(inverse), -1, 1)).ravel()
+        x1 = scipy.linalg.lu_solve(lu, rhs[:n] - A12 @ y, check_finite=False)
+        return np.concatenate([x1, y - coupling @ x1])
+
+
 def _run_scipy_bdf(f, y, t_out, *, rtol, atol, dt, dt_min, dt_max, jacobian, on_output, check, stop,
-                   max_steps, likely_cause, steps, times) -> int:
+                   max_steps, likely_cause, steps, times, newton_blocks=None) -> int:
     # One scipy solver per output interval (t_bound = the next output, which
     # scipy lands on exactly), the last step size carried over.  Returns the
     # number of Jacobian evaluations.
@@ -792,6 +856,8 @@ def _run_scipy_bdf(f, y, t_out, *, rtol, atol, dt, dt_min, dt_max, jacobian, on_
     for t1 in t_out[1:]:
         solver = scipy.integrate.BDF(flat_rhs, t, y.ravel(), float(t1), rtol=rtol, atol=atol_flat,
                                      first_step=min(dt, t1 - t), max_step=dt_max, jac=jac)
+        if newton_blocks is not None:
+            _use_block_lu(solver, BlockSchurLU(*newton_blocks))
         while solver.status == "running":
             if max_steps is not None and len(steps) >= max_steps:
                 raise NumericalFailure(

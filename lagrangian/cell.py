@@ -277,6 +277,14 @@ class CellModel:
         dU[interior] += dD[interior] / self.xi
         return np.vstack([dU, dR])
 
+    @property
+    def newton_blocks(self) -> tuple[int, int] | None:
+        """``(2 n_nodes, 4)`` with a per-triangle reference: each triangle's reference rate depends
+        on its own reference and nodes only (:class:`lagrangian.adaptive.BlockSchurLU`); ``None``
+        for the node-level one, whose rates couple neighbouring nodes."""
+        relaxation = self.rates.relaxation
+        return (2 * relaxation.n_nodes, 4) if relaxation.per_triangle else None
+
     def _mobility(self, X: np.ndarray) -> np.ndarray:
         """The channel's mobility at ``X`` for :meth:`jacobian`, kept until a node has moved
         ``mobility_refresh`` from where it was formed (class doc)."""

@@ -308,6 +308,7 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
                 model, setup.y0, t_out, scheme=p.integrator, rtol=p.rtol, atol=p.atol, dt_min=p.dt_min,
                 on_output=record, check=model.check, stop=passed, likely_cause=model.likely_cause,
                 jacobian=model.jacobian if ADAPTIVE[p.integrator].needs_jacobian else None,
+                newton_blocks=model.newton_blocks,
             )
     except NumericalFailure as failure:
         # The integrator's last accepted step (not the last output sample), for the CLI to save.

@@ -205,7 +205,7 @@ def _cell(quick: bool) -> tuple[list[list], list[list]]:
 
 def _readings(out: Path, quick: bool) -> tuple[list[list], list[list]]:
     """The readings study's failed runs (its cached runs): each message, and its last accepted
-    state saved as ``failed/<reading>-<model>.failed/`` (``failure.json``, ``last_state.vtu``)."""
+    state saved as ``failed/<reading>-<model>.failed/`` (``failure.json``, ``last_state.pvd``)."""
     rows, messages = [], []
     for name, lam, run in readings.failed_runs(readings.run_readings(quick)):
         setting = f"reading {name}, {cell_study._label(lam)}"
@@ -215,7 +215,7 @@ def _readings(out: Path, quick: bool) -> tuple[list[list], list[list]]:
             slug = re.sub(r"[^a-z0-9]+", "-", f"{name} {cell_study._slug(lam)}".lower()).strip("-")
             folder = write_failure(out / "failed" / slug, run["failure"], run["last_state"],
                                    times=run.get("failure_times", {}), params=run["params"])
-            saved = f"last state: [{folder.relative_to(out)}/last_state.vtu]({folder.relative_to(out)}/last_state.vtu)"
+            saved = f"last state: [{folder.relative_to(out)}/last_state.pvd]({folder.relative_to(out)}/last_state.pvd)"
         rows.append(["cell", setting, kind, f"t = {_failure_time(run['failure']):.3g} s", saved])
         messages.append([f"cell, {setting} (`{readings.command(name, lam)}`)", run["failure"]])
     return rows, messages

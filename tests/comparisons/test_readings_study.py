@@ -82,7 +82,7 @@ def test_a_failed_reading_goes_to_the_failures_section_with_its_last_state(tmp_p
     assert len(rows) == len(messages) == 1 and messages[0][1] == run["failure"]
     assert "relaxation_time=2" in messages[0][0]  # the command that reproduces it
     (saved,) = (tmp_path / "failed").glob("*.failed")
-    assert (saved / "last_state.vtu").stat().st_size > 0
+    assert (saved / "last_state.pvd").exists() and (saved / "last_state_00000.vtu").stat().st_size > 0
     document = json.loads((saved / "failure.json").read_text())
     assert document["message"] == run["failure"] and document["params"]["dt_min"] == 1.0
     assert document["t_s"] == pytest.approx(run["last_state"].t * 60.0, rel=1e-12)

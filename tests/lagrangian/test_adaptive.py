@@ -414,3 +414,22 @@ def test_stiff_schemes_follow_the_exact_solution_of_prothero_robinson(name):
     # Measured 138 (bdf) and 25 (ros34pw2) steps; rkf45 takes 16479 + 1660 rejected,
     # and any explicit scheme more than 5 |λ| / 3 ~ 17000.  300 leaves a factor 2 for bdf.
     assert stats.n_accepted < 300
+
+
+def test_block_schur_lu_solves_a_matrix_with_block_diagonal_trailing_unknowns():
+    from lagrangian.adaptive import BlockSchurLU
+
+    rng = np.random.default_rng(7)
+    n, b, m = 12, 4, 9
+    A = np.eye(n + m * b) + 0.1 * rng.standard_normal((n + m * b, n + m * b))
+    A[n:, n:] = 0.0
+    for k in range(m):  # the trailing unknowns couple only within their block
+        s = slice(n + k * b, n + (k + 1) * b)
+        A[s, s] = np.eye(b) + 0.2 * rng.standard_normal((b, b))
+    rhs = rng.standard_normal(len(A))
+    schur = BlockSchurLU(n, b)
+    x = schur.solve(schur.factor(A.copy()), rhs)
+    # Exact elimination: round-off of a well-conditioned 48-unknown solve.
+    np.testing.assert_allclose(x, np.linalg.solve(A, rhs), rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="not 12 dense unknowns and blocks of 5"):
+        BlockSchurLU(n, 5).factor(A)
