@@ -9,6 +9,7 @@ a speed-up is the ratio of two medians measured in the same invocation.
 
 from __future__ import annotations
 
+import math
 import statistics
 import time
 from dataclasses import dataclass
@@ -180,6 +181,19 @@ def _cell_part(part: str, overrides: dict[str, Any] | None = None) -> Callable[[
     return make
 
 
+def reading_transit(name: str, relaxation_time: float, **overrides: Any) -> Callable[[], Run]:
+    """A :attr:`Benchmark.make` for one run of the readings study (:mod:`comparisons.studies.readings`):
+    the channel scene with the reading's ``--set`` values, λ_T and ``overrides``."""
+
+    def make() -> Run:
+        from comparisons.studies.readings import READINGS
+
+        return scene_run("channel", "lagrangian", {**READINGS[name], "relaxation_time": relaxation_time,
+                                                   **overrides}, "transit_time_min")()
+
+    return make
+
+
 def four_transits() -> Run:
     """The four transits of Fig. 9 in a pool of two processes (the report's own runner); the
     value is the longest transit time (min), ``nan`` if a case does not pass."""
@@ -246,6 +260,14 @@ BENCHMARKS: dict[str, Benchmark] = {
                   doc="candidate not kept: graded walls (spacing 0.4 to 2 µm away from the narrow section and the "
                       "inlet and outlet, ε following it), exact exchange; fails the u_max bands (module doc of "
                       "comparisons.scenes.channel_flow)"),
+        Benchmark("readings-slowest", reading_transit("Pa·min, standard, ucm", 2.0), error="transit_time_min",
+                  doc="the slowest run of the readings study's table: Pa·min, standard, ucm, λ_T = 2 min, the "
+                      "whole transit (about 4 min of the cell's time)"),
+        Benchmark("readings-sensitivity-fine", reading_transit("Pa·min, standard, ucm", math.inf, mesh_size=1.2),
+                  error="transit_time_min",
+                  doc="the slowest run of the readings' sensitivity study: the same reading, poroelastic, on "
+                      "the finer mesh (195 nodes, 1,774 unknowns; BDF's Newton matrix by lagrangian.adaptive."
+                      "BlockSchurLU)"),
         Benchmark("channel-transit-four", four_transits, error="transit_time_max", max_seconds=600.0,
                   doc="the four models of Fig. 9 (inf, 17, 5, 2 min), whole transits, two processes at a time"),
         Benchmark("channel-cell-bdf", scene_run("channel", "lagrangian", {"t_end": 0.02, "output_interval": 0.004},

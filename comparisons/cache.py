@@ -122,6 +122,10 @@ class Cache:
             self.observer("miss")
         return False, None
 
+    def holds(self, name: str, args: tuple) -> bool:
+        """Whether a lookup of ``(name, args)`` would find a stored value (not counted as a lookup)."""
+        return self.folder is not None and not self.fresh and self._path(name, args).exists()
+
     def store(self, name: str, args: tuple, value: Any) -> None:
         """Keep ``value`` as the result of ``(name, args)`` (nothing when the cache is disabled)."""
         if self.folder is not None:

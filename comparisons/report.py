@@ -26,6 +26,19 @@ from comparisons.reporting import (CLAIMS, SECTIONS, VERDICTS, Claim, Section, c
                                    summary_table)
 
 
+def _transits(quick: bool):
+    """The full report's transits on every core from the start (the sections that know theirs
+    up front: :class:`comparisons.studies.channel.TransitPool`); nothing when quick, whose
+    transits run serially inside the test suite."""
+    from contextlib import nullcontext
+
+    if quick:
+        return nullcontext()
+    from comparisons.studies import channel, readings
+
+    return channel.transit_pool(channel.transit_points(quick) + readings.transit_points(quick))
+
+
 def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, fresh: bool = False,
                  progress: bool = False) -> Path:
     """Run every registered section and write ``out/README.md``.
@@ -61,7 +74,7 @@ def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, f
     CLAIMS.clear()
     start_all = time.perf_counter()
     try:
-        with atomic_folder(out) as staging:
+        with _transits(quick), atomic_folder(out) as staging:
             sections = []
             for sec in sorted(SECTIONS.values(), key=lambda s: s.order):
                 start, first = time.perf_counter(), len(CLAIMS)

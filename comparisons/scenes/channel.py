@@ -416,7 +416,11 @@ SCENE = register(
     Scene(
         name="channel",
         summary=("a cell pushed through the stepped channel, transit time against λ_T (Section 4, Fig. 9); "
-                 "fem checks the fluid solve at snapshots (a continuum moving cell is out of scope)"),
+                 "fem checks the fluid solve at snapshots (a continuum moving cell is out of scope). "
+                 "Defaults: the paper as printed (mu in Pa·s, law=paper, relaxation=node); the report's "
+                 "readings section runs the other eleven readings (mu=30: Table 1's 0.5 in Pa·min; "
+                 "law=standard; relaxation=element|ucm), and none reproduces Fig. 9, so the defaults stay "
+                 "as printed"),
         params=CellChannelParams,
         methods={"lagrangian": run_lagrangian, "fem": run_fem},
     )

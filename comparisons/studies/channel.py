@@ -18,7 +18,9 @@ the ``channel-transit-2min`` row of ``pvcell bench``).
 from __future__ import annotations
 
 import math
-from concurrent.futures import as_completed
+from concurrent.futures import Future, as_completed
+from contextlib import contextmanager
+from typing import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -87,6 +89,118 @@ def _run(p: CellChannelParams, frames: bool = False) -> dict:
     return {"params": p, "extra": result.extra, "frames": result.frames, "n_steps": result.n_steps}
 
 
+class TransitPool:
+    """The report's transits on every core, started before the sections that need them.
+
+    A full report's cost is its transits, and the sections before the cell's
+    (shear, expansion, the channel's flow; later the cell relaxing in free
+    fluid) run serially in the report's own process.  :meth:`prefetch` queues
+    the transits that are known up front, longest first, and runs them one at
+    a time while those sections hold the other core; the first section to ask
+    for transits (:func:`run_all`) calls :meth:`boost`, and from then on every
+    core runs them.  A transit is computed once: :func:`run_all` waits for a
+    queued or running one rather than starting it again, and stores each
+    result in the cache as it collects it (so the progress bars count it in
+    the section that uses it).
+
+    Parameters
+    ----------
+    executor : concurrent.futures.Executor
+        Its workers (the sweep's spawned pool, one BLAS thread each).
+    jobs : int
+        How many transits run at once after :meth:`boost` (one before).
+    """
+
+    def __init__(self, executor, jobs: int) -> None:
+        import threading
+        from collections import deque
+
+        self._executor, self._jobs, self._limit = executor, jobs, 1
+        self._queue: deque = deque()
+        self._futures: dict[tuple, Future] = {}
+        self._running = 0
+        self._lock = threading.RLock()  # a done callback may run inside _fill, in its thread
+
+    def submit(self, p: CellChannelParams, frames: bool) -> Future:
+        """The future result of ``_run(p, frames)``: the one already queued or running, or a new one."""
+        key = (p, frames)
+        with self._lock:
+            if not frames and (p, True) in self._futures:  # the run with frames serves this one too
+                key = (p, True)
+            if key not in self._futures:
+                self._futures[key] = Future()
+                self._queue.append(key)
+            future = self._futures[key]
+        self._fill()
+        return future
+
+    def prefetch(self, points: list[tuple[CellChannelParams, bool]]) -> None:
+        """Queue every ``(params, frames)`` that the cache does not hold."""
+        for p, flag in points:
+            if not (cache.ACTIVE.holds(CACHE_NAME, (p, flag))
+                    or (not flag and cache.ACTIVE.holds(CACHE_NAME, (p, True)))):
+                self.submit(p, flag)
+
+    def boost(self) -> None:
+        """Run ``jobs`` transits at once from now on."""
+        self._limit = self._jobs
+        self._fill()
+
+    def _fill(self) -> None:
+        with self._lock:
+            while self._queue and self._running < self._limit:
+                key = self._queue.popleft()
+                self._running += 1
+                self._executor.submit(_run, *key).add_done_callback(
+                    lambda done, key=key: self._finished(key, done))
+
+    def _finished(self, key: tuple, done: Future) -> None:
+        with self._lock:
+            self._running -= 1
+        target = self._futures[key]
+        if done.cancelled():
+            target.cancel()
+        elif done.exception() is not None:
+            target.set_exception(done.exception())
+        else:
+            target.set_result(done.result())
+        self._fill()
+
+    def cancel(self) -> None:
+        """Drop the queued transits (the running ones finish)."""
+        with self._lock:
+            for key in self._queue:
+                self._futures[key].cancel()
+            self._queue.clear()
+
+
+#: The report's pool while a full report runs (:func:`transit_pool`), else ``None``.
+POOL: TransitPool | None = None
+
+
+@contextmanager
+def transit_pool(points: list[tuple[CellChannelParams, bool]]) -> Iterator[TransitPool]:
+    """A :class:`TransitPool` on every core with ``points`` queued, as :data:`POOL` while it lasts."""
+    global POOL
+    from comparisons.sweep import _stop, default_jobs, local_executor
+
+    jobs = default_jobs()
+    executor = local_executor(jobs)(jobs)
+    POOL = TransitPool(executor, jobs)
+    try:
+        POOL.prefetch(sorted(points, key=lambda item: item[0].mesh_size))  # finest meshes first
+        yield POOL
+    except BaseException:
+        POOL.cancel()
+        _stop(executor)  # an interrupt or a failed section: no transit is waited for
+        raise
+    else:
+        POOL.cancel()
+        executor.shutdown(wait=True)
+    finally:
+        POOL = None
+
+
 def run_all(points: list[CellChannelParams], quick: bool, frames: bool | list[bool] = False) -> list[dict]:
     """Run every parameter set: serially when quick (inside the test suite), else one per core.
 
@@ -94,13 +208,15 @@ def run_all(points: list[CellChannelParams], quick: bool, frames: bool | list[bo
     the runs it does not hold are computed, and each is stored as it arrives.
     ``frames`` is one flag for all or one per point.  Give the longest runs
     first: the pool hands out points in order, so a long one last leaves a
-    core idle.
+    core idle.  During a full report the runs go to its :class:`TransitPool`.
     """
     flags = [frames] * len(points) if isinstance(frames, bool) else list(frames)
     results: list[dict | None] = [None] * len(points)
     todo = []
     for k, (p, flag) in enumerate(zip(points, flags)):
         found, value = cache.ACTIVE.lookup(CACHE_NAME, (p, flag))
+        if not found and not flag:  # a run with frames holds everything one without them does
+            found, value = cache.ACTIVE.lookup(CACHE_NAME, (p, True))
         if found:
             results[k] = value
         else:
@@ -111,16 +227,27 @@ def run_all(points: list[CellChannelParams], quick: bool, frames: bool | list[bo
             cache.ACTIVE.store(CACHE_NAME, (points[k], flags[k]), value)
             results[k] = value
         return results
+    if POOL is not None:
+        POOL.boost()
+        _collect([(POOL.submit(points[k], flags[k]), k) for k in todo], points, flags, results)
+        return results
     from comparisons.sweep import default_jobs, local_executor
 
     # The sweep's pool: one spawned worker per core, one BLAS thread each (OPENBLAS_NUM_THREADS=1).
     with local_executor(default_jobs())(len(todo)) as pool:
-        futures = {pool.submit(_run, points[k], flags[k]): k for k in todo}
-        for future in as_completed(futures):
-            k = futures[future]
+        _collect([(pool.submit(_run, points[k], flags[k]), k) for k in todo], points, flags, results)
+    return results
+
+
+def _collect(futures: list[tuple[Future, int]], points: list, flags: list, results: list) -> None:
+    """Store each result as it arrives (a future may serve several equal points)."""
+    waiting: dict[Future, list[int]] = {}
+    for future, k in futures:
+        waiting.setdefault(future, []).append(k)
+    for future in as_completed(waiting):
+        for k in waiting[future]:
             results[k] = future.result()
             cache.ACTIVE.store(CACHE_NAME, (points[k], flags[k]), results[k])
-    return results
 
 
 def _outcome(run: dict) -> str:
@@ -476,12 +603,22 @@ def _claims(runs: list[dict], snapshot_rows: list[list], sensitivity: list[tuple
               "holds" if falling else ("holds in part" if values[0] > values[-1] else "does not hold"))
 
 
+def _studies(quick: bool) -> dict[str, list[CellChannelParams]]:
+    base = QUICK if quick else FULL
+    cases = [replace(base, relaxation_time=lam) for lam in (QUICK_CASES if quick else CASES)]
+    return {"sensitivity": _sensitivity_points(quick, base), "cases": cases,
+            "corners": _corner_points(quick, base), "cost": _cost_points(quick, base)}
+
+
+def transit_points(quick: bool) -> list[tuple[CellChannelParams, bool]]:
+    """Every ``(params, frames)`` transit of this section, for the report's :class:`TransitPool`."""
+    return [(p, key == "cases") for key, group in _studies(quick).items() for p in group]
+
+
 @section("channel", "Cell in the channel (paper Section 4, Fig. 9)", order=40)
 def build(out: Path, quick: bool) -> str:
     base = QUICK if quick else FULL
-    cases = [replace(base, relaxation_time=lam) for lam in (QUICK_CASES if quick else CASES)]
-    studies = {"sensitivity": _sensitivity_points(quick, base), "cases": cases,
-               "corners": _corner_points(quick, base), "cost": _cost_points(quick, base)}
+    studies = _studies(quick)
     # One pool for every run of the section, longest first (the sensitivity study's fine mesh).
     points = [p for group in studies.values() for p in group]
     flags = [key == "cases" for key, group in studies.items() for _ in group]

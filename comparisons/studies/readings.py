@@ -121,11 +121,21 @@ def _needs_intermediates(times: dict[float, float]) -> bool:
     return bool(np.isfinite(slow) and np.isfinite(fast) and abs(slow / fast - 1.0) > DIFFERENCE)
 
 
+def transit_points(quick: bool) -> list[tuple[CellChannelParams, bool]]:
+    """The runs known before any result (every reading's extremes and RKF45 window), for the
+    report's :class:`~comparisons.studies.channel.TransitPool`."""
+    base = QUICK if quick else FULL
+    first = points(quick)
+    windows = _rkf45_points(quick, dict.fromkeys(name for name, _ in first))
+    return [(reading_params(n, lam, base), False) for n, lam in first] + [(p, False) for p in windows]
+
+
 def run_readings(quick: bool) -> dict[str, dict[float, dict]]:
     """Every reading's runs, by name and λ_T: the extremes, then the intermediates where they differ."""
     base = QUICK if quick else FULL
     first = points(quick)
-    runs = run_all([reading_params(n, lam, base) for n, lam in first], quick)
+    # The RKF45 windows ride in the same pool (short runs that fill its tail); rkf45_steps reads them back.
+    runs = run_all([p for p, _ in transit_points(quick)], quick)[:len(first)]
     table: dict[str, dict[float, dict]] = {}
     for (name, lam), run in zip(first, runs):
         table.setdefault(name, {})[lam] = measures(run, reading_params(name, lam, base)) | {"run": run}
@@ -136,14 +146,16 @@ def run_readings(quick: bool) -> dict[str, dict[float, dict]]:
     return table
 
 
+def _rkf45_points(quick: bool, names) -> list[CellChannelParams]:
+    base = QUICK if quick else FULL
+    return [replace(reading_params(name, 2.0, base), integrator="rkf45", t_end=COST_T_END * time_scale(READINGS[name]),
+                    output_interval=COST_T_END * time_scale(READINGS[name]) / 4) for name in names]
+
+
 def rkf45_steps(quick: bool, names) -> dict[str, float]:
     """The mean accepted RKF45 step (min) over each reading's first :data:`COST_T_END` (stretched)."""
-    base = QUICK if quick else FULL
-    pts = [replace(reading_params(name, 2.0, base), integrator="rkf45",
-                   t_end=COST_T_END * time_scale(READINGS[name]),
-                   output_interval=COST_T_END * time_scale(READINGS[name]) / 4) for name in names]
     out = {}
-    for name, run in zip(names, run_all(pts, quick)):
+    for name, run in zip(names, run_all(_rkf45_points(quick, names), quick)):
         out[name] = math.nan if "failure" in run else run["extra"]["dt_mean"] / 60.0
     return out
 
@@ -155,8 +167,13 @@ def sensitivity(quick: bool, names) -> dict[str, list[tuple[str, object, dict[fl
     settings = QUICK_SENSITIVITY if quick else SENSITIVITY
     keys = [(name, setting, lam) for name in names for setting in settings for lam in EXTREMES]
     params = [reading_params(name, lam, replace(base, **dict([setting]))) for name, setting, lam in keys]
+    # Longest first (the finest meshes, then μ in Pa·min), so that no long run is left alone at the end.
+    order = sorted(range(len(params)), key=lambda i: (params[i].mesh_size, -params[i].mu))
+    runs: list = [None] * len(params)
+    for i, run in zip(order, run_all([params[i] for i in order], quick)):
+        runs[i] = run
     out: dict[str, list] = {name: [] for name in names}
-    for (name, (parameter, value), lam), p, run in zip(keys, params, run_all(params, quick)):
+    for (name, (parameter, value), lam), p, run in zip(keys, params, runs):
         if not out[name] or out[name][-1][:2] != (parameter, value):
             out[name].append((parameter, value, {}))
         out[name][-1][2][lam] = measures(run, p) | {"run": run}
@@ -219,6 +236,30 @@ def best_reading(table: dict[str, dict[float, dict]]) -> str:
         ratio = models[math.inf]["transit_min"] / models[2.0]["transit_min"]
         return sum(verdict(models).values()), ratio if np.isfinite(ratio) else -math.inf
     return max(table, key=score)
+
+
+def explain(name: str, models: dict[float, dict], delta_w: float) -> str:
+    """Why a reading does or does not give Fig. 9, in the terms of its own measurements: a failure,
+    a transit short against λ_T (no time to relax), a relaxing cell longer than the poroelastic one
+    (the prestress of Eq. 9 as printed, which relaxation keeps), or a gap that widens little."""
+    slow, fast = models[math.inf], models[2.0]
+    if fast["failure"] is not None or slow["failure"] is not None:
+        failed = fast if fast["failure"] is not None else slow
+        return f"{name}: a run stopped ({failed['failure'].split(';')[0]}), so no ratio."
+    transit = slow["transit_min"]
+    if transit < 0.1 * EXTREMES[-1]:
+        return (f"{name}: the poroelastic transit, {_fmt(transit)} min, is {_fmt(transit / EXTREMES[-1])} of the "
+                f"shortest relaxation time: the network has no time to relax, and the ratio is "
+                f"{_fmt(_ratio(models))}.")
+    if fast.get("length", 0.0) > slow.get("length", math.inf):
+        return (f"{name}: the relaxing cell is longer in the narrow section ({_fmt(fast['length'])} µm against "
+                f"{_fmt(slow['length'])}): the prestress P(I) = -G I of Eq. 9 as printed survives relaxation and "
+                f"pushes it along the walls, and the ratio is {_fmt(_ratio(models))}.")
+    widening = fast.get("mean_gap", math.nan) / slow.get("mean_gap", math.nan) - 1.0
+    return (f"{name}: relaxation acts (W at x = {W_POSITION:g} µm {_fmt(slow.get('W_at_position'))} → "
+            f"{_fmt(fast.get('W_at_position'))} Pa) and the mean gap widens by {widening:.0%}, to "
+            f"{_fmt(fast.get('mean_gap'))} µm, pinned near the repulsion's range δ_w = {delta_w:g} µm; "
+            f"the transit shortens as little: the ratio is {_fmt(_ratio(models))}.")
 
 
 def _fmt(x) -> str:
@@ -295,11 +336,16 @@ def build(out: Path, quick: bool) -> str:
         ["reading", "transits (min)", "ratio inf/2", "(a)(b)(c)", "min gap λ2 (µm)", "mean gap λ2",
          "mean gap inf", "length λ2 (µm)", "length inf", "W λ2 (Pa)", "W inf", "RKF45 mean dt (min)"], rows,
     )
+    reasons = "\n".join(f"- {explain(name, models, (QUICK if quick else FULL).delta_w)}"
+                        for name, models in table.items())
     sensitivity_rows, sensitivity_columns = _sensitivity_text(study, best)
     sensitivity_table = save_table(out, "readings_sensitivity", sensitivity_columns)
     failures = failed_runs(table)
     return "\n".join([
         text,
+        "\n### Why each reading gives what it gives\n",
+        "From each reading's own transit, length, gap and strain-energy measurements (the table above):\n",
+        reasons,
         "\n### Does the best reading's order survive the discretisation?\n",
         f"The cell section's sensitivity settings, one at a time, for the best reading ({best}) beside the "
         "same settings as printed; each transit is poroelastic / λ_T = 2 min, and the ratio says whether the "

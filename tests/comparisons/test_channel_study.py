@@ -46,3 +46,71 @@ def test_an_order_that_a_finer_mesh_reverses_holds_only_in_part():
     CLAIMS.clear()
     channel._claims(_runs(times), [], [("rtol", 1e-4, 1.005)])
     assert next(c for c in CLAIMS if "falls with" in c.statement).verdict == "holds"
+
+
+def test_the_report_pool_runs_one_transit_before_boost_and_computes_each_once(monkeypatch):
+    import threading
+    import time
+    from concurrent.futures import ThreadPoolExecutor
+    from dataclasses import replace
+
+    from comparisons import cache
+    from comparisons.studies import channel as study
+
+    running, most, calls, lock = [0], [0], [], threading.Lock()
+
+    def fake_run(p, frames):
+        with lock:
+            running[0] += 1
+            most[0] = max(most[0], running[0])
+            calls.append((p.relaxation_time, frames))
+        time.sleep(0.05)
+        with lock:
+            running[0] -= 1
+        return {"params": p, "frames_flag": frames}
+
+    monkeypatch.setattr(study, "_run", fake_run)
+    points = [replace(study.QUICK, relaxation_time=lam) for lam in (1.0, 2.0, 3.0, 4.0)]
+    with ThreadPoolExecutor(max_workers=2) as executor:
+        pool = study.TransitPool(executor, jobs=2)
+        pool.prefetch([(points[0], True), (points[1], False), (points[2], False)])
+        time.sleep(0.3)  # every prefetched run is done by now, one at a time
+        assert most[0] == 1 and len(calls) == 3
+        monkeypatch.setattr(study, "POOL", pool)
+        previous = cache.use(cache.Cache(folder=None))
+        try:
+            # points[0] without frames is served by its run with frames; points[3] is new.
+            results = study.run_all([points[0], points[1], points[3], points[3]], quick=False)
+        finally:
+            cache.use(previous)
+    assert [r["params"].relaxation_time for r in results] == [1.0, 2.0, 4.0, 4.0]
+    assert results[0]["frames_flag"] is True
+    assert sorted(calls) == [(1.0, True), (2.0, False), (3.0, False), (4.0, False)]  # each once
+
+
+def test_after_boost_the_report_pool_runs_on_every_core(monkeypatch):
+    import threading
+    import time
+    from concurrent.futures import ThreadPoolExecutor
+    from dataclasses import replace
+
+    from comparisons.studies import channel as study
+
+    running, most, lock = [0], [0], threading.Lock()
+
+    def fake_run(p, frames):
+        with lock:
+            running[0] += 1
+            most[0] = max(most[0], running[0])
+        time.sleep(0.1)
+        with lock:
+            running[0] -= 1
+        return {"params": p}
+
+    monkeypatch.setattr(study, "_run", fake_run)
+    with ThreadPoolExecutor(max_workers=2) as executor:
+        pool = study.TransitPool(executor, jobs=2)
+        pool.prefetch([(replace(study.QUICK, relaxation_time=float(k + 1)), False) for k in range(4)])
+        pool.boost()
+        time.sleep(0.5)
+    assert most[0] == 2

@@ -86,3 +86,19 @@ def test_a_failed_reading_goes_to_the_failures_section_with_its_last_state(tmp_p
     document = json.loads((saved / "failure.json").read_text())
     assert document["message"] == run["failure"] and document["params"]["dt_min"] == 1.0
     assert document["t_s"] == pytest.approx(run["last_state"].t * 60.0, rel=1e-12)
+
+
+def test_each_reading_is_explained_by_its_own_measurements():
+    def models(slow, fast):
+        keys = ("transit_min", "length", "mean_gap", "W_at_position")
+        return {math.inf: dict(zip(keys, slow), failure=None), 2.0: dict(zip(keys, fast), failure=None)}
+
+    short = readings.explain("a", models((0.086, 15.0, 0.04, 36.0), (0.085, 15.0, 0.04, 36.0)), 0.05)
+    assert "no time to relax" in short and "1.01" in short
+    longer = readings.explain("b", models((5.2, 19.1, 0.034, 37.0), (5.4, 20.8, 0.039, 0.6)), 0.05)
+    assert "prestress" in longer and "20.8" in longer
+    pinned = readings.explain("c", models((4.03, 15.0, 0.0429, 36.4), (3.53, 14.6, 0.0465, 13.9)), 0.05)
+    assert "widens by 8%" in pinned and "1.14" in pinned
+    failed = models((4.0, 15.0, 0.04, 36.0), (4.0, 15.0, 0.04, 36.0))
+    failed[2.0]["failure"] = "step size collapsed at t = 132.3: bdf needs dt = 1e-9; likely cause: x"
+    assert "step size collapsed at t = 132.3" in readings.explain("d", failed, 0.05)
