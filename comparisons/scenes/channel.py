@@ -260,6 +260,31 @@ def aspect_ratios(X: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return edges.max(axis=0) * edges.sum(axis=0) / (4.0 * math.sqrt(3.0) * area)
 
 
+#: A reference triangle this many times smaller than the median has collapsed (module doc).
+COLLAPSED_REFERENCE = 1e-3
+
+
+def collapsed_reference(relaxation, X: np.ndarray, reference: np.ndarray) -> str | None:
+    """The cause to name when a run stops with a reference triangle collapsed, else ``None``.
+
+    A step size that collapses has many possible causes; one the report's
+    readings meet is the node-level Eq. 35's reference degenerating as the
+    cell travels (a reference triangle :data:`COLLAPSED_REFERENCE` times
+    smaller than the median, still positive, so the orientation check does not
+    fire first): the deformation gradient ``A = E S⁻¹`` of that triangle then
+    grows without bound and so does its stiffness.
+    """
+    areas = relaxation.reference_areas(reference)
+    k = int(np.argmin(areas))
+    typical = float(np.median(np.abs(areas)))
+    if not areas[k] < COLLAPSED_REFERENCE * typical:
+        return None
+    x, y = X[relaxation.triangles[k]].mean(axis=0)
+    return (f"the reference of triangle {k} near ({x:.3g}, {y:.3g}) µm has collapsed (area {areas[k]:.2g} µm² "
+            f"against a median {typical:.2g}): relaxation '{relaxation.name}' degenerates as the network "
+            f"travels (lagrangian.relaxation; element and ucm do not)")
+
+
 def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapshot_every: int = 0):
     """Run the cell until its rear passes ``transit_x`` or ``t_end``.
 
@@ -317,6 +342,9 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
         failure.last_state = Frame(t=failure.times["t_min"], points=X, triangles=triangles,
                                    cell_data={"J": jacobians(relaxation.deformation_gradient(X, s)),
                                               "reference_area": relaxation.reference_areas(s)})
+        cause = collapsed_reference(relaxation, X, s)
+        if cause is not None and "likely cause:" in str(failure):
+            failure.args = (str(failure).split("; likely cause:")[0] + f"; likely cause: {cause}",)
         raise
     wall = time.perf_counter() - start
     return setup, trajectory, out_frames, stats, wall, snapshots

@@ -171,3 +171,17 @@ def test_per_triangle_relaxations_run_the_cell_and_keep_their_references_sound(c
 def test_membrane_relaxes_needs_the_node_level_reference():
     with pytest.raises(InputError, match="membrane_relaxes needs node reference positions"):
         resolve(CellChannelParams, "lagrangian", {"membrane_relaxes": True, "relaxation": "element"})
+
+
+def test_a_collapsed_reference_triangle_is_named_as_the_likely_cause():
+    from comparisons.scenes.channel import build, collapsed_reference
+
+    setup = build(CellChannelParams(mesh_size=3.0, wall_spacing=1.6, relaxation="node"))
+    relaxation = setup.model.rates.relaxation
+    X, s = relaxation.unpack(setup.y0)
+    assert collapsed_reference(relaxation, X, s) is None  # a mesh at rest
+    i, j, k = relaxation.triangles[5]
+    s = s.copy()
+    s[k] = s[i] + 0.5 * (s[j] - s[i]) + 1e-5 * (s[k] - s[i])  # triangle 5 flattened, still positive
+    cause = collapsed_reference(relaxation, X, s)
+    assert cause is not None and "triangle 5" in cause and "relaxation 'node'" in cause
