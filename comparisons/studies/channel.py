@@ -214,9 +214,11 @@ def run_all(points: list[CellChannelParams], quick: bool, frames: bool | list[bo
     results: list[dict | None] = [None] * len(points)
     todo = []
     for k, (p, flag) in enumerate(zip(points, flags)):
-        found, value = cache.ACTIVE.lookup(CACHE_NAME, (p, flag))
-        if not found and not flag:  # a run with frames holds everything one without them does
-            found, value = cache.ACTIVE.lookup(CACHE_NAME, (p, True))
+        key = (p, flag)
+        # A run with frames holds everything one without them does.
+        if not flag and not cache.ACTIVE.holds(CACHE_NAME, key) and cache.ACTIVE.holds(CACHE_NAME, (p, True)):
+            key = (p, True)
+        found, value = cache.ACTIVE.lookup(CACHE_NAME, key)
         if found:
             results[k] = value
         else:
