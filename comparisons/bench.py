@@ -253,7 +253,7 @@ BENCHMARKS: dict[str, Benchmark] = {
                   min_speedup=5.0,
                   doc="cell, lambda_T = 2 min, paper mesh (66 nodes), bdf, the whole transit (rear past x = 51), "
                       "far walls compressed (lagrangian.stokeslets.FarFieldExchange), the Jacobian's mobility "
-                      "kept while the nodes move less than ε (lagrangian.cell.CellModel), one BLAS thread"),
+                      "kept while the nodes move less than 2.5 ε (lagrangian.cell.CellModel), one BLAS thread"),
         Benchmark("channel-transit-2min-graded",
                   scene_run("channel", "lagrangian", {**_TRANSIT_896D8CA, "wall_grading": 0.25}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-2min-baseline",

@@ -141,3 +141,25 @@ def test_grouped_differences_give_the_column_by_column_jacobian(cell, relaxation
     dU[interior] += columns[2 * n: 4 * n][interior] / model.xi
     assert geometry.wall_distance(X[[top]])[0][0] < model.delta_w  # the repulsion is in it
     np.testing.assert_array_equal(model.jacobian(0.0, y), np.vstack([dU, columns[4 * n:]]))
+
+
+
+def test_the_jacobian_keeps_its_mobility_until_a_node_has_moved_mobility_refresh(cell):
+    from dataclasses import replace
+
+    base, points, _ = cell
+    model = replace(base, mobility_refresh=1.0)
+    layout = model.rates.relaxation
+    y = layout.pack(points, layout.initial(points))
+    first = model.jacobian(0.0, y)
+    near = layout.pack(points + np.array([0.6, 0.0]), layout.initial(points))
+    second = model.jacobian(0.0, near)  # every node 0.6 µm on: the same mobility
+    assert model.n_mobilities == 1
+    far = layout.pack(points + np.array([1.2, 0.0]), layout.initial(points))
+    third = model.jacobian(0.0, far)
+    assert model.n_mobilities == 2
+    # The reused mobility is the one formed at the first state; the fresh one is the third state's.
+    n = 2 * len(points)
+    np.testing.assert_array_equal(third[:n], replace(base, mobility_refresh=0.0).jacobian(0.0, far)[:n])
+    assert not np.array_equal(second[:n], replace(base, mobility_refresh=0.0).jacobian(0.0, near)[:n])
+    assert first.shape == second.shape == third.shape
