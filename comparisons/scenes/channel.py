@@ -65,8 +65,8 @@ Choices the paper leaves open
     unknowns, the far-field exchange's 1,155-square product): two BLAS
     threads on two cores made the λ_T = 2 min transit about three times
     slower than one, the second thread spinning between the short calls
-    (``pvcell bench --only channel-transit-2min --only
-    channel-transit-2min-threads`` measures both).  ``0`` leaves the choice to
+    (``pvcell bench --only channel-transit-2min-baseline --only
+    channel-transit-2min-baseline-one-thread`` measures both).  ``0`` leaves the choice to
     the library (``threadpoolctl``).
 ``atol = 1e-4`` µm
     The error control's absolute tolerance on positions: at ``1e-3`` (a

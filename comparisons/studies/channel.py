@@ -137,8 +137,7 @@ class TransitPool:
     def prefetch(self, points: list[tuple[CellChannelParams, bool]]) -> None:
         """Queue every ``(params, frames)`` that the cache does not hold."""
         for p, flag in points:
-            if not (cache.ACTIVE.holds(CACHE_NAME, (p, flag))
-                    or (not flag and cache.ACTIVE.holds(CACHE_NAME, (p, True)))):
+            if not cache.ACTIVE.holds(CACHE_NAME, _cache_key(p, flag)):
                 self.submit(p, flag)
 
     def boost(self) -> None:
@@ -172,6 +171,14 @@ class TransitPool:
             for key in self._queue:
                 self._futures[key].cancel()
             self._queue.clear()
+
+
+def _cache_key(p: CellChannelParams, frames: bool) -> tuple[CellChannelParams, bool]:
+    """The cache entry that answers ``(p, frames)``: a stored run with frames holds everything one
+    without them does."""
+    if not frames and not cache.ACTIVE.holds(CACHE_NAME, (p, False)) and cache.ACTIVE.holds(CACHE_NAME, (p, True)):
+        return p, True
+    return p, frames
 
 
 #: The report's pool while a full report runs (:func:`transit_pool`), else ``None``.
@@ -214,11 +221,7 @@ def run_all(points: list[CellChannelParams], quick: bool, frames: bool | list[bo
     results: list[dict | None] = [None] * len(points)
     todo = []
     for k, (p, flag) in enumerate(zip(points, flags)):
-        key = (p, flag)
-        # A run with frames holds everything one without them does.
-        if not flag and not cache.ACTIVE.holds(CACHE_NAME, key) and cache.ACTIVE.holds(CACHE_NAME, (p, True)):
-            key = (p, True)
-        found, value = cache.ACTIVE.lookup(CACHE_NAME, key)
+        found, value = cache.ACTIVE.lookup(CACHE_NAME, _cache_key(p, flag))
         if found:
             results[k] = value
         else:
@@ -612,9 +615,14 @@ def _studies(quick: bool) -> dict[str, list[CellChannelParams]]:
             "corners": _corner_points(quick, base), "cost": _cost_points(quick, base)}
 
 
+def _with_frames(studies: dict[str, list[CellChannelParams]]) -> list[tuple[CellChannelParams, bool]]:
+    """``(params, frames)`` of every run: the Fig. 9 cases keep their frames (VTK, GIFs, snapshots)."""
+    return [(p, key == "cases") for key, group in studies.items() for p in group]
+
+
 def transit_points(quick: bool) -> list[tuple[CellChannelParams, bool]]:
     """Every ``(params, frames)`` transit of this section, for the report's :class:`TransitPool`."""
-    return [(p, key == "cases") for key, group in _studies(quick).items() for p in group]
+    return _with_frames(_studies(quick))
 
 
 @section("channel", "Cell in the channel (paper Section 4, Fig. 9)", order=40)
@@ -622,8 +630,7 @@ def build(out: Path, quick: bool) -> str:
     base = QUICK if quick else FULL
     studies = _studies(quick)
     # One pool for every run of the section, longest first (the sensitivity study's fine mesh).
-    points = [p for group in studies.values() for p in group]
-    flags = [key == "cases" for key, group in studies.items() for _ in group]
+    points, flags = (list(column) for column in zip(*_with_frames(studies)))
     results, runs = iter(run_all(points, quick, frames=flags)), {}
     for key, group in studies.items():
         runs[key] = [next(results) for _ in group]
