@@ -127,7 +127,10 @@ def _cell(call: str, backend: str = "numba", overrides: dict[str, Any] | None = 
         evaluate = model.jacobian if call == "jacobian" else model
 
         def run() -> tuple[float, int]:
-            return float(np.abs(evaluate(0.0, y)).max()), 1
+            result = evaluate(0.0, y)
+            if call == "jacobian":  # a SplitJacobian: its dense rows and its sparse ones
+                return float(max(np.abs(result.dense).max(), abs(result.sparse).max())), 1
+            return float(np.abs(result).max()), 1
 
         return run
 
@@ -254,6 +257,12 @@ BENCHMARKS: dict[str, Benchmark] = {
                   doc="cell, lambda_T = 2 min, paper mesh (66 nodes), bdf, the whole transit (rear past x = 51), "
                       "far walls compressed (lagrangian.stokeslets.FarFieldExchange), the Jacobian's mobility "
                       "kept while the nodes move less than 2.5 ε (lagrangian.cell.CellModel), one BLAS thread"),
+        Benchmark("channel-transit-2min-fine", scene_run("channel", "lagrangian",
+                                                         {"relaxation_time": 2.0, "mesh_size": 1.2},
+                                                         "transit_time_min"),
+                  error="transit_time_min",
+                  doc="the same transit on the finer mesh of the sensitivity study (195 nodes, 780 unknowns; "
+                      "BDF's Newton matrix by lagrangian.adaptive.BlockSchurLU over the node references)"),
         Benchmark("channel-transit-2min-graded",
                   scene_run("channel", "lagrangian", {**_TRANSIT_896D8CA, "wall_grading": 0.25}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-2min-baseline",

@@ -29,14 +29,25 @@ from comparisons.reporting import (CLAIMS, SECTIONS, VERDICTS, Claim, Section, c
 def _transits(quick: bool):
     """The full report's transits on every core from the start (the sections that know theirs
     up front: :class:`comparisons.studies.channel.TransitPool`); nothing when quick, whose
-    transits run serially inside the test suite."""
-    from contextlib import nullcontext
+    transits run serially inside the test suite.
+
+    While the pool runs, the report's own process keeps one BLAS thread: its sections share
+    the cores with the pool's workers, and a second BLAS thread then spins on a core a worker
+    is using, slowing both the section and the transit beside it (measured in
+    ``docs/benchmarks.md``, "The report's own process").
+    """
+    from contextlib import ExitStack, nullcontext
 
     if quick:
         return nullcontext()
+    from threadpoolctl import threadpool_limits
+
     from comparisons.studies import channel, readings
 
-    return channel.transit_pool(channel.transit_points(quick) + readings.transit_points(quick))
+    stack = ExitStack()
+    stack.enter_context(threadpool_limits(1, user_api="blas"))
+    stack.enter_context(channel.transit_pool(channel.transit_points(quick) + readings.transit_points(quick)))
+    return stack
 
 
 def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, fresh: bool = False,

@@ -171,6 +171,7 @@ __all__ = [
     "EmbeddedRosenbrock",
     "EmbeddedRungeKutta",
     "ScipyBDF",
+    "SplitJacobian",
     "error_norm",
     "finite_difference_jacobian",
     "integrate_adaptive",
@@ -179,7 +180,35 @@ __all__ = [
 
 RHS = Callable[[float, np.ndarray], np.ndarray]
 Matrix = np.ndarray | sp.spmatrix | sp.sparray
-JacobianSpec = Matrix | Callable[[float, np.ndarray], Matrix] | None
+JacobianSpec = Matrix | Callable[[float, np.ndarray], "Matrix | SplitJacobian"] | None
+
+
+@dataclass(frozen=True)
+class SplitJacobian:
+    """A Jacobian whose leading rows are dense and the rest sparse, kept apart.
+
+    The cell's: a node's velocity depends on every force through the fluid
+    (``dense``, the positions' rows), a reference's rate only on its own
+    triangle or node neighbourhood (``sparse``, the references' rows).
+    ``bdf`` with ``newton_blocks`` factorises its Newton matrix from the two
+    parts (:meth:`BlockSchurLU.factor`); every other use takes
+    :meth:`toarray`.
+    """
+
+    dense: np.ndarray
+    sparse: sp.csr_matrix
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.dense.shape[0] + self.sparse.shape[0], self.dense.shape[1]
+
+    def toarray(self) -> np.ndarray:
+        return np.vstack([self.dense, self.sparse.toarray()])
+
+
+def _as_matrix(J):
+    """A Jacobian as the Rosenbrock and dense BDF paths take it."""
+    return J.toarray() if isinstance(J, SplitJacobian) else J
 
 DEFAULT_CAUSE = (
     "the problem is stiffer than the scheme can follow at this tolerance (the wall repulsion "
@@ -638,9 +667,11 @@ def integrate_adaptive(
         Cause named in the message when the step collapses; :data:`DEFAULT_CAUSE` by default.
     newton_blocks : (int, int), optional
         ``(n_dense, block)``: past its first ``n_dense`` entries the state's
-        Jacobian couples entries only within consecutive blocks of ``block``
-        (a per-triangle reference).  ``bdf`` then factorises its Newton matrix
-        by eliminating those blocks (:class:`BlockSchurLU`).
+        Jacobian couples entries within consecutive blocks of ``block`` (a
+        per-triangle reference; a node reference, nearly).  ``bdf`` then
+        factorises its Newton matrix by eliminating those blocks
+        (:class:`BlockSchurLU`), from the parts of a callable ``jacobian``'s
+        :class:`SplitJacobian` (a dense one is split).
 
     Returns
     -------
@@ -685,7 +716,9 @@ def integrate_adaptive(
     dt = min(max(dt, dt_min), dt_max)
 
     def fresh_jacobian(t: float, y: np.ndarray, fy: np.ndarray) -> Matrix:
-        return jacobian(t, y) if callable(jacobian) else finite_difference_jacobian(f, t, y, fy, rtol, atol)
+        if callable(jacobian):
+            return _as_matrix(jacobian(t, y))
+        return finite_difference_jacobian(f, t, y, fy, rtol, atol)
 
     steps: list[float] = []
     times: list[float] = []
@@ -781,53 +814,126 @@ def integrate_adaptive(
     )
 
 
-def _use_block_lu(solver: scipy.integrate.BDF, schur: "BlockSchurLU") -> None:
-    """Give scipy's BDF the block elimination for its Newton matrix ``I - cJ``: its ``lu`` and
-    ``solve_lu`` are the two attributes its steps call (scipy 1.x, ``_ivp/bdf.py``)."""
-    def lu(A: np.ndarray):
-        solver.nlu += 1
-        return schur.factor(A)
+def _use_block_lu(solver: scipy.integrate.BDF, schur: "BlockSchurLU", jacobian: Callable, shape) -> None:
+    """Give scipy's BDF the block elimination of its Newton matrix ``I - cJ`` from the parts of
+    ``jacobian``'s :class:`SplitJacobian`, never forming the matrix.
 
+    scipy 1.x's step (``_ivp/bdf.py``) forms ``self.I - c * J`` with ``J``
+    what ``self.jac`` last returned, passes it to ``self.lu`` and solves with
+    ``self.solve_lu``.  Here ``I = 0`` and ``jac`` returns ``-1`` (and keeps
+    the real Jacobian), so that expression is ``c`` itself, and ``lu(c)``
+    eliminates ``I - c J`` with the latest Jacobian, the one scipy would have
+    used.  Formed densely, that matrix was a fifth of the fine cell's
+    transit (1,774 unknowns: 25 MB per factorisation).  The solver must have
+    been built with a stand-in ``jac`` (:func:`_run_scipy_bdf`), and this
+    evaluates the first Jacobian.
+    """
+    n_dense = schur.n_dense
+
+    def evaluate(t: float, v: np.ndarray) -> SplitJacobian:
+        solver.njev += 1
+        J = jacobian(t, v.reshape(shape))
+        return J if isinstance(J, SplitJacobian) else SplitJacobian(J[:n_dense], sp.csr_matrix(J[n_dense:]))
+
+    latest = [evaluate(solver.t, solver.y)]
+
+    def jac(t: float, v: np.ndarray) -> float:
+        latest[0] = evaluate(t, v)
+        return -1.0
+
+    def lu(c: float):
+        solver.nlu += 1
+        return schur.factor(float(c), latest[0])
+
+    solver.njev = 1  # the stand-in's evaluation at construction was not one
+    solver.I, solver.J, solver.jac = 0.0, -1.0, jac
     solver.lu, solver.solve_lu = lu, schur.solve
 
 
 class BlockSchurLU:
-    r"""Factor and solve a Newton matrix whose trailing unknowns couple only within small blocks.
+    r"""Factor and solve a Newton matrix ``I - cJ`` whose trailing unknowns couple within small blocks.
 
     With the state split as ``(x, r)``, ``x`` its first ``n_dense`` entries
     and ``r`` blocks of ``block`` entries, the matrix
 
-    .. math:: A = \begin{pmatrix} A_{11} & A_{12} \\ A_{21} & A_{22} \end{pmatrix},
-              \qquad A_{22} = \operatorname{diag}(B_1, \dots, B_m),
+    .. math:: A = I - cJ = \begin{pmatrix} A_{11} & A_{12} \\ A_{21} & A_{22} \end{pmatrix},
+              \qquad A_{22} \approx \operatorname{diag}(B_1, \dots, B_m),
 
     is solved through the Schur complement ``S = A11 - A12 A22⁻¹ A21``:
     ``y = A22⁻¹ r2``, ``S x1 = r1 - A12 y``, ``x2 = y - A22⁻¹ A21 x1``.  For
     the cell with a per-triangle reference, ``x`` is the node positions
     (coupled to one another through the fluid: dense) and each block one
     triangle's reference (its rate depends on its own reference and its three
-    nodes), so ``A22⁻¹ A21`` has six non-zero columns per row and ``S`` is
-    the size of the positions alone.  Measured on the paper's cell with
-    ``relaxation=ucm``: the dense LU of scipy's BDF took 3.8, 25 and 100 ms
-    at mesh sizes 2.3, 1.6 and 1.2 (564, 1,094 and 1,774 unknowns), scipy's
-    sparse LU 4.9, 18 and 50 ms (the positions' rows are dense).  ``A22`` is
-    ``I - c ∂(rate)/∂r``, the identity plus the relaxation's ``c/λ_T``:
-    eliminating it without pivoting across blocks is stable.
+    nodes), so ``A22`` is block diagonal, ``A22⁻¹ A21`` has six non-zero
+    columns per row and ``S`` is the size of the positions alone.  Measured
+    on the paper's cell with ``relaxation=ucm``: the dense LU of scipy's BDF
+    took 3.8, 25 and 100 ms at mesh sizes 2.3, 1.6 and 1.2 (564, 1,094 and
+    1,774 unknowns), scipy's sparse LU 4.9, 18 and 50 ms (the positions'
+    rows are dense).  ``A22`` is ``I - c ∂(rate)/∂r``, the identity plus the
+    relaxation's ``c/λ_T``: eliminating it without pivoting across blocks is
+    stable.
+
+    With the node-level reference (blocks of 2, one node's ``s``), a node's
+    rate also depends on its neighbours' ``s`` (the reference areas and
+    gradients of its triangles), and those entries of ``A22``, of size
+    ``c/λ_T`` against its unit diagonal, are dropped: the Newton matrix is
+    then approximate, as the Jacobian already is (it drops the mobility's
+    change with the positions, :meth:`lagrangian.cell.CellModel.jacobian`).
+    The Newton iteration still converges to the same implicit step (its
+    residual is the exact right-hand side); only its rate changes, by a
+    factor of order ``c/λ_T`` (about 1e-4 for the cell's steps and
+    λ_T = 2 min).  ``pvcell bench`` (rows ``channel-transit-2min`` and
+    ``channel-transit-2min-fine``) times the transits with it.
     """
 
     def __init__(self, n_dense: int, block: int) -> None:
         self.n_dense, self.block = n_dense, block
+        self._parts: tuple | None = None
 
-    def factor(self, A: np.ndarray):
+    def _split(self, J: SplitJacobian) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``J``'s diagonal blocks ``(m, b, b)`` on the references, and its references' rows on the
+        positions block by block: ``(m, b, w)`` values over each block's ``w`` columns, with the
+        ``indices`` and ``indptr`` of that layout as a CSR matrix.  Computed once per Jacobian (BDF
+        factorises each several times); the layout makes ``A22⁻¹ A21`` one batched product (scipy's
+        sparse products cost more than the dense LU on the paper's cell)."""
+        if self._parts is None or self._parts[0] is not J:
+            n, b = self.n_dense, self.block
+            size = J.shape[0]
+            m = (size - n) // b
+            if n + m * b != size or J.dense.shape[0] != n:
+                raise ValueError(f"a matrix of size {size} with {J.dense.shape[0]} dense rows is not "
+                                 f"{n} dense unknowns and blocks of {b}")
+            rows = np.arange(m * b).reshape(m, b)
+            blocks = np.asarray(J.sparse[np.repeat(rows, b, axis=1).ravel(), n + np.tile(rows, (1, b)).ravel()])
+            toward = J.sparse[:, :n].tocsr()
+            toward.sum_duplicates()
+            row = np.repeat(np.arange(m * b), np.diff(toward.indptr))
+            group = row // b
+            pairs, slot_of = np.unique(group * n + toward.indices, return_inverse=True)
+            owner, column = np.divmod(pairs, n)
+            counts = np.bincount(owner, minlength=m)
+            slot = np.arange(len(pairs)) - np.repeat(np.cumsum(counts) - counts, counts)
+            width = max(int(counts.max(initial=0)), 1)
+            columns = np.zeros((m, width), dtype=np.int32)  # padding: column 0 with a zero value
+            columns[owner, slot] = column
+            values = np.zeros((m, b, width))
+            values[group, row % b, slot[slot_of]] = toward.data
+            indptr = np.arange(m * b + 1, dtype=np.int32) * width
+            self._parts = (J, blocks.reshape(m, b, b), values, np.repeat(columns, b, axis=0).ravel(), indptr)
+        return self._parts[1:]
+
+    def factor(self, c: float, J: SplitJacobian):
+        """The factors of ``I - cJ`` for :meth:`solve`."""
         n, b = self.n_dense, self.block
-        m = (len(A) - n) // b
-        if n + m * b != len(A):
-            raise ValueError(f"a matrix of size {len(A)} is not {n} dense unknowns and blocks of {b}")
-        blocks = n + np.arange(m)[:, None] * b + np.arange(b)
-        inverse = np.linalg.inv(A[blocks[:, :, None], blocks[:, None, :]])
+        blocks, toward, indices, indptr = self._split(J)
+        m = len(blocks)
+        A11 = -c * J.dense[:, :n]
+        A11[np.diag_indices(n)] += 1.0
+        A12 = -c * J.dense[:, n:]
+        inverse = np.linalg.inv(np.eye(b) - c * blocks)
         # A22⁻¹ A21, kept sparse: each block row reaches only its own nodes' columns.
-        coupling = sp.csr_matrix((inverse @ A[n:, :n].reshape(m, b, n)).reshape(m * b, n))
-        A12 = A[:n, n:]
-        schur = A[:n, :n] - (coupling.T @ A12.T).T
+        coupling = sp.csr_matrix(((inverse @ (-c * toward)).ravel(), indices, indptr), shape=(m * b, n))
+        schur = A11 - (coupling.T @ A12.T).T
         return scipy.linalg.lu_factor(schur, overwrite_a=True, check_finite=False), inverse, coupling, A12
 
     def solve(self, factors, rhs: np.ndarray) -> np.ndarray:
@@ -849,15 +955,19 @@ def _run_scipy_bdf(f, y, t_out, *, rtol, atol, dt, dt_min, dt_max, jacobian, on_
         return np.ravel(f(t, v.reshape(shape)))
 
     jac = jacobian
-    if callable(jacobian):
-        jac = lambda t, v: jacobian(t, v.reshape(shape))  # noqa: E731
+    blocks = newton_blocks is not None and callable(jacobian)
+    if blocks:
+        n = y.size
+        jac = lambda t, v: sp.csc_matrix((n, n))  # noqa: E731  (a stand-in: _use_block_lu)
+    elif callable(jacobian):
+        jac = lambda t, v: _as_matrix(jacobian(t, v.reshape(shape)))  # noqa: E731
     atol_flat = np.broadcast_to(np.asarray(atol, dtype=float), shape).ravel()
     t, n_jacobian = float(t_out[0]), 0
     for t1 in t_out[1:]:
         solver = scipy.integrate.BDF(flat_rhs, t, y.ravel(), float(t1), rtol=rtol, atol=atol_flat,
                                      first_step=min(dt, t1 - t), max_step=dt_max, jac=jac)
-        if newton_blocks is not None:
-            _use_block_lu(solver, BlockSchurLU(*newton_blocks))
+        if blocks:
+            _use_block_lu(solver, BlockSchurLU(*newton_blocks), jacobian, shape)
         while solver.status == "running":
             if max_steps is not None and len(steps) >= max_steps:
                 raise NumericalFailure(

@@ -34,6 +34,7 @@ import numpy as np
 import scipy.sparse
 
 from lagrangian import membrane, walls
+from lagrangian.adaptive import SplitJacobian
 from lagrangian.rates import GroupedDifferences, NetworkRates, state_sparsity
 from lagrangian.stokeslets import ChannelStokeslets
 
@@ -219,8 +220,11 @@ class CellModel:
         walls.check_not_pierced(t, boundary, self.wall_vertices, tolerance=self.pierce_tolerance,
                                 corner_radius=self.corner_radius, nodes=self.loop, likely_cause=self.pierced_cause)
 
-    def jacobian(self, t: float, y: np.ndarray) -> np.ndarray:
-        r"""An approximate Jacobian of :meth:`__call__` on ``y.ravel()``, for the implicit schemes.
+    def jacobian(self, t: float, y: np.ndarray) -> SplitJacobian:
+        r"""An approximate Jacobian of :meth:`__call__` on ``y.ravel()``, for the implicit schemes,
+        as a :class:`~lagrangian.adaptive.SplitJacobian`: the positions' rows dense, the
+        references' rows sparse (the local differences are kept sparse, so ``M ∂F/∂y`` costs
+        ``M``'s size times their stored entries, not a dense product).
 
         With ``M`` the channel's mobility at the nodes
         (:meth:`~lagrangian.stokeslets.ChannelStokeslets.mobility`), ``F`` the
@@ -270,20 +274,21 @@ class CellModel:
         def local(v: np.ndarray) -> np.ndarray:
             return np.concatenate([np.ravel(part) for part in self.fluid_forces(*relaxation.unpack(v), t)])
 
-        columns = self._differences(local, y)
+        columns = self._differences(local, y).tocsr()
         dF, dD, dR = columns[: 2 * n], columns[2 * n: 4 * n], columns[4 * n:]
-        dU = self._mobility(X) @ dF
-        interior = np.repeat(self._interior, 2)
-        dU[interior] += dD[interior] / self.xi
-        return np.vstack([dU, dR])
+        dU = self._mobility(X) @ dF  # dense times sparse: the reference columns of dF are mostly zero
+        interior = np.flatnonzero(np.repeat(self._interior, 2))
+        dU[interior] += dD[interior].toarray() / self.xi
+        return SplitJacobian(dU, dR)
 
     @property
-    def newton_blocks(self) -> tuple[int, int] | None:
+    def newton_blocks(self) -> tuple[int, int]:
         """``(2 n_nodes, 4)`` with a per-triangle reference: each triangle's reference rate depends
-        on its own reference and nodes only (:class:`lagrangian.adaptive.BlockSchurLU`); ``None``
-        for the node-level one, whose rates couple neighbouring nodes."""
+        on its own reference and nodes only; ``(2 n_nodes, 2)`` with the node-level one, whose
+        rates also couple neighbouring nodes' references, by terms of size ``c/λ_T`` that the
+        elimination drops (:class:`lagrangian.adaptive.BlockSchurLU`)."""
         relaxation = self.rates.relaxation
-        return (2 * relaxation.n_nodes, 4) if relaxation.per_triangle else None
+        return 2 * relaxation.n_nodes, 4 if relaxation.per_triangle else 2
 
     def _mobility(self, X: np.ndarray) -> np.ndarray:
         """The channel's mobility at ``X`` for :meth:`jacobian`, kept until a node has moved

@@ -145,7 +145,7 @@ class NetworkRates:
             force, rate, _ = self(X, reference)
             return relaxation.pack(free.reshape(-1, 2) * force / xi, rate)
 
-        return sp.csr_matrix(GroupedDifferences(state_sparsity(relaxation))(f, y0))
+        return GroupedDifferences(state_sparsity(relaxation))(f, y0).tocsr()
 
 
 def state_sparsity(relaxation: Relaxation, extra_node_links: sp.spmatrix | None = None) -> sp.csr_matrix:
@@ -195,12 +195,15 @@ class GroupedDifferences:
     columns of a group (:func:`column_groups`) reach disjoint rows, so each
     entry equals its column-by-column difference.  Each group's stored
     entries are listed once, here, so that a Jacobian scatters each group's
-    difference in one indexed assignment.  Steps are
-    ``sqrt(eps) max(|y_j|, 1)``.
+    difference in one indexed assignment, into the data of a sparse matrix
+    with ``pattern``'s structure (the dense form of the cell's Jacobian is
+    mostly zeros: its product with the mobility and BDF's Newton matrix use
+    the sparse one).  Steps are ``sqrt(eps) max(|y_j|, 1)``.
     """
 
     def __init__(self, pattern: sp.spmatrix) -> None:
         self.pattern = pattern = sp.csc_matrix(pattern)
+        pattern.sort_indices()
         self.groups = column_groups(pattern)
         counts = np.diff(pattern.indptr)
         self._entries = []
@@ -208,16 +211,17 @@ class GroupedDifferences:
             # Column j's run of ``pattern.indices`` is ``indptr[j]:indptr[j + 1]``.
             n = counts[group]
             runs = np.repeat(pattern.indptr[group] - (np.cumsum(n) - n), n) + np.arange(n.sum())
-            self._entries.append((pattern.indices[runs], np.repeat(group, n)))
+            self._entries.append((runs, pattern.indices[runs], np.repeat(group, n)))
 
-    def __call__(self, f, y: np.ndarray) -> np.ndarray:
-        """The Jacobian of ``f`` (flat array to flat array) at ``y``, shape ``(f(y).size, y.size)``."""
+    def __call__(self, f, y: np.ndarray) -> sp.csc_matrix:
+        """The Jacobian of ``f`` (flat array to flat array) at ``y``, shape ``(f(y).size, y.size)``,
+        with ``pattern``'s structure (an entry the differences leave at zero is stored)."""
         v = np.ravel(y).astype(float)
         f0 = np.ravel(f(v))
-        columns = np.zeros((f0.size, v.size))
+        data = np.zeros(self.pattern.nnz)
         steps = np.sqrt(np.finfo(float).eps) * np.maximum(np.abs(v), 1.0)
-        for group, (rows, cols) in zip(self.groups, self._entries):
+        for group, (runs, rows, cols) in zip(self.groups, self._entries):
             w = v.copy()
             w[group] += steps[group]
-            columns[rows, cols] = (np.ravel(f(w)) - f0)[rows] / steps[cols]
-        return columns
+            data[runs] = (np.ravel(f(w)) - f0)[rows] / steps[cols]
+        return sp.csc_matrix((data, self.pattern.indices, self.pattern.indptr), shape=(f0.size, v.size))

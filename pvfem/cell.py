@@ -107,7 +107,13 @@ Solver: ``splu`` with its default COLAMD ordering, the unknowns ordered
 (u, U, p) against the rows (fluid, network, continuity) so that the
 diagonal blocks are each equation's own.  Its fill is large (1.8e6 factor
 entries for 4 353 unknowns); ``MMD_AT_PLUS_A`` did not finish within two
-minutes on 23 000 unknowns, so the default stays.
+minutes on 23 000 unknowns, so the default ordering stays.  SuperLU's
+diagonal pivot threshold is lowered from 1 (partial pivoting) to
+:data:`DIAG_PIVOT_THRESH`, so that it keeps a diagonal pivot within a
+factor 100 of the column's largest: on the report's reference system (h =
+1 µm, 29 357 unknowns) the factors hold 13.6e6 entries instead of 18.0e6
+and each of the time loop's solves costs about a sixth less, with a
+residual of 1e-10 against 3e-9 of the right-hand side.
 
 Time: BDF2 in ``d`` and ``e``, the fluid and the network velocity at the new
 level, started from the rates at ``t = 0`` (the same system with no time
@@ -136,6 +142,9 @@ from skfem.helpers import ddot, div, dot, grad, sym_grad
 from pvfem.expansion import time_grid
 from pvfem.forms import divergence, mass, vector_laplace
 from pvfem.mesh import elements, gmsh_model
+
+#: SuperLU's diagonal pivot threshold for the coupled system (module doc, "Solver").
+DIAG_PIVOT_THRESH = 0.01
 
 
 # ---------------------------------------------------------------------------
@@ -345,7 +354,7 @@ def solve_cell_relaxation(problem: CellProblem, *, mesh_size: float, outer_radiu
             [-(Bc[pc] @ ZF), None, None, None],
             [-(Bo[po] @ ZF), None, None, None],
         ], format="csc")
-        return splu(A), alpha, beta
+        return splu(A, diag_pivot_thresh=DIAG_PIVOT_THRESH), alpha, beta
 
     nI, nF = len(interior), len(free)
 

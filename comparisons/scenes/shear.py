@@ -64,6 +64,7 @@ from comparisons.registry import Frame, RunResult, Scene, register
 from lagrangian.diagnostics import signed_areas
 from lagrangian.elasticity import ForceKernel, IncompressibleNeoHookean, jacobians
 from lagrangian.integrators import EXPLICIT, integrate, output_times
+from lagrangian.rates import NetworkRates
 from lagrangian.relaxation import RELAXATION_DOC, RELAXATIONS
 from pvfem.shear import MODELS, solve_shear
 
@@ -141,8 +142,11 @@ def run_lagrangian(p: ShearParams, *, frames: bool = False, progress=None) -> Ru
     """The particle method under the prescribed shear (Eq. 39), the reference relaxing by ``p.relaxation``."""
     mesh = meshing.square(p.length, p.mesh_size)
     kernel = ForceKernel(mesh.triangles, mesh.n_nodes)
-    relaxation = RELAXATIONS[p.relaxation](kernel)
     law = IncompressibleNeoHookean(p.shear_modulus)  # σ = G A Aᵀ, Eqs. 14 and 20
+    # The compiled kernel's reference rate (it forms the force too, which the prescribed motion
+    # does not need: cheaper than the numpy rate's per-call overhead on this mesh).
+    rates = NetworkRates(kernel, law, p.relaxation_time, relaxation=p.relaxation)
+    relaxation = rates.relaxation
     X0 = mesh.points
     w = 2 * math.pi * p.omega
     scheme = EXPLICIT[p.integrator]
@@ -153,7 +157,7 @@ def run_lagrangian(p: ShearParams, *, frames: bool = False, progress=None) -> Ru
         return X
 
     def rhs(t: float, reference: np.ndarray) -> np.ndarray:
-        return relaxation.rate(position(t), reference, p.relaxation_time)
+        return rates(position(t), reference)[1]
 
     cause = (
         f"time step too large for '{p.integrator}' relative to the relaxation time "

@@ -416,20 +416,72 @@ def test_stiff_schemes_follow_the_exact_solution_of_prothero_robinson(name):
     assert stats.n_accepted < 300
 
 
-def test_block_schur_lu_solves_a_matrix_with_block_diagonal_trailing_unknowns():
-    from lagrangian.adaptive import BlockSchurLU
+def test_block_schur_lu_solves_a_newton_matrix_with_block_diagonal_trailing_unknowns():
+    from lagrangian.adaptive import BlockSchurLU, SplitJacobian
 
     rng = np.random.default_rng(7)
     n, b, m = 12, 4, 9
-    A = np.eye(n + m * b) + 0.1 * rng.standard_normal((n + m * b, n + m * b))
-    A[n:, n:] = 0.0
+    J = rng.standard_normal((n + m * b, n + m * b))
+    J[n:, n:] = 0.0
     for k in range(m):  # the trailing unknowns couple only within their block
         s = slice(n + k * b, n + (k + 1) * b)
-        A[s, s] = np.eye(b) + 0.2 * rng.standard_normal((b, b))
-    rhs = rng.standard_normal(len(A))
+        J[s, s] = 2.0 * rng.standard_normal((b, b))
+    J[n:, :n][rng.random((m * b, n)) < 0.7] = 0.0  # each reference sees a few positions
+    c = 0.1
+    rhs = rng.standard_normal(len(J))
     schur = BlockSchurLU(n, b)
-    x = schur.solve(schur.factor(A.copy()), rhs)
+    x = schur.solve(schur.factor(c, SplitJacobian(J[:n], sp.csr_matrix(J[n:]))), rhs)
     # Exact elimination: round-off of a well-conditioned 48-unknown solve.
-    np.testing.assert_allclose(x, np.linalg.solve(A, rhs), rtol=0, atol=1e-12)
-    with pytest.raises(ValueError, match="not 12 dense unknowns and blocks of 5"):
-        BlockSchurLU(n, 5).factor(A)
+    np.testing.assert_allclose(x, np.linalg.solve(np.eye(len(J)) - c * J, rhs), rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="is not 12 dense unknowns and blocks of 5"):
+        BlockSchurLU(n, 5).factor(c, SplitJacobian(J[:n], sp.csr_matrix(J[n:])))
+
+
+def test_block_schur_lu_drops_only_the_coupling_between_blocks():
+    """With entries of A22 outside its blocks (the node-level reference), the elimination solves
+    the matrix without them: a Newton matrix off by those entries, not a wrong one."""
+    from lagrangian.adaptive import BlockSchurLU, SplitJacobian
+
+    rng = np.random.default_rng(8)
+    n, b, m = 10, 2, 15
+    J = rng.standard_normal((n + m * b, n + m * b))
+    c = 0.05
+    rhs = rng.standard_normal(len(J))
+    schur = BlockSchurLU(n, b)
+    x = schur.solve(schur.factor(c, SplitJacobian(J[:n], sp.csr_matrix(J[n:]))), rhs)
+    within = J.copy()
+    outside = np.ones((m * b, m * b), dtype=bool)
+    for k in range(m):
+        outside[k * b:(k + 1) * b, k * b:(k + 1) * b] = False
+    within[n:, n:][outside] = 0.0
+    np.testing.assert_allclose(x, np.linalg.solve(np.eye(len(J)) - c * within, rhs), rtol=0, atol=1e-12)
+    assert np.abs(x - np.linalg.solve(np.eye(len(J)) - c * J, rhs)).max() > 1e-3
+
+
+def test_bdf_with_newton_blocks_takes_the_steps_of_the_dense_newton_matrix():
+    """The split Jacobian and the elimination change how scipy's Newton matrix is factorised,
+    not the steps: on a linear stiff system with block-diagonal trailing unknowns both runs
+    take the same steps to round-off."""
+    from lagrangian.adaptive import SplitJacobian
+
+    rng = np.random.default_rng(9)
+    n, b, m = 6, 2, 5
+    J = -np.diag(rng.uniform(1.0, 1e3, n + m * b))  # stiff: rates 1 to 1000
+    J[:n] += 0.5 * rng.standard_normal((n, n + m * b))
+    for k in range(m):
+        s = slice(n + k * b, n + (k + 1) * b)
+        J[s, :n][:, rng.integers(n)] = 1.0
+        J[s, s] -= 0.3 * rng.random((b, b))
+    split = SplitJacobian(J[:n], sp.csr_matrix(J[n:]))
+    runs = []
+    for jacobian, blocks in ((lambda t, y: J, None), (lambda t, y: split, (n, b))):
+        final = []
+        stats = integrate_adaptive(lambda t, y: J @ y, np.ones(len(J)), np.linspace(0.0, 1.0, 3), scheme="bdf",
+                                   rtol=1e-6, atol=1e-9, dt_min=1e-12, jacobian=jacobian, newton_blocks=blocks,
+                                   on_output=lambda t, y: final.append(y.copy()))
+        runs.append((stats, final[-1]))
+    (dense, y_dense), (blocks, y_blocks) = runs
+    assert blocks.n_accepted == dense.n_accepted > 10 and blocks.n_jacobian == dense.n_jacobian
+    # Round-off of two factorisations of the same matrix, carried over the steps.
+    np.testing.assert_allclose(blocks.steps, dense.steps, rtol=1e-8)
+    np.testing.assert_allclose(y_blocks, y_dense, rtol=0, atol=1e-10)

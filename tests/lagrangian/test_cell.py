@@ -78,7 +78,7 @@ def test_the_cell_jacobian_has_the_stiffness_of_the_full_one(cell):
     y = np.stack([points + np.array([0.3, 0.0]), points])  # strained: the network pushes back
     J_full = finite_difference_jacobian(model, 0.0, y, model(0.0, y), 1e-3, 1e-4)
     J_full = J_full.toarray() if hasattr(J_full, "toarray") else np.asarray(J_full)
-    J = model.jacobian(0.0, y)
+    J = model.jacobian(0.0, y).toarray()
     # It drops the mobility's and the pressure-driven flow's change with position (smooth on the
     # cell's scale): measured 10 % in the Frobenius norm on this 28-node cell, the stiffest
     # eigenvalue -278.5 against -285.0 /s (2.3 %); the bands are three and four times that.
@@ -136,11 +136,20 @@ def test_grouped_differences_give_the_column_by_column_jacobian(cell, relaxation
         w[j] += steps[j]
         f, d, r = model.fluid_forces(*layout.unpack(w))
         columns[:, j] = (np.concatenate([f.ravel(), d.ravel(), r.ravel()]) - base) / steps[j]
+    assert geometry.wall_distance(X[[top]])[0][0] < model.delta_w  # the repulsion is in it
+
+    def local(v):
+        return np.concatenate([np.ravel(part) for part in model.fluid_forces(*layout.unpack(v))])
+
+    np.testing.assert_array_equal(model._differences(local, y).toarray(), columns)
     interior = np.repeat(~np.isin(np.arange(n), model.loop), 2)
     dU = model.channel.mobility(X, single=True) @ columns[: 2 * n]
     dU[interior] += columns[2 * n: 4 * n][interior] / model.xi
-    assert geometry.wall_distance(X[[top]])[0][0] < model.delta_w  # the repulsion is in it
-    np.testing.assert_array_equal(model.jacobian(0.0, y), np.vstack([dU, columns[4 * n:]]))
+    J = model.jacobian(0.0, y)
+    np.testing.assert_array_equal(J.sparse.toarray(), columns[4 * n:])
+    # The product with the mobility runs over the stored entries only, in another order than
+    # the dense one: round-off of sums of a few hundred terms.
+    np.testing.assert_allclose(J.dense, dU, rtol=0, atol=1e-12 * np.abs(dU).max())
 
 
 
@@ -159,7 +168,6 @@ def test_the_jacobian_keeps_its_mobility_until_a_node_has_moved_mobility_refresh
     third = model.jacobian(0.0, far)
     assert model.n_mobilities == 2
     # The reused mobility is the one formed at the first state; the fresh one is the third state's.
-    n = 2 * len(points)
-    np.testing.assert_array_equal(third[:n], replace(base, mobility_refresh=0.0).jacobian(0.0, far)[:n])
-    assert not np.array_equal(second[:n], replace(base, mobility_refresh=0.0).jacobian(0.0, near)[:n])
+    np.testing.assert_array_equal(third.dense, replace(base, mobility_refresh=0.0).jacobian(0.0, far).dense)
+    assert not np.array_equal(second.dense, replace(base, mobility_refresh=0.0).jacobian(0.0, near).dense)
     assert first.shape == second.shape == third.shape
