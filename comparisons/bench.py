@@ -214,7 +214,7 @@ def four_transits() -> Run:
 
 
 _TRANSIT_896D8CA = {"relaxation_time": 2.0, "far_field_tolerance": 0.0, "mobility_refresh_ratio": 0.0,
-                    "blas_threads": 0}
+                    "blas_threads": 0, "newton_elimination": False}
 """The λ_T = 2 min transit with the design choices of 896d8ca (the baseline of the speed issue)."""
 
 BENCHMARKS: dict[str, Benchmark] = {
@@ -243,8 +243,9 @@ BENCHMARKS: dict[str, Benchmark] = {
                   scene_run("channel", "lagrangian", _TRANSIT_896D8CA, "transit_time_min"),
                   error="transit_time_min",
                   doc="the same transit with the design of 896d8ca: the exact exchange (every wall point, LU "
-                      "solve), the mobility formed at every Jacobian, the BLAS library's own threads (today's "
-                      "compiled node areas and wall distance speed it too)"),
+                      "solve), the mobility formed at every Jacobian, the BLAS library's own threads, BDF's "
+                      "dense LU of the whole state (today's compiled node areas and wall distance speed it "
+                      "too)"),
         Benchmark("channel-transit-2min-baseline-one-thread",
                   scene_run("channel", "lagrangian", {**_TRANSIT_896D8CA, "blas_threads": 1}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-2min-baseline",

@@ -68,6 +68,13 @@ Choices the paper leaves open
     (``pvcell bench --only channel-transit-2min-baseline --only
     channel-transit-2min-baseline-one-thread`` measures both).  ``0`` leaves the choice to
     the library (``threadpoolctl``).
+``newton_elimination = true``
+    BDF's Newton matrix is factorised by eliminating the references' blocks
+    from the Jacobian's two parts (:class:`lagrangian.adaptive.BlockSchurLU`,
+    whose docstring has the reasons and what it drops for the node-level
+    reference); ``false`` is scipy's dense LU of the whole state, the design
+    of 896d8ca, kept for the ``channel-transit-2min-baseline`` rows and for
+    checking that a result does not depend on the choice.
 ``atol = 1e-4`` µm
     The error control's absolute tolerance on positions: at ``1e-3`` (a
     fiftieth of ``δ_w``) a BDF step carried a membrane node 0.058 µm through
@@ -162,6 +169,9 @@ class CellChannelParams(ChannelParams):
                                                    "(lagrangian.cell.CellModel)")
     blas_threads: int = param(1, doc="BLAS threads during the integration; 0: the BLAS library's own "
                                      "choice (module doc)")
+    newton_elimination: bool = param(True, doc="bdf factorises its Newton matrix by eliminating the "
+                                               "references (lagrangian.adaptive.BlockSchurLU); false: "
+                                               "scipy's dense LU of the whole state, 896d8ca's")
     integrator: str = param("bdf", doc="adaptive scheme (lagrangian.adaptive)", choices=INTEGRATORS)
     rtol: float = param(1e-3, doc="relative tolerance of the error control (Section 4.3)", positive=True)
     atol: float = param(1e-4, unit="µm", doc="absolute tolerance on positions (module doc)", positive=True)
@@ -333,7 +343,7 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
                 model, setup.y0, t_out, scheme=p.integrator, rtol=p.rtol, atol=p.atol, dt_min=p.dt_min,
                 on_output=record, check=model.check, stop=passed, likely_cause=model.likely_cause,
                 jacobian=model.jacobian if ADAPTIVE[p.integrator].needs_jacobian else None,
-                newton_blocks=model.newton_blocks,
+                newton_blocks=model.newton_blocks if p.newton_elimination else None,
             )
     except NumericalFailure as failure:
         # The integrator's last accepted step (not the last output sample), for the CLI to save.

@@ -168,6 +168,23 @@ def test_per_triangle_relaxations_run_the_cell_and_keep_their_references_sound(c
     np.testing.assert_allclose(trajectory["rear_x"], node.extra["trajectory"]["rear_x"], atol=0.05)
 
 
+@pytest.mark.parametrize("relaxation", ["node", "ucm"])
+def test_the_newton_elimination_follows_the_dense_lus_cell(coarse_run, relaxation):
+    """The elimination changes how each Newton step is solved (exactly for a per-triangle
+    reference, dropping the neighbours' c/λ_T terms for the node one), not the implicit steps."""
+    p, node = coarse_run
+    runs = [run_lagrangian(CellChannelParams(**COARSE, relaxation=relaxation, relaxation_time=2.0,
+                                             newton_elimination=flag)) for flag in (True, False)]
+    eliminated, dense = (run.extra["trajectory"] for run in runs)
+    # Both at the adaptive tolerance (rtol 1e-3 of ~10 µm moved; measured 0.013 µm apart for
+    # node, 4e-4 for ucm): their step sequences part at round-off, which BDF's step control
+    # amplifies to about that tolerance.
+    np.testing.assert_allclose(eliminated["rear_x"], dense["rear_x"], atol=0.05)
+    # Measured 185 against 170 steps (node), 150 against 149 (ucm); a round-off change alone
+    # moves a transit's count by up to about 10 % (lagrangian.cell.CellModel, mobility_refresh).
+    assert abs(runs[0].n_steps - runs[1].n_steps) <= 0.2 * runs[1].n_steps
+
+
 def test_membrane_relaxes_needs_the_node_level_reference():
     with pytest.raises(InputError, match="membrane_relaxes needs node reference positions"):
         resolve(CellChannelParams, "lagrangian", {"membrane_relaxes": True, "relaxation": "element"})
