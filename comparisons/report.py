@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -26,7 +28,8 @@ from comparisons.reporting import (CLAIMS, SECTIONS, VERDICTS, Claim, Section, c
                                    summary_table)
 
 
-def _transits(quick: bool):
+@contextmanager
+def _transits(quick: bool) -> Iterator[None]:
     """The full report's transits on every core from the start (the sections that know theirs
     up front: :class:`comparisons.studies.channel.TransitPool`); nothing when quick, whose
     transits run serially inside the test suite.
@@ -36,18 +39,16 @@ def _transits(quick: bool):
     is using, slowing both the section and the transit beside it (measured in
     ``docs/benchmarks.md``, "The report's own process").
     """
-    from contextlib import ExitStack, nullcontext
-
     if quick:
-        return nullcontext()
+        yield
+        return
     from threadpoolctl import threadpool_limits
 
     from comparisons.studies import channel, readings
 
-    stack = ExitStack()
-    stack.enter_context(threadpool_limits(1, user_api="blas"))
-    stack.enter_context(channel.transit_pool(channel.transit_points(quick) + readings.transit_points(quick)))
-    return stack
+    with threadpool_limits(1, user_api="blas"), \
+            channel.transit_pool(channel.transit_points(quick) + readings.transit_points(quick)):
+        yield
 
 
 def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, fresh: bool = False,

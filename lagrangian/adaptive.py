@@ -202,6 +202,13 @@ class SplitJacobian:
     def shape(self) -> tuple[int, int]:
         return self.dense.shape[0] + self.sparse.shape[0], self.dense.shape[1]
 
+    @classmethod
+    def of(cls, J: Matrix, n_dense: int) -> "SplitJacobian":
+        """A matrix split after its first ``n_dense`` rows."""
+        if sp.issparse(J):
+            J = J.toarray()
+        return cls(np.asarray(J[:n_dense]), sp.csr_matrix(J[n_dense:]))
+
     def toarray(self) -> np.ndarray:
         return np.vstack([self.dense, self.sparse.toarray()])
 
@@ -834,7 +841,7 @@ def _use_block_lu(solver: scipy.integrate.BDF, schur: "BlockSchurLU", jacobian: 
     def evaluate(t: float, v: np.ndarray) -> SplitJacobian:
         solver.njev += 1
         J = jacobian(t, v.reshape(shape))
-        return J if isinstance(J, SplitJacobian) else SplitJacobian(J[:n_dense], sp.csr_matrix(J[n_dense:]))
+        return J if isinstance(J, SplitJacobian) else SplitJacobian.of(J, n_dense)
 
     latest = [evaluate(solver.t, solver.y)]
 

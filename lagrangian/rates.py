@@ -203,7 +203,6 @@ class GroupedDifferences:
 
     def __init__(self, pattern: sp.spmatrix) -> None:
         self.pattern = pattern = sp.csc_matrix(pattern)
-        pattern.sort_indices()
         self.groups = column_groups(pattern)
         counts = np.diff(pattern.indptr)
         self._entries = []

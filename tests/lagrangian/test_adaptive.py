@@ -430,11 +430,11 @@ def test_block_schur_lu_solves_a_newton_matrix_with_block_diagonal_trailing_unkn
     c = 0.1
     rhs = rng.standard_normal(len(J))
     schur = BlockSchurLU(n, b)
-    x = schur.solve(schur.factor(c, SplitJacobian(J[:n], sp.csr_matrix(J[n:]))), rhs)
+    x = schur.solve(schur.factor(c, SplitJacobian.of(J, n)), rhs)
     # Exact elimination: round-off of a well-conditioned 48-unknown solve.
     np.testing.assert_allclose(x, np.linalg.solve(np.eye(len(J)) - c * J, rhs), rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="is not 12 dense unknowns and blocks of 5"):
-        BlockSchurLU(n, 5).factor(c, SplitJacobian(J[:n], sp.csr_matrix(J[n:])))
+        BlockSchurLU(n, 5).factor(c, SplitJacobian.of(J, n))
 
 
 def test_block_schur_lu_drops_only_the_coupling_between_blocks():
@@ -448,7 +448,7 @@ def test_block_schur_lu_drops_only_the_coupling_between_blocks():
     c = 0.05
     rhs = rng.standard_normal(len(J))
     schur = BlockSchurLU(n, b)
-    x = schur.solve(schur.factor(c, SplitJacobian(J[:n], sp.csr_matrix(J[n:]))), rhs)
+    x = schur.solve(schur.factor(c, SplitJacobian.of(J, n)), rhs)
     within = J.copy()
     outside = np.ones((m * b, m * b), dtype=bool)
     for k in range(m):
@@ -472,7 +472,7 @@ def test_bdf_with_newton_blocks_takes_the_steps_of_the_dense_newton_matrix():
         s = slice(n + k * b, n + (k + 1) * b)
         J[s, :n][:, rng.integers(n)] = 1.0
         J[s, s] -= 0.3 * rng.random((b, b))
-    split = SplitJacobian(J[:n], sp.csr_matrix(J[n:]))
+    split = SplitJacobian.of(J, n)
     runs = []
     for jacobian, blocks in ((lambda t, y: J, None), (lambda t, y: split, (n, b))):
         final = []
