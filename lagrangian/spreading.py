@@ -221,6 +221,9 @@ class NodeMembrane:
         """
         sources = self.sources(X)
         at_sources = self.spread(X, forces)
+        if not self.closure:
+            u, _ = fluid.velocity_at_forces(pressure_drop, sources, at_sources)
+            return self.gather(X, u), 0.0, 0.0
         load = self.pressure_load(X)
         if self.closure == "traction":
             u, u_load = fluid.velocity_at_force_sets([pressure_drop, 0.0], sources,
@@ -230,11 +233,9 @@ class NodeMembrane:
             return U + pressure * U_load, pressure, 0.0
         u, _ = fluid.velocity_at_forces(pressure_drop, sources, at_sources)
         U = self.gather(X, u)
-        if self.closure == "correction":
-            normals = self.normals(X)
-            speed = -float(np.sum(load * U)) / float(np.sum(load * normals))
-            return U + speed * normals, 0.0, speed
-        return U, 0.0, 0.0
+        normals = self.normals(X)  # the correction
+        speed = -float(np.sum(load * U)) / float(np.sum(load * normals))
+        return U + speed * normals, 0.0, speed
 
     def closure_direction(self, X: np.ndarray, mobility: np.ndarray) -> np.ndarray | None:
         """How the closure changes the nodes' velocities per unit multiplier, flat ``(2 n_nodes,)``:
