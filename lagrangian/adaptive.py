@@ -6,7 +6,8 @@ tolerance 1e-3.  This module provides that method, a reference explicit
 pair, and stiff schemes chosen by measurement, all run by one driver,
 :func:`integrate_adaptive`, under the same contract as
 :func:`lagrangian.integrators.integrate`: output at every time of ``t_out``
-(hit exactly), ``check(t, y)`` after every accepted step, and a
+(exactly those times, sampled from the dense output: below), ``check(t, y)``
+after every accepted step, a terminal ``event`` located on the dense output, and a
 :class:`~lagrangian.diagnostics.NumericalFailure` naming the time, the step
 size and the likely cause when the step collapses or the state stops being
 finite.
@@ -49,12 +50,20 @@ error per step this way makes the global error scale as
 ``dopri54`` and ``ros34pw2`` (and measured 0.8 for ``bdf``); the tests fit
 these slopes.
 
-Time-step bookkeeping
----------------------
-Steps are shortened, never lengthened, to land on each output time exactly;
-when the rest of an interval is between one and two proposed steps it is
-split in two equal halves, so no sliver of a step is taken.  The step sizes
-of :class:`AdaptiveStats` therefore include these shortened steps.
+Output times and events
+-----------------------
+The steps never stop on an output time: each output is sampled from the
+dense output of the accepted step that covers it (scipy's BDF interpolant;
+for the other schemes the cubic Hermite interpolant of the step's ends,
+:func:`hermite_interpolant`), so ``output_interval`` changes what a scene
+writes and not its solution.  Only the last time of ``t_out`` is landed on:
+the step is shortened to it, and a remainder of one to two proposed steps
+is split in two equal halves, so no sliver of a step is taken.  A terminal
+``event`` is located the same way, as the root of the event function on
+the dense output of the step that crossed it.  (Stopping on every output,
+as this driver did before, restarted BDF at order 1 with a new Jacobian
+each time: the channel's transit moved by 1e-4 relative between output
+intervals of 0.25 and 0.005 min.)
 
 Jacobians for the Rosenbrock-W schemes
 --------------------------------------
@@ -158,6 +167,7 @@ from typing import Callable, ClassVar
 import numpy as np
 import scipy.integrate
 import scipy.linalg
+import scipy.optimize
 import scipy.sparse as sp
 
 from lagrangian.diagnostics import NumericalFailure
@@ -166,14 +176,17 @@ from lagrangian.integrators import keeps_last_accepted, shifted_solver, stages, 
 __all__ = [
     "ADAPTIVE",
     "AdaptiveStats",
+    "BDF_INTERNALS",
     "CANDIDATES",
     "DEFAULT_CAUSE",
     "EmbeddedRosenbrock",
     "EmbeddedRungeKutta",
     "ScipyBDF",
     "SplitJacobian",
+    "check_bdf_internals",
     "error_norm",
     "finite_difference_jacobian",
+    "hermite_interpolant",
     "integrate_adaptive",
     "register",
 ]
@@ -461,11 +474,12 @@ class ScipyBDF:
     """``scipy.integrate.BDF`` (variable order 1-5, Newton iterations) under the driver's contract.
 
     scipy's own step-size and order control and its own error norm (scaled by
-    ``atol + rtol |y_new|``) are used; the driver restarts it at each output
-    time so that every output is an integrated state, carries the last step
-    size across the restart, calls ``check`` after every step and turns a
-    failure into :class:`~lagrangian.diagnostics.NumericalFailure`.  scipy
-    does not report rejected steps: :attr:`AdaptiveStats.n_rejected` is -1.
+    ``atol + rtol |y_new|``) are used; one solver runs from the first output
+    time to the last, the outputs are sampled from its dense output, and the
+    driver calls ``check`` after every step and turns a failure of the state
+    into :class:`~lagrangian.diagnostics.NumericalFailure`
+    (:func:`_run_scipy_bdf`).  scipy does not report rejected steps:
+    :attr:`AdaptiveStats.n_rejected` is -1.
     """
 
     name: str = "bdf"
@@ -511,10 +525,13 @@ class AdaptiveStats:
     n_jacobian : int
         Jacobian evaluations (finite-difference or the caller's callable).
     steps : ndarray, shape (n_accepted,)
-        Accepted step sizes in order (including those shortened to land on
-        an output time).
+        Accepted step sizes in order (including the last, shortened to land
+        on the end).
     times : ndarray, shape (n_accepted,)
         Time at the end of each accepted step.
+    t_event : float or None
+        Where the run's ``event`` was located (its root on the dense output
+        of the step that crossed it), or ``None`` if the run reached its end.
     """
 
     scheme: str
@@ -524,6 +541,7 @@ class AdaptiveStats:
     n_jacobian: int
     steps: np.ndarray = field(repr=False)
     times: np.ndarray = field(repr=False)
+    t_event: float | None = None
 
     @property
     def dt_mean(self) -> float:
@@ -624,12 +642,17 @@ def integrate_adaptive(
     jacobian_every: int = 1,
     on_output: Callable[[float, np.ndarray], None] | None = None,
     check: Callable[[float, np.ndarray], None] | None = None,
-    stop: Callable[[float, np.ndarray], bool] | None = None,
+    event: Callable[[float, np.ndarray], float] | None = None,
     max_steps: int | None = None,
     likely_cause: str = DEFAULT_CAUSE,
     newton_blocks: tuple[int, int] | None = None,
 ) -> AdaptiveStats:
     """Integrate ``y' = rhs(t, y)`` with error control, reporting at every time of ``t_out``.
+
+    The outputs are sampled from each accepted step's dense output
+    (:class:`_Sampler`); the steps never stop on them, so the times of
+    ``t_out`` between the first and the last change what is reported, not
+    the solution.
 
     Parameters
     ----------
@@ -638,7 +661,8 @@ def integrate_adaptive(
     y0 : ndarray
         State at ``t_out[0]``, any shape (e.g. the ``(n, 2)`` positions).
     t_out : ndarray
-        Increasing output times; the first is the initial time.  Each is hit exactly.
+        Increasing output times; the first is the initial time and the last
+        the end, which the steps land on.
     scheme : EmbeddedRungeKutta, EmbeddedRosenbrock, ScipyBDF or str
         The scheme or its name in :data:`ADAPTIVE`.
     rtol : float
@@ -660,13 +684,16 @@ def integrate_adaptive(
         Accepted steps between recomputations of a callable or
         finite-difference Jacobian (Rosenbrock-W schemes; scipy decides for ``bdf``).
     on_output : callable, optional
-        ``on_output(t, y)`` at every output time, including the first.
+        ``on_output(t, y)`` at every output time, including the first, with
+        the dense output's state.
     check : callable, optional
         ``check(t, y)`` after every accepted step; raises to stop the run.
-    stop : callable, optional
-        ``stop(t, y)`` after every accepted step (after ``check``): ``True``
-        ends the run there, a success (the event a scene waits for has
-        happened); ``on_output`` is then called once more with that state.
+    event : callable, optional
+        ``event(t, y)``, negative at the start: the run ends, a success (the
+        event a scene waits for has happened), where it first reaches 0.
+        That time is the root of ``event`` on the dense output of the step
+        that crossed it (``AdaptiveStats.t_event``), and ``on_output`` is
+        called once more there.
     max_steps : int, optional
         Most attempted steps (accepted or rejected; accepted only for ``bdf``)
         before stopping with :class:`NumericalFailure`.
@@ -692,7 +719,9 @@ def integrate_adaptive(
         stays non-finite ends here, and the message says so), when ``rhs`` is
         not finite at an accepted state, or after ``max_steps``; it carries the
         last accepted step as ``t_last`` and ``y_last``
-        (:func:`lagrangian.integrators.keeps_last_accepted`).
+        (:func:`lagrangian.integrators.keeps_last_accepted`).  Any other
+        exception (of ``rhs``, ``jacobian`` or scipy) is not a numerical
+        failure and propagates as it is.
     """
     if isinstance(scheme, str):
         if scheme not in ADAPTIVE:
@@ -704,121 +733,189 @@ def integrate_adaptive(
     if not (rtol > 0 and dt_min > 0 and jacobian_every >= 1):
         raise ValueError("rtol and dt_min must be positive and jacobian_every >= 1")
 
-    n_rhs = 0
-
-    def f(t: float, y: np.ndarray) -> np.ndarray:
-        nonlocal n_rhs
-        n_rhs += 1
-        return np.asarray(rhs(t, y), dtype=float)
-
+    counted = _CountedRHS(rhs)
+    f = counted
     t = float(t_out[0])
     y = np.array(y0, dtype=float)
     fy = f(t, y)
     if not (np.isfinite(y).all() and np.isfinite(fy).all()):
         raise NumericalFailure(f"state not finite at the start, t = {t:.6g}: y0 or rhs(t0, y0) has NaN or inf")
-    if on_output is not None:
-        on_output(t, y)
+    sampler = _Sampler(t_out, on_output, event, t, y)
 
     dt = dt0 if dt0 is not None else _initial_step(f, t, y, fy, rtol, atol, scheme.error_exponent)
     dt = min(max(dt, dt_min), dt_max)
-
-    def fresh_jacobian(t: float, y: np.ndarray, fy: np.ndarray) -> Matrix:
-        if callable(jacobian):
-            return _as_matrix(jacobian(t, y))
-        return finite_difference_jacobian(f, t, y, fy, rtol, atol)
-
+    run = _run_scipy_bdf if isinstance(scheme, ScipyBDF) else _run_embedded
     steps: list[float] = []
     times: list[float] = []
-    if isinstance(scheme, ScipyBDF):
-        n_jacobian = _run_scipy_bdf(
-            f, y, t_out, rtol=rtol, atol=atol, dt=dt, dt_min=dt_min, dt_max=dt_max, jacobian=jacobian,
-            on_output=on_output, check=check, stop=stop, max_steps=max_steps, likely_cause=likely_cause,
-            steps=steps, times=times, newton_blocks=newton_blocks,
-        )
-        return AdaptiveStats(scheme=scheme.name, n_accepted=len(steps), n_rejected=-1, n_rhs=n_rhs,
-                             n_jacobian=n_jacobian, steps=np.array(steps), times=np.array(times))
+    n_jacobian, n_rejected = run(
+        f, scheme, y, fy, t_out, sampler, rtol=rtol, atol=atol, dt=dt, dt_min=dt_min, dt_max=dt_max,
+        jacobian=jacobian, jacobian_every=jacobian_every, check=check, max_steps=max_steps,
+        likely_cause=likely_cause, newton_blocks=newton_blocks, steps=steps, times=times,
+    )
+    return AdaptiveStats(scheme=scheme.name, n_accepted=len(steps), n_rejected=n_rejected, n_rhs=counted.n,
+                         n_jacobian=n_jacobian, steps=np.array(steps), times=np.array(times),
+                         t_event=sampler.t_event)
 
+
+class _CountedRHS:
+    """``rhs`` as a float array, counting its evaluations and remembering whether one was not finite
+    (what makes a scipy error inside a BDF step a :class:`NumericalFailure`, :func:`_run_scipy_bdf`)."""
+
+    def __init__(self, rhs: RHS) -> None:
+        self.rhs, self.n, self.not_finite_at = rhs, 0, None
+
+    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
+        self.n += 1
+        value = np.asarray(self.rhs(t, y), dtype=float)
+        if self.not_finite_at is None and not (np.isfinite(value).all() and np.isfinite(y).all()):
+            self.not_finite_at = float(t)
+        return value
+
+
+def hermite_interpolant(t0: float, y0: np.ndarray, f0: np.ndarray, t1: float, y1: np.ndarray,
+                        f1: np.ndarray) -> Callable[[float], np.ndarray]:
+    r"""The cubic Hermite interpolant of one step from its end values and slopes.
+
+    .. math:: y(t_0 + \theta h) = (1 + 2\theta)(1 - \theta)^2 y_0 + \theta(1 - \theta)^2 h f_0
+              + \theta^2(3 - 2\theta) y_1 + \theta^2(\theta - 1) h f_1 .
+
+    Its error on a solution through both ends is at most ``h⁴ max|y⁗| / 384``,
+    of the order of the local error of the order-3 and order-4 solutions
+    propagated here (``ros34pw2``, ``rkf45``), and it costs nothing: ``f1`` is
+    the next step's first stage.  It is not controlled by the pair's error
+    estimate: on a problem where that estimate nearly vanishes (a pure
+    quadrature ``y' = g(t)``) the steps grow and the outputs between them
+    lose accuracy that the steps' ends keep.  The cell's steps are held far
+    below its time scales by its stiffness, so there it does not arise.
+    (Hairer, Nørsett & Wanner I, Sec. II.6.)
+    """
+    h = t1 - t0
+
+    def at(t: float) -> np.ndarray:
+        if t == t1:
+            return y1
+        s = (t - t0) / h
+        return ((1.0 + 2.0 * s) * (1.0 - s) ** 2 * y0 + s * (1.0 - s) ** 2 * h * f0
+                + s * s * (3.0 - 2.0 * s) * y1 + s * s * (s - 1.0) * h * f1)
+
+    return at
+
+
+class _Sampler:
+    """The outputs and the terminal event of a run, from each accepted step's dense output.
+
+    :meth:`step` takes a step ``(t0, t1]`` and its interpolant, reports the
+    outputs that fall in it and, if ``event`` reached 0 by ``t1``, locates
+    its root on the interpolant (Brent's method to ``1e-12`` relative: the
+    interpolant's own error, of the order of the step's local error, is what
+    bounds the event time, ``Δt ≈ δy / |dy/dt|``), reports there and ends.
+    """
+
+    def __init__(self, t_out: np.ndarray, on_output, event, t: float, y: np.ndarray) -> None:
+        self.t_out, self.on_output, self.event = t_out, on_output, event
+        self.next = 1  # the first output time not yet reported
+        self.t_event: float | None = None
+        if on_output is not None:
+            on_output(t, y)
+        if event is not None and event(t, y) >= 0.0:
+            raise ValueError(f"the event is not negative at the start, t = {t:.6g}")
+
+    def step(self, t0: float, t1: float, y1: np.ndarray, at: Callable[[float], np.ndarray]) -> bool:
+        """Report the outputs in ``(t0, t1]`` with ``y(t) = at(t)``; ``True`` ends the run (the event)."""
+        end = t1
+        if self.event is not None and self.event(t1, y1) >= 0.0:
+            g = lambda t: self.event(t, y1 if t == t1 else at(t))  # noqa: E731
+            end = t1 if g(t0) >= 0.0 else scipy.optimize.brentq(
+                g, t0, t1, xtol=1e-12 * max(1.0, abs(t1)), rtol=4 * np.finfo(float).eps)
+            self.t_event = float(end)
+        while self.next < len(self.t_out) and self.t_out[self.next] <= end:
+            if self.t_event is not None and self.t_out[self.next] == end:
+                break  # reported below, once
+            if self.on_output is not None:
+                t = float(self.t_out[self.next])
+                self.on_output(t, y1 if t == t1 else at(t))
+            self.next += 1
+        if self.t_event is not None and self.on_output is not None:
+            self.on_output(self.t_event, y1 if end == t1 else at(end))
+        return self.t_event is not None
+
+
+def _run_embedded(f, scheme, y, fy, t_out, sampler, *, rtol, atol, dt, dt_min, dt_max, jacobian,
+                  jacobian_every, check, max_steps, likely_cause, newton_blocks, steps, times
+                  ) -> tuple[int, int]:
+    """The explicit and Rosenbrock-W schemes' stepping (module doc); returns ``(n_jacobian, n_rejected)``."""
     fixed_W = jacobian is not None and not callable(jacobian)
     W = jacobian if fixed_W else None
     W_age = 0  # accepted steps since W was computed
-    n_jacobian = 0
-    n_rejected = 0
-    for t1 in t_out[1:]:
-        while t < t1:
-            remaining = t1 - t
-            # Shorten to land on t1; split a remainder of one to two steps in halves.
-            landing = remaining <= dt
-            h = remaining if landing else (0.5 * remaining if remaining < 2.0 * dt else dt)
-            shortened = h < dt
-            rejected_here = False
-            while True:
-                if max_steps is not None and len(steps) + n_rejected >= max_steps:
-                    raise NumericalFailure(
-                        f"{scheme.name} took {max_steps} steps and reached only t = {t:.6g} "
-                        f"(current step {h:.3g}); likely cause: {likely_cause}"
-                    )
-                if scheme.needs_jacobian and not fixed_W and (W is None or W_age >= jacobian_every):
-                    W, W_age, n_jacobian = fresh_jacobian(t, y, fy), 0, n_jacobian + 1
-                y_new, error, f_new, _ = scheme.attempt(f, t, y, fy, h, W)
-                err = error_norm(error, y, y_new, rtol, atol) if np.isfinite(y_new).all() else math.inf
-                if err <= 1.0:
-                    break
-                n_rejected += 1
-                rejected_here = True
-                factor = 0.2 if not math.isfinite(err) else min(1.0, max(0.2, 0.9 * err ** -scheme.error_exponent))
-                h *= factor
-                if h < dt_min:
-                    if np.isfinite(y_new).all():
-                        what = (f"error norm {err:.3g} at dt = {h / factor:.3g}, worst component "
-                                f"{_worst_component(error, y, y_new, rtol, atol)}")
-                    else:
-                        bad = np.unravel_index(int(np.flatnonzero(~np.isfinite(y_new))[0]), y.shape)
-                        what = (f"the trial state at dt = {h / factor:.3g} is not finite, first in "
-                                f"component {tuple(int(i) for i in bad)}")
-                    raise NumericalFailure(
-                        f"step size collapsed at t = {t:.6g}: {scheme.name} needs dt = {h:.3g} < "
-                        f"dt_min = {dt_min:.3g} ({what}; {n_rejected} rejections so far); "
-                        f"likely cause: {likely_cause}"
-                    )
-                landing = shortened = False
-                if scheme.needs_jacobian and not fixed_W and W_age > 0:
-                    W = None  # a W older than this state may be why it failed: recompute
-            factor = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -scheme.error_exponent))
-            if rejected_here:
-                factor = min(factor, 1.0)
-            # A step shortened for the output times keeps the controller's earlier proposal.
-            dt = min(max(h * factor, dt) if shortened else h * factor, dt_max)
-            t_new = float(t1) if landing else t + h
-            steps.append(t_new - t)
-            times.append(t_new)
-            t, y = t_new, y_new
-            fy = f_new if f_new is not None else f(t, y)
-            W_age += 1
-            if not np.isfinite(fy).all():
+    n_jacobian = n_rejected = 0
+    t, t_end = float(t_out[0]), float(t_out[-1])
+    while t < t_end:
+        remaining = t_end - t
+        # Shorten to land on the end; split a remainder of one to two steps in halves.
+        landing = remaining <= dt
+        h = remaining if landing else (0.5 * remaining if remaining < 2.0 * dt else dt)
+        shortened = h < dt
+        rejected_here = False
+        while True:
+            if max_steps is not None and len(steps) + n_rejected >= max_steps:
                 raise NumericalFailure(
-                    f"state not finite at t = {t:.6g}: rhs(t, y) has NaN or inf after an accepted "
-                    f"step of {steps[-1]:.3g}; likely cause: {likely_cause}"
+                    f"{scheme.name} took {max_steps} steps and reached only t = {t:.6g} "
+                    f"(current step {h:.3g}); likely cause: {likely_cause}"
                 )
-            if check is not None:
-                check(t, y)
-            if stop is not None and stop(t, y):
-                if on_output is not None:
-                    on_output(t, y)
-                return AdaptiveStats(scheme=scheme.name, n_accepted=len(steps), n_rejected=n_rejected,
-                                     n_rhs=n_rhs, n_jacobian=n_jacobian, steps=np.array(steps),
-                                     times=np.array(times))
-            if dt < dt_min:
+            if scheme.needs_jacobian and not fixed_W and (W is None or W_age >= jacobian_every):
+                W = _as_matrix(jacobian(t, y)) if callable(jacobian) else \
+                    finite_difference_jacobian(f, t, y, fy, rtol, atol)
+                W_age, n_jacobian = 0, n_jacobian + 1
+            y_new, error, f_new, _ = scheme.attempt(f, t, y, fy, h, W)
+            err = error_norm(error, y, y_new, rtol, atol) if np.isfinite(y_new).all() else math.inf
+            if err <= 1.0:
+                break
+            n_rejected += 1
+            rejected_here = True
+            factor = 0.2 if not math.isfinite(err) else min(1.0, max(0.2, 0.9 * err ** -scheme.error_exponent))
+            h *= factor
+            if h < dt_min:
                 raise NumericalFailure(
-                    f"step size collapsed at t = {t:.6g}: {scheme.name} proposes dt = {dt:.3g} < "
-                    f"dt_min = {dt_min:.3g}; likely cause: {likely_cause}"
+                    f"step size collapsed at t = {t:.6g}: {scheme.name} needs dt = {h:.3g} < "
+                    f"dt_min = {dt_min:.3g} ({_rejection(error, y, y_new, err, h / factor, rtol, atol)}; "
+                    f"{n_rejected} rejections so far); likely cause: {likely_cause}"
                 )
-        if on_output is not None:
-            on_output(t, y)
+            landing = shortened = False
+            if scheme.needs_jacobian and not fixed_W and W_age > 0:
+                W = None  # a W older than this state may be why it failed: recompute
+        factor = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -scheme.error_exponent))
+        if rejected_here:
+            factor = min(factor, 1.0)
+        # A step shortened to land on the end keeps the controller's earlier proposal.
+        dt = min(max(h * factor, dt) if shortened else h * factor, dt_max)
+        t_new = t_end if landing else t + h
+        steps.append(t_new - t)
+        times.append(t_new)
+        f_new = f_new if f_new is not None else f(t_new, y_new)
+        W_age += 1
+        if not np.isfinite(f_new).all():
+            raise NumericalFailure(
+                f"state not finite at t = {t_new:.6g}: rhs(t, y) has NaN or inf after an accepted "
+                f"step of {steps[-1]:.3g}; likely cause: {likely_cause}"
+            )
+        check(t_new, y_new)
+        if sampler.step(t, t_new, y_new, hermite_interpolant(t, y, fy, t_new, y_new, f_new)):
+            break
+        t, y, fy = t_new, y_new, f_new
+        if dt < dt_min:
+            raise NumericalFailure(
+                f"step size collapsed at t = {t:.6g}: {scheme.name} proposes dt = {dt:.3g} < "
+                f"dt_min = {dt_min:.3g}; likely cause: {likely_cause}"
+            )
+    return n_jacobian, n_rejected
 
-    return AdaptiveStats(
-        scheme=scheme.name, n_accepted=len(steps), n_rejected=n_rejected, n_rhs=n_rhs,
-        n_jacobian=n_jacobian, steps=np.array(steps), times=np.array(times),
-    )
+
+def _rejection(error, y, y_new, err, h, rtol, atol) -> str:
+    """What the last rejected trial step showed, for the message of a step-size collapse."""
+    if np.isfinite(y_new).all():
+        return f"error norm {err:.3g} at dt = {h:.3g}, worst component {_worst_component(error, y, y_new, rtol, atol)}"
+    bad = np.unravel_index(int(np.flatnonzero(~np.isfinite(y_new))[0]), y.shape)
+    return f"the trial state at dt = {h:.3g} is not finite, first in component {tuple(int(i) for i in bad)}"
 
 
 def _use_block_lu(solver: scipy.integrate.BDF, schur: "BlockSchurLU", jacobian: Callable,
@@ -956,15 +1053,47 @@ class BlockSchurLU:
         return np.concatenate([x1, y - coupling @ x1])
 
 
-def _run_scipy_bdf(f, y, t_out, *, rtol, atol, dt, dt_min, dt_max, jacobian, on_output, check, stop,
-                   max_steps, likely_cause, steps, times, newton_blocks=None) -> int:
-    # One scipy solver per output interval (t_bound = the next output, which
-    # scipy lands on exactly), the last step size carried over.  Returns the
-    # number of Jacobian evaluations.
+BDF_INTERNALS = ("I", "J", "jac", "lu", "solve_lu", "njev", "nlu")
+"""The attributes of ``scipy.integrate.BDF`` that ``newton_blocks`` replaces or reads
+(:func:`_use_block_lu`).  They are private: :func:`check_bdf_internals` refuses a scipy whose solver lacks one, and
+``pyproject.toml`` pins scipy to the releases tested with them."""
+
+
+def check_bdf_internals(solver: scipy.integrate.BDF) -> None:
+    """Raise a ``RuntimeError`` naming the cause if ``solver`` lacks one of :data:`BDF_INTERNALS`."""
+    missing = [name for name in BDF_INTERNALS if not hasattr(solver, name)]
+    if missing:
+        raise RuntimeError(
+            f"scipy {scipy.__version__}'s BDF has no {', '.join(missing)}: the block elimination of its "
+            "Newton matrix (newton_blocks) replaces those private attributes, as scipy 1.15-1.17 have "
+            "them; install a scipy in the range pyproject.toml pins, or run without the elimination "
+            "(the channel: --set newton_elimination=false)"
+        )
+
+
+def _run_scipy_bdf(f, scheme, y, fy, t_out, sampler, *, rtol, atol, dt, dt_min, dt_max, jacobian,
+                   jacobian_every, check, max_steps, likely_cause, newton_blocks, steps, times
+                   ) -> tuple[int, int]:
+    """One scipy solver from the first time of ``t_out`` to its last, the outputs from its dense output.
+
+    A ``ValueError`` or ``LinAlgError`` inside a step (scipy's check of a
+    non-finite Newton matrix) is a :class:`NumericalFailure` only if the
+    right-hand side or the Jacobian was not finite: anything else is an
+    error of the code (or of scipy) and propagates.  Returns
+    ``(n_jacobian, -1)``: scipy does not report rejected steps.
+    """
     shape = y.shape
+    not_finite_jacobian = [None]
 
     def flat_rhs(t, v):
         return np.ravel(f(t, v.reshape(shape)))
+
+    def watched(J, t):
+        parts = (J.dense, J.sparse.data) if isinstance(J, SplitJacobian) else \
+            ((J.data,) if sp.issparse(J) else (np.asarray(J),))
+        if not_finite_jacobian[0] is None and not all(np.isfinite(part).all() for part in parts):
+            not_finite_jacobian[0] = float(t)
+        return J
 
     jac = jacobian
     blocks = newton_blocks is not None and callable(jacobian)
@@ -972,55 +1101,47 @@ def _run_scipy_bdf(f, y, t_out, *, rtol, atol, dt, dt_min, dt_max, jacobian, on_
         n = y.size
         jac = lambda t, v: sp.csc_matrix((n, n))  # noqa: E731  (a stand-in: _use_block_lu)
     elif callable(jacobian):
-        jac = lambda t, v: _as_matrix(jacobian(t, v.reshape(shape)))  # noqa: E731
+        jac = lambda t, v: watched(_as_matrix(jacobian(t, v.reshape(shape))), t)  # noqa: E731
     atol_flat = np.broadcast_to(np.asarray(atol, dtype=float), shape).ravel()
-    t, n_jacobian = float(t_out[0]), 0
-    for t1 in t_out[1:]:
-        solver = scipy.integrate.BDF(flat_rhs, t, y.ravel(), float(t1), rtol=rtol, atol=atol_flat,
-                                     first_step=min(dt, t1 - t), max_step=dt_max, jac=jac)
-        if blocks:
-            _use_block_lu(solver, BlockSchurLU(*newton_blocks), jacobian, shape)
-        while solver.status == "running":
-            if max_steps is not None and len(steps) >= max_steps:
-                raise NumericalFailure(
-                    f"bdf took {max_steps} steps and reached only t = {t:.6g}; likely cause: {likely_cause}"
-                )
-            try:
-                message = solver.step()
-            except (ValueError, np.linalg.LinAlgError) as error:  # scipy's check of a NaN Jacobian
-                raise NumericalFailure(
-                    f"state not finite at t = {solver.t:.6g}: bdf failed ({error}); likely cause: {likely_cause}"
-                ) from error
-            if solver.status == "failed" or (solver.status == "running" and solver.step_size < dt_min):
-                h = solver.step_size if solver.step_size is not None else math.nan
-                raise NumericalFailure(
-                    f"step size collapsed at t = {solver.t:.6g}: bdf needs dt = {h:.3g} < dt_min = "
-                    f"{dt_min:.3g} ({message or 'below dt_min'}); likely cause: {likely_cause}"
-                )
-            y = solver.y.reshape(shape).copy()
-            if not np.isfinite(y).all():
-                raise NumericalFailure(
-                    f"state not finite at t = {solver.t:.6g} after a bdf step; likely cause: {likely_cause}"
-                )
-            t_new = float(t1) if solver.status == "finished" else float(solver.t)
-            if t_new - t > 1e-12 * max(1.0, abs(t_new)) or not steps:
-                steps.append(t_new - t)
-                times.append(t_new)
-            else:
-                # scipy's last step can end a rounding error short of t_bound and the
-                # next one cover the rest: one step, not a 1e-16 s sliver in the statistics.
-                times[-1] = t_new
-                steps[-1] += t_new - t
-            if solver.status == "running":
-                dt = solver.step_size  # the step scipy proposes next, carried over a restart
-            t = t_new
-            if check is not None:
-                check(t, y)
-            if stop is not None and stop(t, y):
-                if on_output is not None:
-                    on_output(t, y)
-                return n_jacobian + solver.njev
-        n_jacobian += solver.njev
-        if on_output is not None:
-            on_output(t, y)
-    return n_jacobian
+    t, t_end = float(t_out[0]), float(t_out[-1])
+    solver = scipy.integrate.BDF(flat_rhs, t, y.ravel(), t_end, rtol=rtol, atol=atol_flat,
+                                 first_step=min(dt, t_end - t), max_step=dt_max, jac=jac)
+    if blocks:
+        check_bdf_internals(solver)
+        _use_block_lu(solver, BlockSchurLU(*newton_blocks), lambda t, v: watched(jacobian(t, v), t), shape)
+    while solver.status == "running":
+        if max_steps is not None and len(steps) >= max_steps:
+            raise NumericalFailure(
+                f"bdf took {max_steps} steps and reached only t = {t:.6g}; likely cause: {likely_cause}"
+            )
+        try:
+            message = solver.step()
+        except (ValueError, np.linalg.LinAlgError) as error:
+            where = f.not_finite_at if f.not_finite_at is not None else not_finite_jacobian[0]
+            if where is None:
+                raise  # the state was finite: not the physics
+            what = "rhs(t, y)" if f.not_finite_at is not None else "the Jacobian"
+            raise NumericalFailure(
+                f"state not finite at t = {where:.6g}: {what} has NaN or inf and bdf failed ({error}); "
+                f"likely cause: {likely_cause}"
+            ) from error
+        if solver.status == "failed" or (solver.status == "running" and solver.step_size < dt_min):
+            h = solver.step_size if solver.step_size is not None else math.nan
+            raise NumericalFailure(
+                f"step size collapsed at t = {solver.t:.6g}: bdf needs dt = {h:.3g} < dt_min = "
+                f"{dt_min:.3g} ({message or 'below dt_min'}); likely cause: {likely_cause}"
+            )
+        y = solver.y.reshape(shape).copy()
+        if not np.isfinite(y).all():
+            raise NumericalFailure(
+                f"state not finite at t = {solver.t:.6g} after a bdf step; likely cause: {likely_cause}"
+            )
+        t_new = float(solver.t)
+        steps.append(t_new - t)
+        times.append(t_new)
+        check(t_new, y)
+        dense = solver.dense_output()
+        if sampler.step(t, t_new, y, lambda s: dense(s).reshape(shape)):
+            break
+        t = t_new
+    return solver.njev, -1

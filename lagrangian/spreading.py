@@ -124,7 +124,9 @@ class AreaRange:
     """The area inside a membrane over the states it is shown, and its largest ``|A/A0 - 1|``.
 
     A scene shows it every accepted step (the integrator's ``check``), so
-    :attr:`drift` is not limited to the output samples.
+    :attr:`drift` is not limited to the output samples; the samples, which
+    are interpolated between the steps, read :meth:`area` and are not
+    counted, so the drift does not depend on the output times.
     """
 
     def __init__(self, loop: np.ndarray, X0: np.ndarray) -> None:
@@ -136,6 +138,10 @@ class AreaRange:
         area = polygon_area(X[self.loop])
         self.low, self.high = min(self.low, area), max(self.high, area)
         return area
+
+    def area(self, X: np.ndarray) -> float:
+        """The area inside the membrane of ``X`` (µm²), not counted in the range."""
+        return polygon_area(X[self.loop])
 
     @property
     def drift(self) -> float:

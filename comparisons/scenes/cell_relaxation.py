@@ -472,7 +472,7 @@ def run_lagrangian(p: CellRelaxationParams, *, frames: bool = False, progress=No
         a, centroid = mode_amplitude(X[loop], p.radius, p.mode)
         rows["t"].append(t)
         rows["amplitude"].append(a)
-        rows["area"].append(areas(X))
+        rows["area"].append(areas.area(X))
         rows["centroid_drift"].append(float(np.linalg.norm(centroid)))
         if frames:
             out_frames.append(Frame(t=t, points=X.copy(), triangles=setup.triangles,

@@ -30,8 +30,14 @@ tests' coarse resolution (43 nodes, wall points 1.6 µm apart) ``rkf45`` and
 does not; ``ros34pw2`` did so at t = 0.5 s on the paper's mesh.
 
 There is no exact solution.  The transit time is the time at which the rear
-of the cell (smallest ``x`` on the membrane) passes the end of the narrow
-section, ``x = narrow_length``; the paper reports about 30 min for the
+of the cell (smallest ``x`` on the membrane nodes) passes the end of the
+narrow section, ``x = narrow_length``: the root of ``rear - narrow_length``
+on the dense output of the step that crosses it (:mod:`lagrangian.adaptive`),
+so its error is the interpolant's, about the step's local error, which the
+error control holds near ``rtol`` times the state, over the rear's speed; it
+no longer depends on the output times (the end of the first step past the
+line overshot by up to 1e-4 min, the size of the differences between the
+models); the paper reports about 30 min for the
 poroelastic cell and about a tenth of it for :math:`\lambda_T` = 2 min.
 
 Choices the paper leaves open
@@ -118,9 +124,15 @@ A continuum model of the moving cell (a free boundary with a porous,
 relaxing solid inside, in contact with walls at 0.05 µm) is out of scope:
 it would be a second project.  The ``fem`` method checks the fluid solve
 instead: it runs the same particle transit and, at ``fem_snapshots``
-output times, solves the Taylor-Hood Stokes reference (:mod:`pvfem.channel`)
-with exactly the regularized forces of that instant and compares the fluid
-velocity at the cell's nodes.
+accepted states spread over it and at its closest approach to a wall,
+solves the Taylor-Hood Stokes reference (:mod:`pvfem.channel`) with exactly
+the regularized forces of that instant and compares the fluid velocity at
+the cell's nodes.  The two solve the same problem only while the blobs lie
+inside the channel: the FEM applies the part of each blob inside the
+domain, the Stokeslets the whole blob.  Each check states that share
+(``force_outside_rel``), and the run's errors are taken where it is at most
+:data:`SAME_PROBLEM_FORCE_OUTSIDE`; at contact it is not, and the check
+there measures the difference of the problems as much as of the solvers.
 """
 
 from __future__ import annotations
@@ -201,7 +213,8 @@ class CellChannelParams(ChannelParams):
     rtol: float = param(1e-3, doc="relative tolerance of the error control (Section 4.3)", positive=True)
     atol: float = param(1e-4, unit="µm", doc="absolute tolerance on positions (module doc)", positive=True)
     dt_min: float = param(1e-7, unit="s", doc="step floor: a smaller step stops the run", positive=True)
-    fem_snapshots: int = param(3, doc="output times checked against the FEM (evenly spread)", positive=True,
+    fem_snapshots: int = param(3, doc="accepted states checked against the FEM, spread over the transit (and "
+                               "its closest approach to a wall)", positive=True,
                                methods=("fem",))
 
     @property
@@ -326,8 +339,8 @@ def collapsed_reference(relaxation, X: np.ndarray, reference: np.ndarray) -> str
 @dataclass
 class Transit:
     """What :func:`transit` gives: the trajectory (dict of lists, one entry per output), the
-    frames, the adaptive statistics, the wall time, every ``snapshot_every`` outputs the states
-    ``(t, X, reference)`` for the FEM check, and the largest ``|A/A0 - 1|`` of the area inside
+    frames, the adaptive statistics, the wall time, the accepted states ``(t, X, reference)``
+    picked for the FEM check (:class:`StateSamples`), and the largest ``|A/A0 - 1|`` of the area inside
     the membrane over every accepted step."""
 
     setup: CellSetup
@@ -339,8 +352,49 @@ class Transit:
     area_drift: float
 
 
-def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapshot_every: int = 0) -> Transit:
-    """Run the cell until its rear passes ``transit_x`` or ``t_end`` (:class:`Transit`)."""
+class StateSamples:
+    """At most ``n`` of a run's accepted states spread evenly over its steps, and the closest to a wall.
+
+    The transit's length is not known in advance, so every ``stride``-th
+    accepted step is kept and, when ``2 n`` are kept, every other one is
+    dropped and the stride doubled: deterministic, and at most ``2 n``
+    states in memory whatever the number of steps.  :meth:`picked` gives
+    ``n`` of them evenly spaced in step number, and the state of the
+    smallest membrane-wall gap (the contact) if it is not one of them.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n, self.stride, self.count = n, 1, 0
+        self.kept: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self.closest: tuple[float, tuple[float, np.ndarray, np.ndarray]] | None = None
+
+    def add(self, t: float, X: np.ndarray, s: np.ndarray, gap: float) -> None:
+        state = (t, X.copy(), s.copy())
+        if self.count % self.stride == 0:
+            self.kept.append(state)
+            if len(self.kept) >= 2 * self.n:
+                self.kept, self.stride = self.kept[::2], 2 * self.stride
+        self.count += 1
+        if self.closest is None or gap < self.closest[0]:
+            self.closest = (gap, state)
+
+    def picked(self) -> list[tuple[float, np.ndarray, np.ndarray]]:
+        """``(t, X, s)`` in time order: ``n`` spread states and the contact."""
+        if not self.kept:
+            return []
+        index = np.unique(np.round(np.linspace(0, len(self.kept) - 1, self.n)).astype(int))
+        states = [self.kept[i] for i in index]
+        if self.closest is not None and all(t != self.closest[1][0] for t, _, _ in states):
+            states.append(self.closest[1])
+        return sorted(states, key=lambda state: state[0])
+
+
+def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapshots: int = 0) -> Transit:
+    """Run the cell until its rear passes ``transit_x`` or ``t_end`` (:class:`Transit`).
+
+    ``snapshots`` > 0 keeps that many accepted states spread over the run and
+    the one closest to a wall (:class:`StateSamples`), for the FEM check.
+    """
     setup = build(p)
     model, triangles, law = setup.model, setup.triangles, setup.law
     relaxation = model.rates.relaxation
@@ -350,8 +404,8 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
             "min_reference_area", "area", "leak_speed", "pressure", "correction_speed")
     trajectory: dict[str, list[float]] = {key: [] for key in keys}
     out_frames: list[Frame] = []
-    snapshots: list[tuple[float, np.ndarray, np.ndarray]] = []
     areas = AreaRange(loop, relaxation.unpack(setup.y0)[0])
+    samples = StateSamples(snapshots) if snapshots else None
 
     def record(t: float, y: np.ndarray) -> None:
         X, s = relaxation.unpack(y)
@@ -361,7 +415,7 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
         flux, evaluation = model.leak(t, X, s)
         perimeter = float(membrane.segment_lengths(X[loop]).sum())
         row = (t / SECONDS_PER_MINUTE, X[loop, 0].min(), X[loop, 0].max(), gap.min(), W.max(), J.min(),
-               aspect_ratios(X, triangles).max(), relaxation.reference_areas(s).min(), areas(X),
+               aspect_ratios(X, triangles).max(), relaxation.reference_areas(s).min(), areas.area(X),
                np.abs(flux).sum() / perimeter, evaluation.pressure, evaluation.correction_speed)
         for key, value in zip(keys, row):
             trajectory[key].append(float(value))
@@ -371,24 +425,25 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
                                     point_data={"velocity": U, "force": forces},
                                     cell_data={"strain_energy_density": W, "J": J,
                                                "reference_area": relaxation.reference_areas(s)}))
-        if snapshot_every and (len(trajectory["t_min"]) - 1) % snapshot_every == 0:
-            snapshots.append((t, X.copy(), s.copy()))
         if progress is not None:
             progress(t / SECONDS_PER_MINUTE)
 
-    def passed(t: float, y: np.ndarray) -> bool:
-        return bool(relaxation.unpack(y)[0][loop, 0].min() >= p.transit_x)
+    def rear_past_the_line(t: float, y: np.ndarray) -> float:
+        return float(relaxation.unpack(y)[0][loop, 0].min() - p.transit_x)
 
     def check(t: float, y: np.ndarray) -> None:
         model.check(t, y)
-        areas(relaxation.unpack(y)[0])
+        X, s = relaxation.unpack(y)
+        areas(X)
+        if samples is not None:
+            samples.add(t, X, s, float(model.wall_distance(X[loop])[0].min()))
 
     start = time.perf_counter()
     try:
         with threadpool_limits(p.blas_threads or None, user_api="blas"):
             stats = integrate_adaptive(
                 model, setup.y0, t_out, scheme=p.integrator, rtol=p.rtol, atol=p.atol, dt_min=p.dt_min,
-                on_output=record, check=check, stop=passed, likely_cause=model.likely_cause,
+                on_output=record, check=check, event=rear_past_the_line, likely_cause=model.likely_cause,
                 jacobian=model.jacobian if ADAPTIVE[p.integrator].needs_jacobian else None,
                 newton_blocks=model.newton_blocks if p.newton_elimination else None,
             )
@@ -404,15 +459,15 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
             failure.args = (str(failure).split("; likely cause:")[0] + f"; likely cause: {cause}",)
         raise
     wall = time.perf_counter() - start
-    return Transit(setup, trajectory, out_frames, stats, wall, snapshots, areas.drift)
+    return Transit(setup, trajectory, out_frames, stats, wall, samples.picked() if samples else [], areas.drift)
 
 
 def _contract(p: CellChannelParams, run: Transit) -> dict:
     trajectory, stats, wall = run.trajectory, run.stats, run.wall
     t, rear = trajectory["t_min"], trajectory["rear_x"]
-    if rear[-1] >= p.transit_x:
-        # The run stops at the first accepted step past the line (its last sample).
-        transit_time, reason = t[-1], None
+    if stats.t_event is not None:
+        # The crossing of the line, located on the dense output of the step that made it.
+        transit_time, reason = stats.t_event / SECONDS_PER_MINUTE, None
     else:
         transit_time = None
         reason = (f"the rear reached x = {max(rear):.3g} µm, short of {p.transit_x:g} µm, by t_end = "
@@ -488,19 +543,42 @@ def fem_check(p: CellChannelParams, model: CellModel, X: np.ndarray, s: np.ndarr
     }
 
 
+SAME_PROBLEM_FORCE_OUTSIDE = 1e-3
+"""Largest share of the cell's force beyond a wall at which the FEM and the Stokeslets are held to
+solve the same problem: the FEM drops that share, the Stokeslets keep it, and a dropped 0.1 % moves
+the velocities by about as much, below the two solvers' agreement away from the walls."""
+
+
+def fem_checks(p: CellChannelParams, run: Transit) -> list[dict]:
+    """:func:`fem_check` at each of ``run``'s snapshots, with its time and whether the two solve the
+    same problem there (``same_problem``: :data:`SAME_PROBLEM_FORCE_OUTSIDE`)."""
+    checks = []
+    for t, X, s in run.snapshots:
+        check = fem_check(p, run.setup.model, X, s)
+        checks.append({"t_min": t / SECONDS_PER_MINUTE, **check,
+                       "same_problem": check["force_outside_rel"] <= SAME_PROBLEM_FORCE_OUTSIDE})
+    return checks
+
+
 def run_fem(p: CellChannelParams, *, frames: bool = False, progress=None) -> RunResult:
-    """The particle transit with the fluid solve checked by the FEM at ``fem_snapshots`` times."""
-    n_out = int(round(p.t_end / p.output_interval))
-    every = max(1, n_out // max(1, p.fem_snapshots - 1))
-    run = transit(p, frames=frames, progress=progress, snapshot_every=every)
-    checks = [{"t_min": t / SECONDS_PER_MINUTE, **fem_check(p, run.setup.model, X, s)}
-              for t, X, s in run.snapshots[: p.fem_snapshots]]
-    errors = {"u_nodes_max_rel": max(c["u_nodes_max_rel"] for c in checks),
-              "u_nodes_l2_rel": max(c["u_nodes_l2_rel"] for c in checks)}
+    """The particle transit with the fluid solve checked by the FEM at ``fem_snapshots`` accepted
+    states spread over the transit and at its closest approach to a wall.
+
+    The errors are the largest over the snapshots where both solve the same problem (the share of
+    the force beyond a wall at most :data:`SAME_PROBLEM_FORCE_OUTSIDE`); every snapshot's check,
+    contact included, is in ``fem_checks`` with ``same_problem`` saying which it is.
+    """
+    run = transit(p, frames=frames, progress=progress, snapshots=p.fem_snapshots)
+    checks = fem_checks(p, run)
+    same = [c for c in checks if c["same_problem"]]
+    errors = ({"u_nodes_max_rel": max(c["u_nodes_max_rel"] for c in same),
+               "u_nodes_l2_rel": max(c["u_nodes_l2_rel"] for c in same)} if same else {})
     return RunResult(
         series=_series(run.trajectory), errors=errors, n_steps=run.stats.n_accepted,
         size={"n_nodes": run.setup.n_nodes}, frames=run.frames,
-        extra={**_contract(p, run), "fem_checks": checks},
+        extra={**_contract(p, run), "fem_checks": checks,
+               "fem_same_problem_snapshots": len(same),
+               "fem_u_nodes_max_rel_all": max(c["u_nodes_max_rel"] for c in checks)},
         polylines=_walls(p) if frames else {},
     )
 

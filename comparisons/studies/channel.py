@@ -30,7 +30,8 @@ from comparisons import cache
 from comparisons.cache import memo
 from comparisons.reporting import claim, markdown_table, ordering_verdict, publish, save_table, section
 from comparisons.speed import speed_chart
-from comparisons.scenes.channel import CellChannelParams, fem_check, run_lagrangian, transit
+from comparisons.scenes.channel import CellChannelParams, run_lagrangian, transit
+from comparisons.scenes.channel import fem_checks as scene_fem_checks
 from lagrangian.diagnostics import NumericalFailure
 
 #: The cytoskeleton models of Fig. 9: λ_T in minutes, inf = poroelastic.
@@ -489,7 +490,8 @@ def _cost(out: Path, points: list[CellChannelParams], runs: list[dict]) -> str:
     if rkf is not None:
         claim("Section 4.4", "RKF45 at rtol 1e-3 takes steps of 5.53e-4 min on average", "5.53e-4 min",
               f"{rkf['dt_mean'] / 60:.2e} min over the first {60 * t_end:g} s (arrival and contact)",
-              f"pvcell run channel --set integrator=rkf45 --set t_end={t_end:g}",
+              f"pvcell run channel --set integrator=rkf45 --set t_end={t_end:g} "
+              f"--set output_interval={points[0].output_interval:g}",
               "holds" if 0.5 <= rkf["dt_mean"] / 60 / 5.53e-4 <= 2 else "does not hold")
     ok = [k for k, r in enumerate(runs) if "extra" in r and math.isfinite(columns["front_x_error"][k])]
     chart = speed_chart(
@@ -517,10 +519,9 @@ def _cost(out: Path, points: list[CellChannelParams], runs: list[dict]) -> str:
 
 @memo
 def fem_checks(p: CellChannelParams) -> list[dict]:
-    """:func:`fem_check` at the first, middle and last accepted states of a run of ``p``."""
-    run = transit(p, snapshot_every=1)
-    picks = [run.snapshots[0], run.snapshots[len(run.snapshots) // 2], run.snapshots[-1]]
-    return [{"t_min": t / 60.0, **fem_check(p, run.setup.model, X, s)} for t, X, s in picks]
+    """The scene's FEM checks at three accepted states spread over a run of ``p`` and at its closest
+    approach to a wall (:func:`comparisons.scenes.channel.fem_checks`)."""
+    return scene_fem_checks(p, transit(p, snapshots=3))
 
 
 def _fem(out: Path, quick: bool, base: CellChannelParams) -> str:
@@ -545,7 +546,7 @@ def _fem(out: Path, quick: bool, base: CellChannelParams) -> str:
     ax.legend(fontsize=8)
     caption = ("Fluid velocity at the cell's nodes from the regularized Stokeslets against the Taylor-Hood "
                "reference solved with the same regularized forces, at three instants of the λ_T = 2 min run, "
-               "against how close the membrane is to a wall. Away from the walls the two agree to the "
+               "against how close the membrane is to a wall (three accepted states spread over the first 1.2 s and the closest approach). Away from the walls the two agree to the "
                "Stokeslet walls' own error. In contact they cannot: the FEM applies only the part of each "
                "blob inside the channel, and a membrane node 0.03 µm from a wall has 46 % of its blob "
                "(ε = 0.4 µm) beyond it; the column 'force outside' is that share of all the cell's force. "
@@ -642,7 +643,8 @@ def _claims(runs: list[dict], references: list[dict] = (), groups: list[tuple[st
     verdict, steps = ordering_verdict(values, spread)
     claim("Fig. 9 a-c", "lower strain energy in the narrow section for smaller λ_T", "colour fades with λ_T",
           f"largest W with the rear at x = {W_POSITION:g} µm: " + _ordering_text(values, "Pa", steps, spread),
-          command, verdict)
+          # W is read off the trajectory's samples: the command samples as the report does.
+          f"{command} --set output_interval={runs[0]['params'].output_interval:g}", verdict)
 
 
 def _studies(quick: bool) -> dict[str, list[CellChannelParams]]:

@@ -2,6 +2,7 @@
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from comparisons.cli import main
 from comparisons.params import InputError, resolve
 from comparisons.registry import NumericalFailure
 from comparisons.scenes.channel import (
-    CellChannelParams, aspect_ratios, fem_check, run_lagrangian, transit,
+    CellChannelParams, StateSamples, aspect_ratios, fem_check, run_lagrangian, transit,
 )
 
 # Coarse: 43 cell nodes (a 28-node cell, membrane nodes 4.8 µm apart, crosses the rounded corner),
@@ -66,17 +67,37 @@ def test_the_rest_state_has_the_paper_law_energy_zero():
     assert result.extra["trajectory"]["min_J"][0] == pytest.approx(1.0, abs=1e-12)
 
 
-def test_transit_stops_when_the_rear_passes_the_end_of_the_narrow_section():
+def test_the_transit_is_the_rear_s_crossing_and_does_not_depend_on_the_output_times():
     # A short narrow section (1 µm) that the rear of a small cell (radius 3) passes within the run.
     p = CellChannelParams(**{**COARSE, "t_end": 0.5, "output_interval": 0.001, "mesh_size": 1.5},
                           narrow_length=1.0, outlet_length=80.0, radius=3.0, x_start=-4.0,
                           corner_radius=0.4)
     result = run_lagrangian(p)
     trajectory = result.extra["trajectory"]
-    # Stopped at the first accepted step past the line: the last sample, before t_end, is
-    # the transit, and the sample before it is still short of the line.
+    # The run ends at the crossing itself, sampled once more there: the rear is on the line to
+    # the root finder's tolerance (1e-12 s, at a few µm/s: far below 1e-9 µm), ahead of the
+    # sample before it.
     assert result.extra["transit_time_min"] == trajectory["t_min"][-1] < p.t_end
-    assert trajectory["rear_x"][-1] >= p.transit_x > trajectory["rear_x"][-2]
+    assert trajectory["rear_x"][-1] == pytest.approx(p.transit_x, abs=1e-9)
+    assert trajectory["rear_x"][-2] < p.transit_x
+    # Sampled ten times less often, the same steps and the same crossing, bit for bit.
+    sparse = run_lagrangian(replace(p, output_interval=0.01))
+    assert sparse.extra["transit_time_min"] == result.extra["transit_time_min"]
+    assert sparse.n_steps == result.n_steps
+
+
+def test_the_state_samples_spread_over_the_steps_and_keep_the_contact():
+    samples = StateSamples(3)
+    gaps = [1.0] * 100
+    gaps[37] = 0.01  # the closest approach
+    for k, gap in enumerate(gaps):
+        samples.add(float(k), np.full((2, 2), k), np.zeros(1), gap)
+    # Never more than twice the samples asked for in memory, whatever the number of steps.
+    assert len(samples.kept) < 6
+    times = [t for t, _, _ in samples.picked()]
+    # Three spread from the first step to the last kept one, and the contact.
+    assert times[0] == 0.0 and 37.0 in times and times[-1] >= 64.0 and len(times) == 4
+    assert times == sorted(times)
 
 
 def test_an_equilateral_triangle_has_aspect_ratio_one():

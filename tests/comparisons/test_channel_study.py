@@ -133,3 +133,22 @@ def test_after_boost_the_report_pool_runs_on_every_core(monkeypatch):
         pool.boost()
         time.sleep(0.5)
     assert most[0] == 2
+
+
+def test_the_fig9_claim_s_command_gives_the_report_s_transit_to_the_last_bit(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    # The report runs the λ_T = 2 min case sampled every 0.005 min; its claim's command runs the
+    # scene's defaults, sampled every 0.25 min.  The samples come from the dense output and the
+    # transit is the located crossing, so both are the same number (the runs are reproducible:
+    # test_reproducibility).
+    case = next(p for p in channel._studies(False)["cases"] if p.relaxation_time == 2.0)
+    assert case.output_interval != CellChannelParams().output_interval
+    report = channel._run(case)["extra"]["transit_time_min"]
+    done = subprocess.run([sys.executable, "-m", "comparisons.cli", "run", "channel", "--set", "relaxation_time=2",
+                           "--no-vtk", "--quiet", "--out", str(tmp_path / "run")],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert json.loads((tmp_path / "run" / "result.json").read_text())["transit_time_min"] == report
