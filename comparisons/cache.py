@@ -2,17 +2,21 @@
 
 A result is stored under a key built from everything that decides it: a
 name for the computation (``"channel/lagrangian"``, say), its arguments (a
-scene's resolved parameters, as plain data) and the **code version**, a hash
-of every source file of the three packages.  A re-run of the report (or of a
-sweep) therefore reuses a result exactly when nothing that could change it
-has changed; an edit to any module, committed or not, invalidates them all.
-That is deliberately coarse: the cache cannot tell which module a result
-depends on, and a stale result in a verification report is worse than a
-slow report.
+scene's resolved parameters, as plain data), the **code version**, a hash
+of every source file of the three packages, and the **environment**: the
+installed versions of the numerical dependencies
+(:data:`NUMERICAL_DEPENDENCIES`), Python's and the platform's
+(:func:`environment`).  A re-run of the report (or of a sweep) therefore
+reuses a result exactly when nothing that could change it has changed; an
+edit to any module, committed or not, or an upgrade of numpy, scipy, numba,
+gmsh or scikit-fem invalidates them all.  That is deliberately coarse: the
+cache cannot tell which module a result depends on, and a stale result in a
+verification report is worse than a slow report.
 
 Entries are pickles written atomically (temporary file, then rename), so an
 interrupted run never leaves a half-written entry, and two processes that
-compute the same entry at once both write a whole one.
+compute the same entry at once both write a whole one.  They get the
+permissions of any file the user writes (:func:`current_umask`).
 """
 
 from __future__ import annotations
@@ -22,13 +26,25 @@ import hashlib
 import json
 import os
 import pickle
+import platform
+import sys
 import tempfile
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable, TypeVar
 
 _ROOT = Path(__file__).resolve().parent.parent
 _PACKAGES = ("comparisons", "lagrangian", "pvfem")
+
+#: The installed distributions whose version can change a cached result: the array and
+#: linear-algebra libraries (numpy brings its BLAS), the compiled kernels (numba and its
+#: code generator llvmlite), the mesher and the FEM.  meshio only writes the VTK files and
+#: matplotlib and pyvista only draw, all from results at every report (the cache holds
+#: arrays, no pictures), so their versions do not change an entry.
+NUMERICAL_DEPENDENCIES = ("numpy", "scipy", "numba", "llvmlite", "gmsh", "scikit-fem")
+#: The version :func:`environment` gives a dependency that is not installed.
+NOT_INSTALLED = "not installed"
 
 T = TypeVar("T")
 
@@ -49,6 +65,38 @@ def code_version() -> str:
     return digest.hexdigest()[:16]
 
 
+@functools.cache
+def environment() -> dict[str, str]:
+    """The installed versions of :data:`NUMERICAL_DEPENDENCIES`, Python's and the platform's.
+
+    Returns
+    -------
+    dict of str to str
+        ``python`` (implementation and version), ``system`` and ``machine``
+        (:func:`platform.system`, :func:`platform.machine`), then one entry
+        per dependency: its version from :func:`importlib.metadata.version`,
+        or :data:`NOT_INSTALLED`.
+    """
+    versions = {
+        "python": f"{sys.implementation.name} {platform.python_version()}",
+        "system": platform.system(),
+        "machine": platform.machine(),
+    }
+    for name in NUMERICAL_DEPENDENCIES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = NOT_INSTALLED  # a key still, and a new one once it is installed
+    return versions
+
+
+@functools.cache
+def environment_version() -> str:
+    """A 16-hex-digit hash of :func:`environment`: the same installation gives the same one."""
+    text = json.dumps(environment(), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def _plain(value: Any) -> Any:
     """A JSON-encodable, order-stable form of ``value`` (dataclasses by their fields)."""
     from dataclasses import asdict, is_dataclass
@@ -65,19 +113,41 @@ def _plain(value: Any) -> Any:
 
 
 def key(name: str, *args: Any, version: str | None = None) -> str:
-    """The cache key of computation ``name`` on ``args`` under the current (or given) code version."""
-    text = json.dumps([name, _plain(args), version or code_version()], sort_keys=True, default=repr)
+    """The cache key of computation ``name`` on ``args`` under the current (or given) code version
+    and the installed dependencies (:func:`environment_version`)."""
+    text = json.dumps([name, _plain(args), version or code_version(), environment_version()],
+                      sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
+def current_umask() -> int:
+    """The process's umask, read without changing it.
+
+    ``os.umask`` can only be read by setting it, and for that moment every
+    file another thread creates gets the temporary mask (the report's pools
+    and callbacks run in threads).  Linux states it in ``/proc/self/status``
+    (since 4.7); elsewhere the set-and-restore is the only way.
+    """
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o077)  # a private mask for the moment it is in force
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` whole or not at all."""
+    """Write ``data`` to ``path`` whole or not at all, with the permissions of the user's umask."""
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
     try:
         with os.fdopen(handle, "wb") as stream:
             stream.write(data)
-        os.chmod(temporary, 0o644)  # mkstemp makes files private; results are for sharing
+        os.chmod(temporary, 0o666 & ~current_umask())  # mkstemp makes files private (0600)
         os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)

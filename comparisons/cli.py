@@ -12,8 +12,10 @@ parameter sets on a process pool or a Dask cluster (:mod:`comparisons.sweep`),
 Exit codes: 0 success, 1 numerical failure during a run, 2 bad input (detected
 before any work starts, the cost guard's predictions included; an input
 that gmsh or the memory turns down during the run is named the same way),
-130 and 143 for SIGINT and SIGTERM.  Every error is one line on stderr;
-``--debug`` adds the traceback.
+3 any other error (:data:`EXIT_ERROR`: a bug, a library's error, a full
+disk; its result is never cached, and a sweep reruns its point), 130 and
+143 for SIGINT and SIGTERM.  Every error is one line on stderr; ``--debug``
+adds the traceback.
 """
 
 from __future__ import annotations
@@ -29,6 +31,9 @@ from typing import Sequence
 from comparisons import guard, interrupts
 from comparisons.params import InputError, fields, nearest, parse_assignments, read_config, resolve
 from comparisons.registry import SCENES, NumericalFailure
+
+#: The exit code of an error that is neither a numerical failure (1) nor bad input (2).
+EXIT_ERROR = 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -62,7 +67,8 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument("--fresh", action="store_true",
                         help="recompute every result instead of reusing the cache's")
     report.add_argument("--cache", default=".pvcell-cache",
-                        help="folder of reusable results, keyed by scene, parameters and code version "
+                        help="folder of reusable results, keyed by scene, parameters, code version and the "
+                             "numerical dependencies' versions "
                              "(default: .pvcell-cache); 'none' disables it")
     report.add_argument("--readme", metavar="FILE",
                         help="also copy the report's summary table of claims into FILE, between its "
@@ -209,7 +215,7 @@ def _sweep(args: argparse.Namespace) -> int:
     client = sweep.connect(args.scheduler) if args.scheduler else None
     make_executor = (lambda n: client.get_executor()) if client is not None else sweep.local_executor(jobs)
     try:
-        return sweep.sweep(plan, out, make_executor, fresh=args.fresh)
+        return sweep.sweep(plan, out, make_executor, fresh=args.fresh, debug=args.debug)
     except KeyboardInterrupt as interrupt:
         sys.stderr.write(f"pvcell: interrupted ({_signal_name(interrupt)}); the finished points are in "
                          f"{out / 'points'}, and the same command resumes from them\n")
@@ -365,8 +371,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if _from_gmsh(error):
             return fail(2, f"pvcell: error: gmsh cannot mesh the domain with {_inputs(args)}: "
                            f"{_one_line(error)}", error)
-        return fail(1, f"pvcell: failed: {type(error).__name__}: {_one_line(error)} (with {_inputs(args)}; "
-                       f"--debug shows the traceback)", error)
+        # Not a numerical failure: it says nothing of the physics, so nothing of it was cached.
+        return fail(EXIT_ERROR, f"pvcell: unexpected error: {type(error).__name__}: {_one_line(error)} "
+                                f"(with {_inputs(args)}; --debug shows the traceback)", error)
 
 
 if __name__ == "__main__":

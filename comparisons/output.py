@@ -105,7 +105,9 @@ def atomic_folder(out: Path) -> Iterator[Path]:
     writers to one ``out`` take turns (the last one's folder stays, whole),
     and holds SIGINT and SIGTERM back (:func:`comparisons.interrupts.deferred`),
     so that no moment between its two renames leaves ``out`` missing.
+    ``out`` gets the permissions of the user's umask, as any folder they make.
     """
+    from comparisons.cache import current_umask
     from comparisons.interrupts import deferred
 
     out = Path(out)
@@ -114,6 +116,8 @@ def atomic_folder(out: Path) -> Iterator[Path]:
     try:
         with deferred():
             staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+        # mkdtemp makes the folder private (0700): a report for a group would be unreadable to it.
+        os.chmod(staging, 0o777 & ~current_umask())
         yield staging
         with deferred(), _parent_locked(out.parent):
             retired = None

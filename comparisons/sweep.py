@@ -7,9 +7,11 @@ for every point of the Cartesian product of the grids and writes
     One file per finished point (:func:`run_point`'s record), written
     atomically as soon as the point finishes.  ``id`` is the cache key
     (:func:`comparisons.cache.key`) of the scene, the method and the resolved
-    parameters under the current code version, so a point is computed once
-    per state of the source: a re-run skips it, an interrupted sweep resumes
-    with the points that have no file, and an edit to the code recomputes all.
+    parameters under the current code version and installed dependencies, so
+    a point is computed once per state of the source and the environment: a
+    re-run skips it, an interrupted sweep resumes with the points that have no
+    file or ended in an error, and an edit to the code (or an upgrade of numpy,
+    say) recomputes all.
 ``DIR/sweep.csv``
     One row per grid point, in grid order.
 ``DIR/convergence.csv``
@@ -41,14 +43,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from comparisons.cache import atomic_write_bytes, code_version, key
+from comparisons.cache import atomic_write_bytes, code_version, environment_version, key
 from comparisons.params import InputError, as_dict, nearest, resolve
 from comparisons.registry import SCENES
 
 #: Columns of ``sweep.csv`` after the grid keys, before the measured ones.
 _LEADING = ("status", "message", "wall_time_s", "n_steps")
 #: Columns at the end of ``sweep.csv``: where each row came from.
-_TRAILING = ("id", "version", "code_version")
+_TRAILING = ("id", "version", "code_version", "environment_version")
 
 
 @dataclass(frozen=True)
@@ -191,11 +193,14 @@ def run_point(scene: str, method: str, overrides: Mapping[str, str], grid_keys: 
     """Run one point (no VTK frames) and return its record, plain JSON data.
 
     Module-level and given only plain arguments so that a process pool or a
-    Dask worker can unpickle it: the worker imports the scenes itself.  Any
-    exception of the run — a :class:`~lagrangian.diagnostics.NumericalFailure`
-    or anything else — is recorded as ``status="failed"`` with its message,
-    so one bad point never stops a sweep.  ``KeyboardInterrupt`` is not
-    caught: an interrupted point is unfinished, not failed, and reruns.
+    Dask worker can unpickle it: the worker imports the scenes itself.  A
+    :class:`~lagrangian.diagnostics.NumericalFailure` is the point's result,
+    ``status="failed"`` with its message.  Any other exception (a bug, a
+    ``MemoryError``, an ``OSError``) is recorded as ``status="error"`` with its
+    type, message and traceback: it says nothing about the physics, so the
+    point is not settled (:func:`is_done`) and the next sweep reruns it.
+    Either way one bad point never stops a sweep.  ``KeyboardInterrupt`` is
+    not caught: an interrupted point is unfinished, and reruns.
 
     Parameters
     ----------
@@ -211,10 +216,12 @@ def run_point(scene: str, method: str, overrides: Mapping[str, str], grid_keys: 
     -------
     dict
         ``id``, ``scene``, ``method``, ``grid``, ``params`` (every resolved
-        parameter), ``status`` (``"ok"`` or ``"failed"``), ``message`` (``""``
-        when ok), ``wall_time_s``, ``n_steps``, ``size``, ``errors``, ``extra``
-        (the scalar entries of the run's ``extra`` only: snapshots and other
-        arrays belong to ``pvcell run``), ``version`` and ``code_version``.
+        parameter), ``status`` (``"ok"``, ``"failed"`` or ``"error"``),
+        ``message`` (``""`` when ok), ``traceback`` (an error's only),
+        ``wall_time_s``, ``n_steps``, ``size``, ``errors``, ``extra`` (the
+        scalar entries of the run's ``extra`` only: snapshots and other arrays
+        belong to ``pvcell run``), ``version``, ``code_version`` and
+        ``environment_version``.
     """
     # A default only: numpy may already be loaded (the pool's parent sets it for its
     # children before they start, which is what takes effect there).
@@ -239,8 +246,11 @@ def run_point(scene: str, method: str, overrides: Mapping[str, str], grid_keys: 
         result = spec.methods[method](params, frames=False, progress=None)
     except NumericalFailure as failure:
         record.update(status="failed", message=str(failure))
-    except Exception as error:  # noqa: BLE001  (any crash is one failed point, not a failed sweep)
-        record.update(status="failed", message=f"{type(error).__name__}: {error}")
+    except Exception as error:  # noqa: BLE001  (any crash is one point to rerun, not a failed sweep)
+        import traceback
+
+        record.update(status="error", message=f"{type(error).__name__}: {error}",
+                      traceback="".join(traceback.format_exception(error)))
     else:
         record.update(
             n_steps=result.n_steps,
@@ -249,7 +259,7 @@ def run_point(scene: str, method: str, overrides: Mapping[str, str], grid_keys: 
             extra={k: v for k, v in result.extra.items() if _scalar(to_json(v))},
         )
     record["wall_time_s"] = time.perf_counter() - start
-    record.update(version=_version(), code_version=code_version())
+    record.update(version=_version(), code_version=code_version(), environment_version=environment_version())
     return to_json(record)
 
 
@@ -269,12 +279,17 @@ def load_point(out: Path, point: Point) -> dict | None:
 
 
 def is_done(record: dict | None) -> bool:
-    """Whether a stored record settles its point: computed (ok or failed) by this code.
+    """Whether a stored record settles its point: ok or failed, computed by this code and environment.
 
-    The file name already carries this checkout's code version; the check
-    catches a record that a worker with other source computed for it.
+    A record of ``status="error"`` does not: the run stopped for a reason
+    other than its numbers, which may be gone next time.  The file name
+    already carries this checkout's code and environment versions; the check
+    catches a record that a worker with other source or other dependencies
+    computed for it.
     """
-    return record is not None and record.get("code_version") == code_version()
+    return (record is not None and record.get("status") in ("ok", "failed")
+            and record.get("code_version") == code_version()
+            and record.get("environment_version") == environment_version())
 
 
 def pending(plan: Plan, out: Path, fresh: bool = False) -> list[Point]:
@@ -311,7 +326,7 @@ def execute(plan: Plan, out: Path, executor: concurrent.futures.Executor, todo: 
         executor.submit(run_point, plan.scene, plan.method, point.overrides, grid_keys): point
         for point in todo
     }
-    local = code_version()
+    local = (code_version(), environment_version())
     warned = False
     try:
         for future in concurrent.futures.as_completed(futures):
@@ -321,12 +336,14 @@ def execute(plan: Plan, out: Path, executor: concurrent.futures.Executor, todo: 
             except Exception as error:  # noqa: BLE001
                 outcome.unfinished.append(f"{point.label()}: {type(error).__name__}: {error}")
                 continue
-            if record.get("code_version") != local and not warned:
-                # A worker with other source (a remote cluster, or an edit since this sweep
-                # started): the result is tabled, but is_done() does not count it.
+            remote = (record.get("code_version"), record.get("environment_version"))
+            if remote != local and not warned:
+                # A worker with other source or dependencies (a remote cluster, or an edit since
+                # this sweep started): the result is tabled, but is_done() does not count it.
                 sys.stderr.write(
-                    f"pvcell: warning: a worker ran code version {record.get('code_version')}, not "
-                    f"this checkout's {local}; its points will be recomputed by the next run\n"
+                    f"pvcell: warning: a worker ran code version {remote[0]} with environment "
+                    f"{remote[1]}, not this checkout's {local[0]} with {local[1]}; its points will be "
+                    f"recomputed by the next run\n"
                 )
                 warned = True
             record["id"] = point.id
@@ -467,7 +484,7 @@ def format_convergence(header: Sequence[str], rows: Sequence[Mapping[str, Any]])
 
 
 def sweep(plan: Plan, out: Path, make_executor: Callable[[int], concurrent.futures.Executor],
-          *, fresh: bool = False) -> int:
+          *, fresh: bool = False, debug: bool = False) -> int:
     """Run the points of ``plan`` not done yet (:func:`is_done`; all with ``fresh``), then write the tables.
 
     Parameters
@@ -482,13 +499,18 @@ def sweep(plan: Plan, out: Path, make_executor: Callable[[int], concurrent.futur
         caller) at the end.
     fresh : bool
         Recompute every point, finished or failed.
+    debug : bool
+        Print the traceback of every point that ends in an error.
 
     Returns
     -------
     int
-        0 when every point has a result (failed points are results), 1 when
-        the executor lost some (they rerun next time).
+        0 when every point has a result (failed points are results); 3 (the
+        CLI's code of an error, :data:`comparisons.cli.EXIT_ERROR`) when a
+        point ended in an error, else 1 when the executor lost some.  Those
+        points rerun next time.
     """
+    from comparisons.cli import EXIT_ERROR
     from tqdm import tqdm
 
     out = Path(out)
@@ -504,8 +526,10 @@ def sweep(plan: Plan, out: Path, make_executor: Callable[[int], concurrent.futur
         with tqdm(total=len(todo), unit="point", desc=f"{plan.scene}/{plan.method}", disable=None) as bar:
 
             def on_done(point: Point, record: dict) -> None:
+                if record["status"] == "error" and debug and record.get("traceback"):
+                    bar.write(record["traceback"].rstrip("\n"), file=sys.stderr)
                 if record["status"] != "ok":
-                    bar.write(f"point {point.label()} failed: {record['message']}", file=sys.stderr)
+                    bar.write(f"point {point.label()} {record['status']}: {record['message']}", file=sys.stderr)
                 bar.update()
 
             try:
@@ -516,17 +540,26 @@ def sweep(plan: Plan, out: Path, make_executor: Callable[[int], concurrent.futur
             executor.shutdown(wait=True)
     records, header, rows = write_tables(plan, out)
     print(format_convergence(header, rows))
-    failed = sum(1 for r in records if r is not None and r.get("status") != "ok")
+    failed = sum(1 for r in records if r is not None and r.get("status") == "failed")
+    errors = [(p, r) for p, r in zip(plan.points, records) if r is not None and r.get("status") == "error"]
     wall = time.perf_counter() - start
-    print(f"{len(plan.points)} points, {outcome.new} new, {failed} failed, wall time {wall:.3g} s; "
-          f"wrote {out / 'sweep.csv'} and {out / 'convergence.csv'}")
+    print(f"{len(plan.points)} points, {outcome.new} new, {failed} failed, {len(errors)} in error, "
+          f"wall time {wall:.3g} s; wrote {out / 'sweep.csv'} and {out / 'convergence.csv'}")
+    if errors:
+        point, record = errors[0]
+        hint = "" if debug else " (--debug shows the traceback)"
+        sys.stderr.write(
+            f"pvcell: {len(errors)} points ended in an error, not a numerical failure (first: {point.label()}: "
+            f"{record['message']}); rerun the same command to run them{hint}\n"
+        )
     if outcome.unfinished:
         sys.stderr.write(
             f"pvcell: {len(outcome.unfinished)} points did not complete (first: {outcome.unfinished[0]}); "
             f"rerun the same command to run them\n"
         )
-        return 1
-    return 0
+    if errors:
+        return EXIT_ERROR
+    return 1 if outcome.unfinished else 0
 
 
 def local_executor(jobs: int) -> Callable[[int], concurrent.futures.Executor]:
@@ -614,6 +647,12 @@ def run_grid(scene: str, method: str, base: Any, grids: Mapping[str, Sequence[An
     -------
     list of dict
         The point records (:func:`run_point`) in grid order.
+
+    Raises
+    ------
+    RuntimeError
+        A point ended in an error (its record stays, to rerun next time), or
+        the executor lost one.
     """
     from dataclasses import fields as dataclass_fields
 
@@ -634,4 +673,8 @@ def run_grid(scene: str, method: str, base: Any, grids: Mapping[str, Sequence[An
         if outcome.unfinished:
             raise RuntimeError(f"sweep points did not complete: {outcome.unfinished[0]}")
     records, _, _ = write_tables(plan, out)
+    for point, record in zip(plan.points, records):
+        if record is not None and record.get("status") == "error":
+            # Not a result: the report stops with the error, and the next one reruns the point.
+            raise RuntimeError(f"sweep point {point.label()} ended in an error: {record['message']}")
     return records

@@ -2,6 +2,8 @@
 
 from dataclasses import dataclass
 
+import pytest
+
 from comparisons import cache
 from comparisons.cache import Cache, code_version, key, memo
 
@@ -107,3 +109,93 @@ def test_an_unreadable_entry_is_recomputed(tmp_path):
         assert not list(tmp_path.glob("*.partial"))  # every write was whole
     finally:
         cache.use(previous)
+
+
+def _rehash() -> None:
+    """Forget the environment read so far (it is read once per process)."""
+    cache.environment.cache_clear()
+    cache.environment_version.cache_clear()
+
+
+@pytest.fixture
+def environment_rehashed():
+    """The real environment again after the test, whatever it patched."""
+    _rehash()
+    yield
+    _rehash()
+
+
+def _installed_but(name: str, version: str | None):
+    """``importlib.metadata.version`` as if ``name`` were at ``version`` (``None``: not installed)."""
+    from importlib import metadata
+
+    real = metadata.version
+
+    def version_of(distribution: str) -> str:
+        if distribution != name:
+            return real(distribution)
+        if version is None:
+            raise metadata.PackageNotFoundError(distribution)
+        return version
+
+    return version_of
+
+
+@pytest.mark.parametrize("dependency", cache.NUMERICAL_DEPENDENCIES)
+def test_upgrading_a_numerical_dependency_changes_the_cache_key(dependency, monkeypatch, environment_rehashed):
+    before = key("run", Params())
+    monkeypatch.setattr(cache.metadata, "version", _installed_but(dependency, "9999.0"))
+    _rehash()
+    assert cache.environment()[dependency] == "9999.0"
+    assert key("run", Params()) != before
+
+
+def test_a_missing_dependency_is_a_marker_in_the_key_not_an_error(monkeypatch, environment_rehashed):
+    before = key("run", Params())
+    monkeypatch.setattr(cache.metadata, "version", _installed_but("gmsh", None))
+    _rehash()
+    assert cache.environment()["gmsh"] == cache.NOT_INSTALLED
+    assert key("run", Params()) != before
+
+
+@pytest.mark.parametrize("attribute", ["machine", "system", "python_version"])
+def test_another_platform_or_python_changes_the_cache_key(attribute, monkeypatch, environment_rehashed):
+    import platform
+
+    before = key("run", Params())
+    monkeypatch.setattr(platform, attribute, lambda: "elsewhere")
+    _rehash()
+    assert key("run", Params()) != before
+
+
+def test_after_an_upgrade_a_warm_cache_computes_again(tmp_path, monkeypatch, environment_rehashed):
+    """The report's view of the key: the same entry, looked up after ``pip install -U numpy``."""
+    square, calls = _counting()
+    previous = cache.use(Cache(tmp_path))
+    try:
+        square(Params())
+        cache.use(Cache(tmp_path))
+        square(Params())
+        assert len(calls) == 1  # warm
+        monkeypatch.setattr(cache.metadata, "version", _installed_but("numpy", "9999.0"))
+        _rehash()
+        cache.use(Cache(tmp_path))
+        square(Params())
+        assert len(calls) == 2 and cache.ACTIVE.hits == 0  # cold
+    finally:
+        cache.use(previous)
+
+
+@pytest.mark.parametrize("umask, mode", [(0o022, 0o644), (0o027, 0o640), (0o077, 0o600)])
+def test_cache_entries_get_the_permissions_of_the_umask(umask, mode, tmp_path):
+    import os
+    import stat
+
+    previous = os.umask(umask)
+    try:
+        assert cache.current_umask() == umask
+        Cache(tmp_path).store("run", (Params(),), 1.0)
+    finally:
+        os.umask(previous)
+    (entry,) = tmp_path.glob("*.pickle")
+    assert stat.S_IMODE(entry.stat().st_mode) == mode

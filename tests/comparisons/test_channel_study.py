@@ -133,3 +133,42 @@ def test_after_boost_the_report_pool_runs_on_every_core(monkeypatch):
         pool.boost()
         time.sleep(0.5)
     assert most[0] == 2
+
+
+def test_an_error_in_the_right_hand_side_ends_the_report_with_the_error_code_and_caches_nothing(
+        monkeypatch, tmp_path, capsys):
+    """A ValueError inside the cell's right-hand side is a bug, not a transit: no cache entry holds it."""
+    import comparisons.studies  # noqa: F401  (registers the sections before they are replaced)
+    from comparisons import cache, report
+    from comparisons.cli import EXIT_ERROR, main
+    from comparisons.reporting import Section
+    from lagrangian.cell import CellModel
+
+    real = CellModel.__call__
+    calls = []
+
+    def broken(self, t, y):
+        calls.append(t)
+        if len(calls) > 4:  # past the start and the first step size: inside a step
+            raise ValueError("injected into the right-hand side")
+        return real(self, t, y)
+
+    monkeypatch.setattr(CellModel, "__call__", broken)
+    # rkf45, whose steps let a ValueError through; bdf's own wrapping of it is lagrangian.adaptive's.
+    p = CellChannelParams(mesh_size=3.0, wall_spacing=1.6, t_end=0.004, output_interval=0.002, integrator="rkf45")
+
+    def cell_section(out, quick):
+        channel.run_all([p], quick=True)
+        return ""
+
+    # The report with one section, which runs one coarse transit through the cell study's cache.
+    monkeypatch.setattr(report, "SECTIONS", {"cell": Section("cell", "The cell", 0, cell_section)})
+    folder = tmp_path / "cache"
+    code = main(["report", "--quick", "--quiet", "--out", str(tmp_path / "report"), "--cache", str(folder)])
+    assert code == EXIT_ERROR
+    err = capsys.readouterr().err
+    assert "ValueError: injected into the right-hand side" in err and err.count("\n") == 1
+    assert len(calls) == 5  # the real right-hand side ran until the injected error
+    assert not cache.Cache(folder / "quick").holds(channel.CACHE_NAME, (p, False))
+    assert not list(folder.rglob("*.pickle"))
+    assert not (tmp_path / "report").exists()

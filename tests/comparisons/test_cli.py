@@ -199,3 +199,18 @@ def test_a_steady_scene_shows_a_progress_line_without_a_total(monkeypatch, tmp_p
     # no count against a total.
     assert re.search(r"channel-flow/lagrangian: \d\d:\d\d", err), err
     assert "t=" not in err and "/None" not in err
+
+
+@pytest.mark.parametrize("umask, folder_mode, file_mode", [(0o022, 0o755, 0o644), (0o027, 0o750, 0o640)])
+def test_a_run_folder_gets_the_permissions_of_the_umask(umask, folder_mode, file_mode, tmp_path):
+    """A run or report written for a group is readable by it: its folder is not mkdtemp's 0700."""
+    import os
+    import stat
+
+    previous = os.umask(umask)
+    try:
+        assert main(["run", "shear", *FAST, "--no-vtk", "--out", "r"]) == 0
+    finally:
+        os.umask(previous)
+    assert stat.S_IMODE((tmp_path / "r").stat().st_mode) == folder_mode
+    assert stat.S_IMODE((tmp_path / "r" / "result.json").stat().st_mode) == file_mode

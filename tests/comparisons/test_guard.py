@@ -140,15 +140,19 @@ def test_running_out_of_memory_is_one_line_naming_the_inputs(monkeypatch, capsys
     assert err.count("\n") == 1
 
 
-def test_an_unforeseen_exception_is_one_line_and_debug_shows_the_traceback(monkeypatch, capsys):
+def test_an_unforeseen_exception_is_one_line_with_its_own_code_and_debug_shows_the_traceback(monkeypatch, capsys):
+    from comparisons.cli import EXIT_ERROR
+
     def broken(params, **kwargs):
         raise ValueError("something\nunexpected")
 
     monkeypatch.setitem(SCENES["shear"].methods, "lagrangian", broken)
-    assert main(["run", "shear", *FAST]) == 1
+    # Neither a numerical failure (1) nor bad input (2): a code of its own.
+    assert EXIT_ERROR not in (0, 1, 2)
+    assert main(["run", "shear", *FAST]) == EXIT_ERROR
     err = capsys.readouterr().err
-    assert err == ("pvcell: failed: ValueError: something unexpected (with t_end = 0.2, dt = 0.01; "
+    assert err == ("pvcell: unexpected error: ValueError: something unexpected (with t_end = 0.2, dt = 0.01; "
                    "--debug shows the traceback)\n")
-    assert main(["run", "shear", *FAST, "--debug"]) == 1
+    assert main(["run", "shear", *FAST, "--debug"]) == EXIT_ERROR
     err = capsys.readouterr().err
-    assert "Traceback" in err and err.splitlines()[-1].startswith("pvcell: failed: ValueError")
+    assert "Traceback" in err and err.splitlines()[-1].startswith("pvcell: unexpected error: ValueError")

@@ -199,3 +199,113 @@ def test_run_grid_matches_direct_runs_and_reuses_its_points(tmp_path):
     again = run_grid("expansion", "lagrangian", base, {"mesh_size": [0.4, 0.3]}, tmp_path)
     assert again == records
     assert {p: p.stat().st_mtime_ns for p in (tmp_path / "points").iterdir()} == stamps
+
+
+def _in_this_process(monkeypatch):
+    """Run the CLI's points in a thread of this process, where a test's patches reach them."""
+    import concurrent.futures
+
+    from comparisons import sweep as sweeps
+
+    monkeypatch.setattr(sweeps, "local_executor",
+                        lambda jobs: lambda n: concurrent.futures.ThreadPoolExecutor(max_workers=1))
+
+
+def _out_of_memory_at(monkeypatch, mesh_size: float) -> list[float]:
+    """Make the expansion's particle method raise MemoryError on one mesh; return the meshes run."""
+    from comparisons.registry import SCENES
+
+    real = SCENES["expansion"].methods["lagrangian"]
+    ran: list[float] = []
+
+    def method(params, **kwargs):
+        ran.append(params.mesh_size)
+        if params.mesh_size == mesh_size:
+            raise MemoryError("Unable to allocate 1.2 TiB")
+        return real(params, **kwargs)
+
+    monkeypatch.setitem(SCENES["expansion"].methods, "lagrangian", method)
+    return ran
+
+
+def test_a_point_that_ends_in_an_error_is_not_settled_and_reruns(monkeypatch, tmp_path, capsys):
+    """A MemoryError says nothing about the point's physics: recorded as an error, run again next time."""
+    from comparisons.cli import EXIT_ERROR
+
+    _in_this_process(monkeypatch)
+    out = tmp_path / "memory"
+    argv = ("--grid", "mesh_size=0.4,0.3", *COARSE, "--jobs", "1", "--out", str(out))
+    with monkeypatch.context() as patch:
+        ran = _out_of_memory_at(patch, 0.3)
+        assert sweep(*argv) == EXIT_ERROR
+        assert sorted(ran) == [0.3, 0.4]
+    captured = capsys.readouterr()
+    assert "2 points, 2 new, 0 failed, 1 in error" in captured.out
+    assert "MemoryError: Unable to allocate 1.2 TiB" in captured.err and "rerun the same command" in captured.err
+    status = {r["mesh_size"]: r for r in rows(out)}
+    assert status["0.3"]["status"] == "error" and status["0.3"]["message"].startswith("MemoryError")
+    assert status["0.4"]["status"] == "ok"
+    # The memory is back: only the point in error runs again, and now has its result.
+    with monkeypatch.context() as patch:
+        ran = _out_of_memory_at(patch, -1.0)
+        assert sweep(*argv) == 0
+        assert ran == [0.3]
+    assert "2 points, 1 new, 1 already done" in capsys.readouterr().out
+    assert all(r["status"] == "ok" and float(r["U_r_L2_rel"]) > 0 for r in rows(out))
+
+
+def test_debug_shows_the_traceback_of_a_point_in_error(monkeypatch, tmp_path, capsys):
+    _in_this_process(monkeypatch)
+    _out_of_memory_at(monkeypatch, 0.4)
+    out = tmp_path / "debug"
+    sweep("--grid", "mesh_size=0.4", *COARSE, "--jobs", "1", "--out", str(out))
+    assert "Traceback" not in capsys.readouterr().err
+    sweep("--grid", "mesh_size=0.4", *COARSE, "--jobs", "1", "--out", str(out), "--debug")
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "in method" in err and "MemoryError: Unable to allocate" in err
+
+
+def test_run_grid_raises_on_a_point_in_error_and_reruns_it(monkeypatch, tmp_path):
+    """The report's sweeps: an error stops the report (never a result), and the next report reruns it."""
+    from comparisons.scenes.expansion import ExpansionParams
+    from comparisons.sweep import run_grid
+
+    base = ExpansionParams(t_end=0.01, output_dt=0.01, dt=1e-4, u0=2e-3)
+    with monkeypatch.context() as patch:
+        _out_of_memory_at(patch, 0.3)
+        with pytest.raises(RuntimeError, match=r"mesh_size=0.3 ended in an error: MemoryError"):
+            run_grid("expansion", "lagrangian", base, {"mesh_size": [0.4, 0.3]}, tmp_path)
+    ran = _out_of_memory_at(monkeypatch, -1.0)
+    records = run_grid("expansion", "lagrangian", base, {"mesh_size": [0.4, 0.3]}, tmp_path)
+    assert ran == [0.3] and [r["status"] for r in records] == ["ok", "ok"]
+
+
+def test_an_upgraded_dependency_gives_every_point_a_new_id(monkeypatch):
+    """A sweep's points are settled per environment too: after an upgrade they all rerun."""
+    from comparisons import cache
+    from comparisons.sweep import plan_sweep
+
+    grids = {"mesh_size": ["0.4", "0.3"]}
+    before = [p.id for p in plan_sweep("expansion", "lagrangian", grids, {}).points]
+    real = cache.metadata.version
+    monkeypatch.setattr(cache.metadata, "version",
+                        lambda name: "9999.0" if name == "scipy" else real(name))
+    cache.environment.cache_clear()
+    cache.environment_version.cache_clear()
+    try:
+        after = [p.id for p in plan_sweep("expansion", "lagrangian", grids, {}).points]
+    finally:
+        monkeypatch.undo()
+        cache.environment.cache_clear()
+        cache.environment_version.cache_clear()
+    assert not set(before) & set(after)
+
+
+def test_a_record_from_another_environment_or_in_error_does_not_settle_its_point():
+    from comparisons.cache import code_version, environment_version
+    from comparisons.sweep import is_done
+
+    here = {"code_version": code_version(), "environment_version": environment_version()}
+    assert is_done({"status": "ok", **here}) and is_done({"status": "failed", **here})
+    assert not is_done({"status": "error", **here})
+    assert not is_done({"status": "ok", **here, "environment_version": "0" * 16})
