@@ -100,13 +100,17 @@ def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, f
             held = sum(c.verdict == "holds" for c in CLAIMS)
             parts = [
                 "# pvcell verification report\n",
-                f"Code version `{version()}` (source hash `{results.code_version()}`); "
+                f"Code version `{version()}` (source hash `{results.code_version()}`, dependencies' hash "
+                f"`{results.environment_version()}`: "
+                f"{', '.join(f'{k} {v}' for k, v in results.environment().items())}); "
                 f"{'quick (coarse) settings' if quick else 'full settings'}; {reuse}; "
                 f"written {time.strftime('%Y-%m-%d %H:%M:%S')} in {time.perf_counter() - start_all:.0f} s.\n",
                 "## Summary: the paper's claims\n",
                 f"Every claim of the paper this report measures, {held} of {len(CLAIMS)} holding. The measured "
                 "figure comes from the section named in the last column, where its figure and table are; "
-                "the command reproduces it on its own.\n",
+                "the command reproduces it on its own, to the last digit on the same installation: a run "
+                "gives the same numbers every time and whatever its output interval (the cell's claim is "
+                "checked so by the tests).\n",
                 summary_table(CLAIMS),
                 *sections,
             ]
