@@ -8,11 +8,25 @@ all) behind.  :func:`handling` raises :class:`Interrupted`, a
 BaseException`` clean-ups run; :func:`deferred` holds a signal back until a
 few renames are done.  The CLI exits with ``128 + signal``: 130 for SIGINT,
 143 for SIGTERM.
+
+Python runs the handler at the next bytecode, wherever that is, and some
+places swallow what it raises: a ctypes callback (numba's JIT compiler calls
+back into Python through llvmlite's object cache while it compiles, the
+report's first section at about 6.6 s), a ``__del__``, a weakref callback.
+Python reports those through :data:`sys.unraisablehook` and goes on, so the
+interrupt was lost and the report ran to its end with exit 0.  The handler
+therefore keeps every signal it raised until the interrupt leaves
+:func:`handling`; :func:`check` raises a swallowed one again, and is called
+where nothing swallows it (each cache event of a run, the end of a
+:func:`deferred` block, before a result folder is swapped in, and the end of
+:func:`handling`).  Inside :func:`handling` the unraisable hook stays silent
+about a swallowed interrupt, which is raised again, not lost.
 """
 
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from contextlib import contextmanager
 from typing import Iterator
@@ -30,17 +44,40 @@ class Interrupted(KeyboardInterrupt):
 
 _deferring = 0
 _pending: list[int] = []
+#: The signals the handler raised whose interrupt is not yet handled (:func:`exit_code`) or out of :func:`handling`.
+_raised: list[int] = []
 
 
 def _handler(signum: int, frame) -> None:
     if _deferring:
         _pending.append(signum)
         return
+    _raised.append(signum)
     raise Interrupted(signum)
 
 
+def check() -> None:
+    """Raise again an interrupt that the handler raised and something swallowed (module doc).
+
+    Nothing happens while an interrupt is on its way up already (this is called from clean-ups).
+    """
+    if _raised and not isinstance(sys.exc_info()[1], KeyboardInterrupt):
+        raise Interrupted(_raised[-1])
+
+
+def _quiet_about_interrupts(hook):
+    def unraisable(info) -> None:
+        # Swallowed, but kept in ``_raised`` and raised again by check(): not worth a traceback.
+        if not (_raised and isinstance(info.exc_value, KeyboardInterrupt)):
+            hook(info)
+
+    return unraisable
+
+
 def exit_code(error: BaseException) -> int:
-    """128 + the signal number (130 for a plain ``KeyboardInterrupt``)."""
+    """128 + the signal number (130 for a plain ``KeyboardInterrupt``); the interrupt is then handled,
+    and :func:`check` forgets it."""
+    _raised.clear()
     return 128 + getattr(error, "signum", signal.SIGINT)
 
 
@@ -51,11 +88,15 @@ def handling() -> Iterator[None]:
         yield
         return
     previous = {s: signal.signal(s, _handler) for s in SIGNALS}
+    hook, sys.unraisablehook = sys.unraisablehook, _quiet_about_interrupts(sys.unraisablehook)
     try:
         yield
+        check()  # the block ended although an interrupt was raised in it
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
+        sys.unraisablehook = hook
+        _raised.clear()
 
 
 @contextmanager
@@ -76,3 +117,4 @@ def deferred() -> Iterator[None]:
         signum = _pending[0]
         _pending.clear()
         raise Interrupted(signum)
+    check()

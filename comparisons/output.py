@@ -106,7 +106,7 @@ def atomic_folder(out: Path) -> Iterator[Path]:
     and holds SIGINT and SIGTERM back (:func:`comparisons.interrupts.deferred`),
     so that no moment between its two renames leaves ``out`` missing.
     """
-    from comparisons.interrupts import deferred
+    from comparisons.interrupts import check, deferred
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -116,6 +116,7 @@ def atomic_folder(out: Path) -> Iterator[Path]:
             staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
         yield staging
         with deferred(), _parent_locked(out.parent):
+            check()  # an interrupt swallowed while the folder was written keeps the older one
             retired = None
             if out.exists():
                 retired = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))

@@ -101,6 +101,9 @@ class ReportProgress:
     # Cache events.
     def __call__(self, event: str, value: Any = None) -> None:
         """``event``: ``"hit"``, ``"miss"`` or ``"store"`` (with the stored ``value``)."""
+        from comparisons.interrupts import check
+
+        check()  # between runs: an interrupt swallowed during the last one ends the report here
         if self.name is None:
             return
         if event == "hit":

@@ -68,7 +68,8 @@ def main(argv=None) -> None:
     p, result = solve(args.quick)
     extra = result.extra
     print(f"{result.n_steps} bdf steps to t = {60 * p.t_end:g} s: front at x = {extra['front_x_final']:.2f} µm, "
-          f"rear at x = {extra['rear_x_final']:.2f} µm (the narrow section spans 0 to {p.narrow_length:g} µm)")
+          f"rear at x = {extra['rear_x_final']:.2f} µm (the narrow section spans 0 to {p.narrow_length:g} µm); "
+          f"area drift max |A/A0 - 1| = {extra['area_drift']:.2e}")
     write_segments(result.polylines["walls"], out / "vtk" / "walls.vtu")
     pvd = write_series(result.frames, out / "vtk", "channel")
     gif, png = visualize(p, result, out)

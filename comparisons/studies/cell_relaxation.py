@@ -113,11 +113,26 @@ def fem_self_convergence(quick: bool, relaxation_time: float = float("inf")) -> 
             "reference_error": float(estimate)}
 
 
-def particle_convergence(quick: bool, relaxation_time: float = float("inf")) -> dict:
-    """The particle method's amplitude history against the FEM reference over the meshes."""
-    meshes = QUICK_PARTICLE_MESHES if quick else PARTICLE_MESHES
+def particle_convergence(quick: bool, relaxation_time: float = float("inf"), *,
+                         meshes: tuple[float, ...] | None = None, reference: dict | None = None) -> dict:
+    """The particle method's amplitude history against the FEM reference over the meshes.
+
+    Parameters
+    ----------
+    quick : bool
+        The quick variant's times, meshes and FEM reference.
+    relaxation_time : float
+        λ_T (min); ``inf`` for no relaxation.
+    meshes : tuple of float, optional
+        Particle mesh sizes (µm) instead of the variant's.
+    reference : dict, optional
+        The FEM reference's settings (``fem_mesh_size``, ``fem_outer_ratio``, ``fem_dt``) instead
+        of the variant's.
+    """
+    if meshes is None:
+        meshes = QUICK_PARTICLE_MESHES if quick else PARTICLE_MESHES
     base = _base(quick, relaxation_time=relaxation_time)
-    fem = run_fem(replace(base, **_settings(quick)))
+    fem = run_fem(replace(base, **(_settings(quick) if reference is None else reference)))
     runs = [run_lagrangian(replace(base, mesh_size=h)) for h in meshes]
     spacing = [r.extra["mean_membrane_spacing_um"] for r in runs]
     errors = [_history_error(r.series["amplitude"], fem.series["amplitude"]) for r in runs]

@@ -165,24 +165,45 @@ def test_fem_membrane_only_rate_with_its_truncation_error():
 
 # --- the whole model: particle method against the FEM ------------------------------------------
 
-def test_particle_history_converges_to_the_fem_with_and_without_relaxation():
+#: Three particle meshes (66, 123, 211 nodes), the quick report's two and the next finer; and an FEM
+#: reference finer than the quick report's (h = 2 µm and BDF2 at 6.25e-5 s: 1e-4 a0 from h = 1.4 µm at
+#: 3.1e-5 s, against 3e-4 a0 for the quick h = 2.8 µm, which is most of the finest particle error).
+CONVERGENCE_MESHES = (2.3, 1.6, 1.15)
+CONVERGENCE_REFERENCE = {"fem_mesh_size": 2.0, "fem_outer_ratio": 64.0, "fem_dt": 6.25e-5}
+#: Measured max |a - a_FEM| / a0 on the finest mesh: 1.03e-3 without relaxation, 4.0e-4 with it;
+#: the ceilings are half as much again (a deterministic run: room for other BLAS and gmsh builds).
+FINEST_CEILING = {float("inf"): 1.5e-3, 1e-4: 6e-4}
+
+
+def test_particle_history_converges_to_the_fem_at_second_order_with_and_without_relaxation():
     from comparisons.studies.cell_relaxation import particle_convergence
 
     rates = {}
     for lam in (float("inf"), 1e-4):
-        conv = particle_convergence(True, lam)
-        # Quick: meshes 2.3 and 1.6 µm (66, 123 nodes), two decay times, the FEM at h = 2.8 µm, 64 R0
-        # (its own error ~4e-4 a0).  Measured max |a - a_FEM| / a0: 1.8e-2 and 6e-3 (order ~2.9); the
-        # full report's four meshes give the order over 2.3-0.8 µm.  Band and ceiling with room for
-        # the FEM's error in the finer one.
-        assert conv["error"][0] < 3e-2
-        assert 1.5 < conv["order"] < 4.5
+        conv = particle_convergence(True, lam, meshes=CONVERGENCE_MESHES, reference=CONVERGENCE_REFERENCE)
+        h, error = np.array(conv["spacing"]), np.array(conv["error"])
+        assert np.all(np.diff(error) < 0)
+        pairwise = [fit_order(h[i:i + 2], error[i:i + 2]) for i in range(len(h) - 1)]
+        spread = max(pairwise) - min(pairwise)
+        # The paper's differencing is second order (the membrane-only section measures it), but
+        # these meshes are not yet asymptotic: the local order still drifts from pair to pair
+        # (measured 2.29 then 1.87 without relaxation, 2.43 then 2.19 with it), so no bound on it
+        # closer than that drift is honest.  The finest pair, the nearest the asymptote, must be
+        # within one drift of 2 (0.2 at least, for pairs that happen to agree); the least-squares
+        # fit, which averages the pairs, within two.  Pairs a whole order apart are not converging
+        # at any one order.
+        drift = max(spread, 0.2)
+        assert spread < 1.0, pairwise
+        assert abs(pairwise[-1] - 2.0) <= drift, pairwise
+        assert abs(conv["order"] - 2.0) <= 2 * drift, (conv["order"], pairwise)
+        assert error[-1] < FINEST_CEILING[lam]
         rates[lam] = (conv["runs"][0].extra["decay_rate_s"], conv["fem"].extra["decay_rate_s"])
     # λ_T = 6 ms, comparable to the 5 ms decay: the network's restoring stress relaxes away and the
     # decay slows toward the membrane's, in both methods.  Over the quick 10 ms the fitted rate falls
     # from ~185 to ~92 /s (over the full 25 ms, 190 to 47 /s): factor 1.5 as the bar.
     for method in (0, 1):
         assert rates[float("inf")][method] > 1.5 * rates[1e-4][method]
+
 
 # --- input -------------------------------------------------------------------------------------
 

@@ -25,15 +25,22 @@ def test_inversion_threshold_brackets_the_boundary_speed_that_inverts_a_triangle
 
 
 def test_short_relaxation_time_postpones_the_inversion():
-    fast, slow = (failures.inversion_threshold(replace(failures.INVERSION_BASE, relaxation_time=lam), 1.0, 1000.0,
+    top = 1000.0
+    fast, slow = (failures.inversion_threshold(replace(failures.INVERSION_BASE, relaxation_time=lam), 1.0, top,
                                                0.05) for lam in (0.05, 2.0))
     # The long relaxation time must invert (else the comparison below would hold with neither
     # case inverting): its strain is finite, its u0 bracketed.
     assert math.isfinite(slow["strain"]) and math.isfinite(slow["u0_fail"])
     # The short one inverts only past twice that boundary speed and strain (measured 198 against
-    # 28.4, strain 7.92 against 2.84), or not at all (then u0_ok is the bracket's top, 1000).
+    # 28.4, strain 7.92 against 2.84), or not at all (then u0_ok is the bracket's top).
     assert fast["u0_ok"] > 2 * slow["u0_fail"]
-    assert math.isnan(fast["strain"]) or fast["strain"] > 2 * slow["strain"]
+    if fast["u0_ok"] < top:
+        # It inverted inside the bracket, so its failure time was read and its strain must be a
+        # number: a NaN here is a lost measurement, not "no inversion".
+        assert math.isfinite(fast["u0_fail"]) and math.isfinite(fast["strain"])
+        assert fast["strain"] > 2 * slow["strain"]
+    else:
+        assert math.isnan(fast["strain"])
 
 
 def test_a_failure_time_is_read_from_its_message():

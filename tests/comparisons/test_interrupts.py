@@ -16,6 +16,8 @@ import textwrap
 import time
 from pathlib import Path
 
+import meshio
+import numpy as np
 import pytest
 
 CLI = [sys.executable, "-m", "comparisons.cli"]
@@ -91,11 +93,43 @@ def test_a_run_interrupted_while_writing_leaves_no_temporary_folder(signum, tmp_
     assert _siblings(tmp_path) == []
 
 
+def _swallowed_by_a_c_callback(signum: int) -> None:
+    """Send ``signum`` to this process from inside a ctypes callback, which swallows what the
+    handler raises (Python reports it through ``sys.unraisablehook`` and goes on), as llvmlite's
+    object-cache callback does while numba compiles."""
+    import ctypes
+
+    ctypes.CFUNCTYPE(None)(lambda: signal.raise_signal(signum))()
+
+
+def test_an_interrupt_swallowed_by_a_c_callback_is_raised_again_and_not_printed():
+    from comparisons import interrupts
+
+    seen = []
+    hook, sys.unraisablehook = sys.unraisablehook, seen.append
+    try:
+        with pytest.raises(interrupts.Interrupted) as raised:
+            with interrupts.handling():
+                _swallowed_by_a_c_callback(signal.SIGINT)
+                # Python went on after the callback: only a later check finds the interrupt.
+                with pytest.raises(interrupts.Interrupted):
+                    interrupts.check()
+                interrupts.exit_code(KeyboardInterrupt())  # handled: forgotten
+                interrupts.check()
+                _swallowed_by_a_c_callback(signal.SIGTERM)
+        assert raised.value.signum == signal.SIGTERM  # raised again as the block ends
+    finally:
+        sys.unraisablehook = hook
+    assert seen == []  # the swallowed interrupts printed no "Exception ignored" traceback
+    interrupts.check()  # nothing kept once out of handling()
+
+
 #: When, after the report's temporary folder appears, the early-interrupt test sends SIGINT (s):
 #: spread over the first section's first run and its first pictures, where VTK loads its
 #: rendering modules (comparisons.pictures.off_screen).  Before those loads were held back from
 #: interrupts, 3 of 18 tries between 0.9 and 1.1 s ended with SIGSEGV and 2 with exit 1.
-EARLY = (0.0, 0.3, 0.6, 0.8, 0.9, 0.95, 1.0, 1.05, 1.1, 1.5)
+#: 3.5 to 4.5 s: about when numba compiles, where a SIGINT was swallowed (WHOLE_RUN).
+EARLY = (0.0, 0.3, 0.6, 0.8, 0.9, 0.95, 1.0, 1.05, 1.1, 1.5, 3.5, 3.8, 4.1, 4.5)
 
 
 @pytest.mark.parametrize("delay", EARLY)
@@ -108,6 +142,32 @@ def test_a_report_interrupted_during_its_first_run_keeps_the_older_report(delay,
     _finish(process, signal.SIGINT, err)
     assert (tmp_path / "R" / "README.md").read_text() == "old report\n"
     assert sorted(p.name for p in (tmp_path / "R").iterdir()) == ["README.md"]
+    assert _siblings(tmp_path) == []
+
+
+#: When, after the report's temporary folder appears, the whole-run test sends SIGINT (s): twenty
+#: times evenly over a cold quick report, which took 150-190 s here on 2 shared cores (its
+#: sections in order: the expansion, shear, linear expansion and relaxation studies, the channel's
+#: flow, the closed membrane, the cell in the channel, the free cell, Fig. 9's readings and the
+#: failures).  One SIGINT in 6 between 6.5 and 7.2 s after launch (about 4 s into this clock) was
+#: lost: it came while numba compiled, inside llvmlite's ctypes callback, which swallowed it, and
+#: the report ran to its end with exit 0 (comparisons.interrupts).  Before the fix, 1 of the first
+#: 2 tries at 6.5-6.6 s after launch was lost.
+WHOLE_RUN = tuple(4.0 + 7.5 * k for k in range(20))
+
+
+@pytest.mark.skipif(not os.environ.get("PVCELL_INTERRUPT_WHOLE_RUN"),
+                    reason="twenty cold quick reports cut short, about 30 min: set PVCELL_INTERRUPT_WHOLE_RUN=1")
+@pytest.mark.parametrize("delay", WHOLE_RUN)
+def test_a_report_interrupted_anywhere_in_its_run_exits_130_and_keeps_the_older_report(delay, tmp_path):
+    (tmp_path / "R").mkdir()
+    (tmp_path / "R" / "README.md").write_text("old report\n")
+    process, err = _start(["report", "--quick", "--cache", "none", "--out", "R"], tmp_path)
+    _wait_for(lambda: any(p.name.endswith(".partial") for p in tmp_path.iterdir()), process)
+    time.sleep(delay)
+    assert process.poll() is None, "the report ended before the delay: shorten WHOLE_RUN"
+    _finish(process, signal.SIGINT, err)
+    assert (tmp_path / "R" / "README.md").read_text() == "old report\n"
     assert _siblings(tmp_path) == []
 
 
@@ -135,21 +195,74 @@ def test_a_sweep_interrupted_keeps_its_tables_and_leaves_no_temporary_file(tmp_p
     assert [p.name for p in out.rglob(".*")] == []
 
 
+# ``pvcell run`` with its frames' writer followed by a two-phase barrier in the staging folder:
+# each run, its frames written, waits for the other's, counts the staging siblings both then
+# hold, and waits for the other's count.  Without it the two runs' writing phases (about a
+# tenth of their five seconds) overlap only by chance.  ``delay`` orders the swaps: the later
+# one replaces a complete folder holding more frames than its own, which shows any merge.
+_STAGED_RUN = textwrap.dedent("""
+    import sys
+    import time
+    from pathlib import Path
+
+    from comparisons import cli, vtk
+
+    barrier, token, delay = Path(sys.argv[1]), sys.argv[2], float(sys.argv[3])
+    write_series = vtk.write_series
+
+    def wait_for(prefix):
+        deadline = time.monotonic() + 120.0
+        while len(list(barrier.glob(prefix + "*"))) < 2:
+            assert time.monotonic() < deadline, "the other run never reached its swap"
+            time.sleep(0.01)
+
+    def write_then_wait(frames, folder, name):
+        write_series(frames, folder, name)
+        (barrier / f"staged-{token}").touch()
+        wait_for("staged-")
+        staging = sorted(p.name for p in Path.cwd().iterdir() if p.name.endswith(".partial"))
+        (barrier / f"seen-{token}").write_text(" ".join(staging))
+        wait_for("seen-")
+        time.sleep(delay)
+
+    vtk.write_series = write_then_wait
+    sys.exit(cli.main(sys.argv[4:]))
+""")
+
+
 def test_two_runs_to_one_folder_end_with_one_whole_result(tmp_path):
-    # Both write VTK frames; each run's gamma tells which one's folder survived.
-    runs = [subprocess.Popen([*CLI, "run", "shear", "--set", "t_end=0.5", "--set", "dt=0.01", "--set",
-                              f"gamma={gamma}", "--quiet", "--out", "r"], cwd=tmp_path, stderr=subprocess.PIPE)
-            for gamma in (0.5, 0.25)]
+    barrier = tmp_path / "barrier"
+    barrier.mkdir()
+    work = tmp_path / "work"
+    work.mkdir()
+    # Two runs told apart by gamma (their stress differs by a factor of two) and by their number
+    # of frames (51 and 31).
+    settings = {0.5: ("0.5", 0.0), 0.25: ("0.3", 0.5)}
+    runs = [subprocess.Popen([sys.executable, "-c", _STAGED_RUN, str(barrier), str(gamma), str(delay),
+                              "run", "shear", "--set", f"t_end={t_end}", "--set", "dt=0.01",
+                              "--set", f"gamma={gamma}", "--quiet", "--out", "r"], cwd=work, stderr=subprocess.PIPE)
+            for gamma, (t_end, delay) in settings.items()]
     for process in runs:
-        assert process.wait(timeout=120) == 0, process.stderr.read().decode()
-    document = json.loads((tmp_path / "r" / "result.json").read_text())
-    gamma = document["params"]["gamma"]
-    frames = sorted((tmp_path / "r" / "vtk").glob("shear_*.vtu"))
-    assert len(frames) == len(document["series"]["t"]) == 51
-    pvd = (tmp_path / "r" / "vtk" / "shear.pvd").read_text()
+        assert process.wait(timeout=120) == 0, process.stderr.read().decode()[-2000:]
+    # Both were writing at once: each saw two staging folders before either swapped.
+    for gamma in settings:
+        assert len((barrier / f"seen-{gamma}").read_text().split()) == 2
+    document = json.loads((work / "r" / "result.json").read_text())
+    t = np.array(document["series"]["t"])
+    frames = sorted((work / "r" / "vtk").glob("shear_*.vtu"))
+    assert document["params"]["gamma"] in settings
+    assert len(frames) == len(t) == round(float(settings[document["params"]["gamma"]][0]) / 0.01) + 1
+    pvd = (work / "r" / "vtk" / "shear.pvd").read_text()
     assert all(f.name in pvd for f in frames)
-    assert _siblings(tmp_path) == []
-    assert gamma in (0.5, 0.25)
+    np.testing.assert_allclose([float(v) for v in re.findall(r'timestep="([^"]+)"', pvd)], t, rtol=0, atol=1e-12)
+    # Every frame from the run that wrote result.json: the homogeneous shear's stress is the same
+    # in every triangle to round-off, so each frame's mean σ12 is the run's recorded (area-weighted)
+    # mean; the other run's is half or twice it.
+    for k, frame in enumerate(frames):
+        sigma12 = meshio.read(frame).cell_data["cauchy_stress"][0][:, 1]
+        np.testing.assert_allclose(sigma12.mean(), document["series"]["sigma12"][k], rtol=1e-9, atol=1e-15,
+                                   err_msg=frame.name)
+    assert sorted(p.name for p in work.iterdir()) == ["r"]
 
 
 # Three processes swapping their folders onto one ``out`` as fast as they can: without the

@@ -458,11 +458,23 @@ def test_block_schur_lu_drops_only_the_coupling_between_blocks():
     assert np.abs(x - np.linalg.solve(np.eye(len(J)) - c * J, rhs)).max() > 1e-3
 
 
-def test_bdf_with_newton_blocks_takes_the_steps_of_the_dense_newton_matrix():
+def test_bdf_with_newton_blocks_takes_the_steps_of_the_dense_newton_matrix(monkeypatch):
     """The split Jacobian and the elimination change how scipy's Newton matrix is factorised,
     not the steps: on a linear stiff system with block-diagonal trailing unknowns both runs
-    take the same steps to round-off."""
-    from lagrangian.adaptive import SplitJacobian
+    take the same steps to round-off, and only the run given the blocks factorises through
+    the elimination."""
+    from lagrangian.adaptive import BlockSchurLU, SplitJacobian
+
+    # Without this count the test passes when the elimination is switched off: both runs are
+    # then the same dense LU and take the same steps trivially.
+    factorisations = []
+    factor = BlockSchurLU.factor
+
+    def counted(self, c, J):
+        factorisations[-1] += 1
+        return factor(self, c, J)
+
+    monkeypatch.setattr(BlockSchurLU, "factor", counted)
 
     rng = np.random.default_rng(9)
     n, b, m = 6, 2, 5
@@ -476,12 +488,16 @@ def test_bdf_with_newton_blocks_takes_the_steps_of_the_dense_newton_matrix():
     runs = []
     for jacobian, blocks in ((lambda t, y: J, None), (lambda t, y: split, (n, b))):
         final = []
+        factorisations.append(0)
         stats = integrate_adaptive(lambda t, y: J @ y, np.ones(len(J)), np.linspace(0.0, 1.0, 3), scheme="bdf",
                                    rtol=1e-6, atol=1e-9, dt_min=1e-12, jacobian=jacobian, newton_blocks=blocks,
                                    on_output=lambda t, y: final.append(y.copy()))
         runs.append((stats, final[-1]))
     (dense, y_dense), (blocks, y_blocks) = runs
     assert blocks.n_accepted == dense.n_accepted > 10 and blocks.n_jacobian == dense.n_jacobian
+    # BDF refactorises at every step-size change, so the elimination runs at least once per
+    # Jacobian; the dense run never reaches it.
+    assert factorisations[0] == 0 and factorisations[1] >= blocks.n_jacobian
     # Round-off of two factorisations of the same matrix, carried over the steps.
     np.testing.assert_allclose(blocks.steps, dense.steps, rtol=1e-8)
     np.testing.assert_allclose(y_blocks, y_dense, rtol=0, atol=1e-10)

@@ -167,9 +167,27 @@ def test_the_jacobian_keeps_its_mobility_until_a_node_has_moved_mobility_refresh
     far = layout.pack(points + np.array([1.2, 0.0]), layout.initial(points))
     third = model.jacobian(0.0, far)
     assert model.n_mobilities == 2
-    # The reused mobility is the one formed at the first state; the fresh one is the third state's.
-    np.testing.assert_array_equal(third.dense, replace(base, mobility_refresh=0.0).jacobian(0.0, far).dense)
-    assert not np.array_equal(second.dense, replace(base, mobility_refresh=0.0).jacobian(0.0, near).dense)
+    fresh = replace(base, mobility_refresh=0.0)
+    # The fresh one is the third state's.
+    np.testing.assert_array_equal(third.dense, fresh.jacobian(0.0, far).dense)
+    # The reused one is the first state's mobility times the second state's force differences:
+    # with the nodes' own mobility (no spreading, no closure to project) the dense rows are
+    # M dF + P_int dD / ξ, linear in M, so it is the fresh Jacobian at ``near`` with its mobility
+    # swapped.  Only "differs from the fresh one" would pass with any other wrong mobility.
+    strategy, m = model.membrane, 2 * model.membrane.n_sources
+    assert strategy.spreading_matrix(points) is None and strategy.closure_direction(points, None) is None
+
+    def local(v):
+        return np.concatenate([np.ravel(part) for part in fresh.fluid_forces(*layout.unpack(v), 0.0)])
+
+    dF = fresh._differences(local, near)[:m]
+    mobility_first, mobility_near = (base.channel.mobility(strategy.sources(X), single=True)
+                                     for X in (points, points + np.array([0.6, 0.0])))
+    expected = fresh.jacobian(0.0, near).dense + (mobility_first - mobility_near) @ dF
+    # The same single-precision mobilities, summed in another order: round-off only (measured
+    # 8e-16 of the norm), against the mobility's change over 0.6 µm (measured 6e-3 of it).
+    assert np.linalg.norm(second.dense - expected) < 1e-9 * np.linalg.norm(expected)
+    assert np.linalg.norm((mobility_first - mobility_near) @ dF) > 1e-4 * np.linalg.norm(expected)
     assert first.shape == second.shape == third.shape
 
 
