@@ -108,7 +108,7 @@ def atomic_folder(out: Path) -> Iterator[Path]:
     ``out`` gets the permissions of the user's umask, as any folder they make.
     """
     from comparisons.cache import current_umask
-    from comparisons.interrupts import deferred
+    from comparisons.interrupts import check, deferred
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -120,6 +120,7 @@ def atomic_folder(out: Path) -> Iterator[Path]:
         os.chmod(staging, 0o777 & ~current_umask())
         yield staging
         with deferred(), _parent_locked(out.parent):
+            check()  # an interrupt swallowed while the folder was written keeps the older one
             retired = None
             if out.exists():
                 retired = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
