@@ -359,6 +359,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         kept = f"; no partial result was written to {out}" if out and args.command in ("run", "report") else ""
         # A progress bar cut short may have left its line open: start a fresh one.
         fresh = "\n" if args.command in ("run", "report") and not args.quiet else ""
+        if argv is None and not args.debug:  # the process's own command line: it exits next
+            interrupts.silence_finalizers()
         return fail(interrupts.exit_code(interrupt), f"{fresh}pvcell: interrupted ({_signal_name(interrupt)}){kept}",
                     interrupt)
     except OverflowError as error:  # Python float arithmetic: an input of no physical size

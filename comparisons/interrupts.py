@@ -74,6 +74,17 @@ def _quiet_about_interrupts(hook):
     return unraisable
 
 
+def silence_finalizers() -> None:
+    """Drop what finalizers raise from here to the end of the process, which is exiting on an interrupt.
+
+    An interrupt that cut a compilation short can leave llvmlite objects whose ``__del__`` fails
+    when they are collected at exit, after :func:`handling` has ended: their "Exception ignored"
+    tracebacks would follow the CLI's one-line message (seen once, at 0.6 s into a report).  The
+    CLI calls this once it has reported the interrupt, unless ``--debug`` asks for everything.
+    """
+    sys.unraisablehook = lambda info: None
+
+
 def exit_code(error: BaseException) -> int:
     """128 + the signal number (130 for a plain ``KeyboardInterrupt``); the interrupt is then handled,
     and :func:`check` forgets it."""
