@@ -30,10 +30,7 @@ from typing import Sequence
 
 from comparisons import guard, interrupts
 from comparisons.params import InputError, fields, nearest, parse_assignments, read_config, resolve
-from comparisons.registry import SCENES, NumericalFailure
-
-#: The exit code of an error that is neither a numerical failure (1) nor bad input (2).
-EXIT_ERROR = 3
+from comparisons.registry import EXIT_ERROR, SCENES, NumericalFailure
 
 
 class _Parser(argparse.ArgumentParser):

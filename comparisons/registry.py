@@ -13,6 +13,10 @@ import numpy as np
 
 from lagrangian.diagnostics import NumericalFailure  # noqa: F401  (re-exported for the CLI)
 
+#: The exit code of an error that is neither a numerical failure (1) nor bad input (2): here,
+#: below the CLI, because the sweep's command returns it too.
+EXIT_ERROR = 3
+
 
 @dataclass
 class Frame:

@@ -506,11 +506,11 @@ def sweep(plan: Plan, out: Path, make_executor: Callable[[int], concurrent.futur
     -------
     int
         0 when every point has a result (failed points are results); 3 (the
-        CLI's code of an error, :data:`comparisons.cli.EXIT_ERROR`) when a
+        CLI's code of an error, :data:`comparisons.registry.EXIT_ERROR`) when a
         point ended in an error, else 1 when the executor lost some.  Those
         points rerun next time.
     """
-    from comparisons.cli import EXIT_ERROR
+    from comparisons.registry import EXIT_ERROR
     from tqdm import tqdm
 
     out = Path(out)

@@ -532,8 +532,8 @@ def _fem(out: Path, quick: bool, base: CellChannelParams) -> str:
     if quick:
         p = replace(p, fem_mesh_size=2.0, fem_corner_size=0.05)
     checks = fem_checks(p)
-    keys = ("t_min", "min_gap", "force_outside_rel", "u_nodes_max_rel", "u_nodes_l2_rel", "u_interior_max_rel",
-            "worst_node_gap",
+    keys = ("t_min", "min_gap", "force_outside_rel", "same_problem", "u_nodes_max_rel", "u_nodes_l2_rel",
+            "u_interior_max_rel", "worst_node_gap",
             "u_max_stokeslets", "u_max_fem", "n_dofs")
     columns = {k: [c[k] for c in checks] for k in keys}
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
@@ -545,17 +545,19 @@ def _fem(out: Path, quick: bool, base: CellChannelParams) -> str:
     ax.set_ylabel("|u_Stokeslets - u_FEM| / max |u_FEM|")
     ax.legend(fontsize=8)
     caption = ("Fluid velocity at the cell's nodes from the regularized Stokeslets against the Taylor-Hood "
-               "reference solved with the same regularized forces, at three instants of the λ_T = 2 min run, "
-               "against how close the membrane is to a wall (three accepted states spread over the first 1.2 s and the closest approach). Away from the walls the two agree to the "
+               "reference solved with the same regularized forces, at three accepted states spread over the "
+               "first 1.2 s of the λ_T = 2 min run and at its closest approach to a wall, against how close "
+               "the membrane is to a wall. Away from the walls the two agree to the "
                "Stokeslet walls' own error. In contact they cannot: the FEM applies only the part of each "
                "blob inside the channel, and a membrane node 0.03 µm from a wall has 46 % of its blob "
-               "(ε = 0.4 µm) beyond it; the column 'force outside' is that share of all the cell's force. "
-               "The gap itself is resolved by neither method.")
-    rows = [[c["t_min"], c["min_gap"], c["force_outside_rel"], c["u_nodes_max_rel"], c["u_interior_max_rel"],
-             c["u_nodes_l2_rel"]] for c in checks]
+               "(ε = 0.4 µm) beyond it; the column 'force outside' is that share of all the cell's force, "
+               "and 'same problem' says where it is below 1e-3 (the scene's fem method takes its errors "
+               "there only). The gap itself is resolved by neither method.")
+    rows = [[c["t_min"], c["min_gap"], c["force_outside_rel"], "yes" if c["same_problem"] else "no",
+             c["u_nodes_max_rel"], c["u_interior_max_rel"], c["u_nodes_l2_rel"]] for c in checks]
     return publish(out, "cell_fem_check", fig, columns, caption,
-                   ["t (min)", "min gap (µm)", "force outside", "max rel (all)", "max rel (interior)", "RMS rel"],
-                   rows)
+                   ["t (min)", "min gap (µm)", "force outside", "same problem", "max rel (all)",
+                    "max rel (interior)", "RMS rel"], rows)
 
 
 def _transit_gifs(out: Path, runs: list[dict], base: CellChannelParams) -> str:
