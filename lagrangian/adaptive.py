@@ -733,8 +733,7 @@ def integrate_adaptive(
     if not (rtol > 0 and dt_min > 0 and jacobian_every >= 1):
         raise ValueError("rtol and dt_min must be positive and jacobian_every >= 1")
 
-    counted = _CountedRHS(rhs)
-    f = counted
+    f = _CountedRHS(rhs)
     t = float(t_out[0])
     y = np.array(y0, dtype=float)
     fy = f(t, y)
@@ -752,7 +751,7 @@ def integrate_adaptive(
         jacobian=jacobian, jacobian_every=jacobian_every, check=check, max_steps=max_steps,
         likely_cause=likely_cause, newton_blocks=newton_blocks, steps=steps, times=times,
     )
-    return AdaptiveStats(scheme=scheme.name, n_accepted=len(steps), n_rejected=n_rejected, n_rhs=counted.n,
+    return AdaptiveStats(scheme=scheme.name, n_accepted=len(steps), n_rejected=n_rejected, n_rhs=f.n,
                          n_jacobian=n_jacobian, steps=np.array(steps), times=np.array(times),
                          t_event=sampler.t_event)
 
@@ -806,9 +805,10 @@ class _Sampler:
 
     :meth:`step` takes a step ``(t0, t1]`` and its interpolant, reports the
     outputs that fall in it and, if ``event`` reached 0 by ``t1``, locates
-    its root on the interpolant (Brent's method to ``1e-12`` relative: the
-    interpolant's own error, of the order of the step's local error, is what
-    bounds the event time, ``Δt ≈ δy / |dy/dt|``), reports there and ends.
+    its root on the interpolant (Brent's method to 1e-12 of the time, or of
+    1 below 1: far below the interpolant's own error, of the order of the
+    step's local error, which is what bounds the event time,
+    ``Δt ≈ δy / |dy/dt|``), reports there and ends.
     """
 
     def __init__(self, t_out: np.ndarray, on_output, event, t: float, y: np.ndarray) -> None:

@@ -132,17 +132,24 @@ def test_an_interrupt_swallowed_by_a_c_callback_is_raised_again_and_not_printed(
 EARLY = (0.0, 0.3, 0.6, 0.8, 0.9, 0.95, 1.0, 1.05, 1.1, 1.5, 3.5, 3.8, 4.1, 4.5)
 
 
-@pytest.mark.parametrize("delay", EARLY)
-def test_a_report_interrupted_during_its_first_run_keeps_the_older_report(delay, tmp_path):
+def _interrupt_a_cold_quick_report(delay: float, tmp_path: Path) -> None:
+    """SIGINT ``delay`` s after a cold quick report's temporary folder appears: exit 130 with the
+    one-line message (:func:`_finish`), the older report kept whole and nothing left beside it."""
     (tmp_path / "R").mkdir()
     (tmp_path / "R" / "README.md").write_text("old report\n")
     process, err = _start(["report", "--quick", "--cache", "none", "--out", "R"], tmp_path)
     _wait_for(lambda: any(p.name.endswith(".partial") for p in tmp_path.iterdir()), process)
     time.sleep(delay)
+    assert process.poll() is None, "the report ended before the delay"
     _finish(process, signal.SIGINT, err)
     assert (tmp_path / "R" / "README.md").read_text() == "old report\n"
     assert sorted(p.name for p in (tmp_path / "R").iterdir()) == ["README.md"]
     assert _siblings(tmp_path) == []
+
+
+@pytest.mark.parametrize("delay", EARLY)
+def test_a_report_interrupted_during_its_first_run_keeps_the_older_report(delay, tmp_path):
+    _interrupt_a_cold_quick_report(delay, tmp_path)
 
 
 #: When, after the report's temporary folder appears, the whole-run test sends SIGINT (s): twenty
@@ -153,22 +160,14 @@ def test_a_report_interrupted_during_its_first_run_keeps_the_older_report(delay,
 #: lost: it came while numba compiled, inside llvmlite's ctypes callback, which swallowed it, and
 #: the report ran to its end with exit 0 (comparisons.interrupts).  Before the fix, 1 of the first
 #: 2 tries at 6.5-6.6 s after launch was lost.
-WHOLE_RUN = tuple(4.0 + 7.5 * k for k in range(20))
+WHOLE_RUN = tuple(3.0 + 5.0 * k for k in range(20))  # 3 to 98 s: inside the report's run, alone or loaded
 
 
 @pytest.mark.skipif(not os.environ.get("PVCELL_INTERRUPT_WHOLE_RUN"),
-                    reason="twenty cold quick reports cut short, about 30 min: set PVCELL_INTERRUPT_WHOLE_RUN=1")
+                    reason="twenty cold quick reports cut short, about 20 min: set PVCELL_INTERRUPT_WHOLE_RUN=1")
 @pytest.mark.parametrize("delay", WHOLE_RUN)
 def test_a_report_interrupted_anywhere_in_its_run_exits_130_and_keeps_the_older_report(delay, tmp_path):
-    (tmp_path / "R").mkdir()
-    (tmp_path / "R" / "README.md").write_text("old report\n")
-    process, err = _start(["report", "--quick", "--cache", "none", "--out", "R"], tmp_path)
-    _wait_for(lambda: any(p.name.endswith(".partial") for p in tmp_path.iterdir()), process)
-    time.sleep(delay)
-    assert process.poll() is None, "the report ended before the delay: shorten WHOLE_RUN"
-    _finish(process, signal.SIGINT, err)
-    assert (tmp_path / "R" / "README.md").read_text() == "old report\n"
-    assert _siblings(tmp_path) == []
+    _interrupt_a_cold_quick_report(delay, tmp_path)
 
 
 def test_a_report_interrupted_inside_a_section_keeps_the_older_report(tmp_path):
