@@ -31,14 +31,15 @@ does not; ``ros34pw2`` did so at t = 0.5 s on the paper's mesh.
 
 There is no exact solution.  The transit time is the time at which the rear
 of the cell (smallest ``x`` on the membrane nodes) passes the end of the
-narrow section, ``x = narrow_length``: the root of ``rear - narrow_length``
-on the dense output of the step that crosses it (:mod:`lagrangian.adaptive`),
-so its error is the interpolant's, about the step's local error, which the
-error control holds near ``rtol`` times the state, over the rear's speed; it
-no longer depends on the output times (the end of the first step past the
-line overshot by up to 1e-4 min, the size of the differences between the
-models); the paper reports about 30 min for the
-poroelastic cell and about a tenth of it for :math:`\lambda_T` = 2 min.
+narrow section, ``x = narrow_length``.  It is the root of ``rear -
+narrow_length`` on the dense output of the step that crosses it
+(:mod:`lagrangian.adaptive`), so its error is the interpolant's position
+error, about the step's local error (held near ``rtol`` times the state),
+over the rear's speed, and it does not depend on the output times.  (The
+end of the first step past the line, taken before, overshot by up to 1e-4
+min, the size of the differences between the models.)  The paper reports
+about 30 min for the poroelastic cell and about a tenth of it for
+:math:`\lambda_T` = 2 min.
 
 Choices the paper leaves open
 -----------------------------
@@ -369,13 +370,14 @@ class StateSamples:
         self.closest: tuple[float, tuple[float, np.ndarray, np.ndarray]] | None = None
 
     def add(self, t: float, X: np.ndarray, s: np.ndarray, gap: float) -> None:
-        state = (t, X.copy(), s.copy())
-        if self.count % self.stride == 0:
+        kept, closest = self.count % self.stride == 0, self.closest is None or gap < self.closest[0]
+        state = (t, X.copy(), s.copy()) if kept or closest else None  # copies only of what is kept
+        if kept:
             self.kept.append(state)
             if len(self.kept) >= 2 * self.n:
                 self.kept, self.stride = self.kept[::2], 2 * self.stride
         self.count += 1
-        if self.closest is None or gap < self.closest[0]:
+        if closest:
             self.closest = (gap, state)
 
     def picked(self) -> list[tuple[float, np.ndarray, np.ndarray]]:

@@ -152,22 +152,39 @@ def test_a_report_interrupted_during_its_first_run_keeps_the_older_report(delay,
     _interrupt_a_cold_quick_report(delay, tmp_path)
 
 
-#: When, after the report's temporary folder appears, the whole-run test sends SIGINT (s): twenty
-#: times evenly over a cold quick report, which took 150-190 s here on 2 shared cores (its
-#: sections in order: the expansion, shear, linear expansion and relaxation studies, the channel's
-#: flow, the closed membrane, the cell in the channel, the free cell, Fig. 9's readings and the
-#: failures).  One SIGINT in 6 between 6.5 and 7.2 s after launch (about 4 s into this clock) was
-#: lost: it came while numba compiled, inside llvmlite's ctypes callback, which swallowed it, and
-#: the report ran to its end with exit 0 (comparisons.interrupts).  Before the fix, 1 of the first
-#: 2 tries at 6.5-6.6 s after launch was lost.
-WHOLE_RUN = tuple(3.0 + 5.0 * k for k in range(20))  # 3 to 98 s: inside the report's run, alone or loaded
+#: Where in a cold quick report the whole-run test sends SIGINT, as fractions of its length
+#: (measured by :func:`quick_report_seconds`): twenty, evenly over the whole run (its sections in
+#: order: the expansion, shear, linear expansion and relaxation studies, the channel's flow, the
+#: closed membrane, the cell in the channel, the free cell, Fig. 9's readings and the failures).
+#: One SIGINT in 6 between 6.5 and 7.2 s after launch was lost: it came while numba compiled,
+#: inside llvmlite's ctypes callback, which swallowed it, and the report ran to its end with exit
+#: 0 (comparisons.interrupts).  Before the fix, 1 of the first 2 tries at 6.5-6.6 s was lost.
+#: Fixed delays do not do: the report took 60 s on an idle machine and 190 s on a loaded one.
+WHOLE_RUN = tuple((k + 0.5) / 20 for k in range(20))
+WHOLE_RUN_ENABLED = bool(os.environ.get("PVCELL_INTERRUPT_WHOLE_RUN"))
 
 
-@pytest.mark.skipif(not os.environ.get("PVCELL_INTERRUPT_WHOLE_RUN"),
+@pytest.fixture(scope="module")
+def quick_report_seconds(tmp_path_factory) -> float:
+    """How long a cold quick report runs after its temporary folder appears: the second of two
+    runs, the first having filled numba's on-disk cache as every later try finds it."""
+    for _ in range(2):
+        root = tmp_path_factory.mktemp("whole-run")
+        process, _ = _start(["report", "--quick", "--cache", "none", "--out", "R"], root)
+        _wait_for(lambda: any(p.name.endswith(".partial") for p in root.iterdir()), process)
+        start = time.monotonic()
+        assert process.wait(timeout=1200) == 0
+        seconds = time.monotonic() - start
+    return seconds
+
+
+@pytest.mark.skipif(not WHOLE_RUN_ENABLED,
                     reason="twenty cold quick reports cut short, about 20 min: set PVCELL_INTERRUPT_WHOLE_RUN=1")
-@pytest.mark.parametrize("delay", WHOLE_RUN)
-def test_a_report_interrupted_anywhere_in_its_run_exits_130_and_keeps_the_older_report(delay, tmp_path):
-    _interrupt_a_cold_quick_report(delay, tmp_path)
+@pytest.mark.parametrize("fraction", WHOLE_RUN)
+def test_a_report_interrupted_anywhere_in_its_run_exits_130_and_keeps_the_older_report(
+        fraction, quick_report_seconds, tmp_path):
+    # 0.9: a margin for the run-to-run spread of the report's length, so the last try lands inside it.
+    _interrupt_a_cold_quick_report(0.9 * fraction * quick_report_seconds, tmp_path)
 
 
 def test_a_report_interrupted_inside_a_section_keeps_the_older_report(tmp_path):
