@@ -298,6 +298,17 @@ def _cell_relaxation(p, method: str, frames: bool) -> list[Cost]:
     return costs
 
 
+def _bretherton(p, method: str, frames: bool) -> list[Cost]:
+    n_out = _safe(lambda: float(p.n_outputs))
+    points = _safe(lambda: p.predicted_points)
+    names = ("epsilon_ratio", "membrane_spacing_ratio", "target_capillary_number", "length_ratio", "buffer_ratio")
+    # The channel's dense system (2 points + 1 unknowns) and the membrane's dense mobility and Jacobian.
+    return [Cost(n_out, "output times", "max_outputs", ("n_outputs",)),
+            Cost(points, "membrane nodes and wall points", "max_nodes", names),
+            Cost(_safe(lambda: DENSE_PEAK_FACTOR * 8.0 * (2.0 * points) ** 2 + _stored(n_out, points, frames)),
+                 "bytes for the dense channel, the mobility and the outputs", "max_memory_fraction", names)]
+
+
 #: The predictions of each scene, by name; a scene without an entry is not guarded.
 PREDICTIONS: dict[str, Callable[[Any, str, bool], list[Cost]]] = {
     "shear": _shear,
@@ -305,6 +316,7 @@ PREDICTIONS: dict[str, Callable[[Any, str, bool], list[Cost]]] = {
     "channel-flow": _channel_flow,
     "channel": _cell_channel,
     "cell-relaxation": _cell_relaxation,
+    "bretherton": _bretherton,
 }
 
 

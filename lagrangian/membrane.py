@@ -94,6 +94,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.sparse as sp
 
 __all__ = [
     "energy",
@@ -102,6 +103,7 @@ __all__ = [
     "node_lengths",
     "reference_length_rate",
     "segment_lengths",
+    "stiffness",
     "tensions",
 ]
 
@@ -210,6 +212,41 @@ def forces(X: np.ndarray, ds: np.ndarray, gamma: float, k: float) -> np.ndarray:
     # T τ = T e / L per segment; the node takes its outgoing minus its incoming one.
     pull = (T / L)[:, None] * e
     return pull - np.roll(pull, 1, axis=0)
+
+
+def stiffness(X: np.ndarray, ds: np.ndarray, gamma: float, k: float) -> sp.csr_matrix:
+    r"""The exact derivative ``∂F/∂X`` of :func:`forces` on ``X.ravel()``, sparse ``(2N, 2N)``.
+
+    Segment ``j`` pulls node ``j`` with ``T_j τ_j`` and node ``j+1`` with its
+    opposite, and :math:`\partial(T\hat\tau)/\partial\mathbf e =
+    \frac{k}{ds}\hat\tau\hat\tau^T + \frac TL(I - \hat\tau\hat\tau^T) = K_j`
+    (the stretch along the segment, the turn of its direction across), so
+    ``∂F_j/∂X_{j+1} = K_j``, ``∂F_j/∂X_{j-1} = K_{j-1}`` and
+    ``∂F_j/∂X_j = -K_j - K_{j-1}``: the negative of the energy's Hessian,
+    symmetric.  For a Jacobian of anything the forces move (the tests hold it
+    to finite differences).
+
+    Parameters
+    ----------
+    X, ds, gamma, k
+        As for :func:`forces`.
+    """
+    e, L = _segments(X)
+    ds = _check_reference(ds, len(L))
+    n = len(L)
+    T = gamma + k * (L / ds - 1.0)
+    tau = e / L[:, None]
+    along = tau[:, :, None] * tau[:, None, :]
+    K = (k / ds)[:, None, None] * along + (T / L)[:, None, None] * (np.eye(2) - along)
+    nodes = np.arange(n)
+    after = (nodes + 1) % n
+    # Blocks (row node, column node, 2x2): K_j at (j, j+1) and (j+1, j), -K_j at (j, j) and (j+1, j+1).
+    rows = np.concatenate([nodes, after, nodes, after])
+    cols = np.concatenate([after, nodes, nodes, after])
+    blocks = np.concatenate([K, K, -K, -K])
+    r = (2 * rows[:, None, None] + np.arange(2)[None, :, None]) * np.ones((1, 1, 2), dtype=int)
+    c = (2 * cols[:, None, None] + np.arange(2)[None, None, :]) * np.ones((1, 2, 1), dtype=int)
+    return sp.csr_matrix((blocks.ravel(), (r.ravel(), c.ravel())), shape=(2 * n, 2 * n))
 
 
 def force_density(X: np.ndarray, ds: np.ndarray, gamma: float, k: float) -> np.ndarray:

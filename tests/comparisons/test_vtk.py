@@ -44,6 +44,7 @@ RUNS = {
                          "fem_snapshots=1"],
     ("cell-relaxation", "lagrangian"): ["t_end=0.002", "n_outputs=2", "mesh_size=4.0"],
     ("cell-relaxation", "fem"): ["t_end=0.002", "n_outputs=2"],
+    ("bretherton", "lagrangian"): ["travel=0.2", "n_outputs=3", "epsilon_ratio=1.0"],
 }
 
 

@@ -139,3 +139,22 @@ def test_invalid_input_is_refused():
         membrane.forces(X, np.zeros(5), GAMMA, K)
     with pytest.raises(ValueError, match="shape"):
         membrane.forces(X, np.ones(4), GAMMA, K)
+
+
+def test_the_stiffness_is_the_forces_derivative_and_symmetric():
+    rng = np.random.default_rng(7)
+    t = np.linspace(0.0, 2.0 * np.pi, 11, endpoint=False)
+    X = np.column_stack([np.cos(t), np.sin(t)]) * (1.0 + 0.1 * rng.standard_normal((11, 1)))
+    ds = 0.9 * membrane.segment_lengths(X)
+    K = membrane.stiffness(X, ds, 2.0, 5.0).toarray()
+    h = 1e-6
+    numeric = np.empty_like(K)
+    for i in range(K.shape[1]):
+        step = np.zeros(K.shape[1])
+        step[i] = h
+        plus = membrane.forces((X.ravel() + step).reshape(-1, 2), ds, 2.0, 5.0)
+        minus = membrane.forces((X.ravel() - step).reshape(-1, 2), ds, 2.0, 5.0)
+        numeric[:, i] = ((plus - minus) / (2.0 * h)).ravel()
+    # Central differences: error ~ h² |F'''| ~ 1e-11, round-off ~ 1e-16/h ~ 1e-10.
+    np.testing.assert_allclose(K, numeric, rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(K, K.T)  # minus the energy's Hessian

@@ -1,0 +1,385 @@
+r"""A membrane-only body pushed through a straight planar channel: the film against Bretherton's law.
+
+The cell's speed in the channel's narrow section is set by the film of fluid
+between its membrane and the walls (paper, end of Section 4.4).  This scene
+isolates that film: a closed membrane (Eqs. 58-59, Table 1's ``γ`` and ``k``,
+no network) in a straight channel of half-width ``b`` (the narrow section's,
+6.3 µm), longer than the channel is wide, driven by a pressure drop until its
+shape and speed are steady.  The right-hand side and the frame that moves with
+the body are :mod:`lagrangian.comoving`.
+
+The continuum reference
+-----------------------
+For a long bubble at small capillary number :math:`Ca = \mu U/\gamma`,
+Bretherton (J. Fluid Mech. 10, 1961) found the film thickness
+:math:`h/b = 0.643\,(3Ca)^{2/3}` behind a front meniscus of curvature
+``1/b``; the planar channel has the same constant (Park & Homsy, J. Fluid
+Mech. 139, 1984: the transition region is locally two-dimensional in both).
+That constant is for a stress-free interface.  The membrane here has
+Table 1's stiffness ``k``: at the steady state it translates rigidly
+(:mod:`lagrangian.comoving`), so the interface moves with the body, the film
+is sheared between a wall at rest and an interface at ``U``, and the same
+analysis gives a film :math:`2^{2/3}` times thicker (the immobile interface
+of Ratulowski & Chang, J. Fluid Mech. 210, 1990), whatever the viscosity
+ratio, since the inside fluid moves rigidly with it.  Ca's first correction
+comes from the meniscus: its radius is ``b - h``, not ``b``, so
+
+.. math:: \frac{h}{b - h} = X, \qquad \frac hb = \frac{X}{1 + X}, \qquad
+          X = 2^{2/3}\,0.643\,(3Ca)^{2/3}
+
+(:func:`film_law`; the form of Aussillous & Quéré's interpolation, Phys.
+Fluids 12, 2000, with its coefficient derived instead of fitted: the pure
+law overestimates the film by ``X``, 10-20 % for Ca = 0.01-0.05).
+
+Which tension.  The membrane translates rigidly, so the films' shear
+``μU/h`` on its two flat sides is carried by its tension, which grows from the
+rear to the front by about ``2 μU L_flat/h`` (Eq. 58 along the membrane; it
+is what balances the films' drag with the difference of the caps' Laplace
+pressures).  The film is drawn out of the front meniscus (Bretherton's front
+region; the rear one only closes it), so the law holds with the front's own
+tension, :math:`Ca_f = \mu U/T_{front}`, ``T_front`` the tension at the
+membrane's frontmost node: ``film_law`` at ``μU/γ`` makes the film of a
+longer body thinner than the law (0.97 and 0.89 of it for bodies 2 and 3
+widths long at Ca ≈ 0.018, ε = h_law/4), and at ``Ca_f`` the same runs give
+0.99 and 0.98 (`pvcell run bretherton --set
+length_ratio=L --set travel=60`).  A stress-free interface carries no shear,
+and there the two are one.
+
+Mass balance.  In the body's frame the wall moves at ``-U`` and the
+membrane is at rest; where the film is flat its pressure gradient vanishes
+and its flow is Couette, ``-U h/2`` per film.  The flux far ahead is
+``2b(Ū - U)`` with ``Ū`` the mean flow speed, so
+
+.. math:: \frac{U - \bar U}{U} = \frac{h}{2b}
+
+(``h/b`` for a stress-free interface, whose film moves as a plug).
+
+Results
+-------
+``extra``: ``capillary_number`` (μU/γ, from the measured ``speed``),
+``half_width``, ``film_thickness`` (the gap at the body's centroid, the
+mean of both walls, µm), ``neck_thickness`` (the smallest gap),
+``mass_balance_thickness`` (``2b (U - Ū)/U``), ``speed``,
+``mean_flow_speed`` (``Ū``: the flux across the channel one ``b`` ahead of
+the body's front over ``2b``, by Gauss-Legendre quadrature of the flow; the
+inlet's nominal ``4 b u_max / 3`` is 1 % more, because the coarse walls there
+leak, and ``U - Ū`` is a few per cent of ``U``), ``film_flux_ratio`` (the
+films' flux at the centroid over the flat Couette film's ``U h/2``: 1 where
+the film is flat), ``through_flux`` (the flux across the body relative to
+it: 0 for a membrane the fluid cannot pass),
+``film_law`` (the law above at the measured Ca), ``front_tension`` and
+``rear_tension`` (Eq. 59 at the tips, pN/µm), ``front_capillary_number``
+(``Ca_f``) and ``front_film_law`` (the law at ``Ca_f``, µm), ``area_drift``,
+``film_steadiness`` (the film's relative change over the last output
+interval), ``repulsion_share`` (the share of membrane nodes within ``δ_w`` of
+a wall at the outputs: where Eq. 60 acts); ``series`` of the speed, the
+film, the neck and the area against time; ``errors``:
+``film_thickness_rel`` against ``front_film_law``.
+
+Discretisations
+---------------
+``film``
+    Resolved: the membrane's blob ``ε = epsilon_ratio × h_law`` (``h_law``
+    the law at the target Ca), its nodes ``membrane_spacing_ratio × ε``
+    apart, the walls' points ``ε`` apart (and blobs ``ε``) under the body
+    and its menisci, graded to ``wall_spacing_max`` beyond.
+``channel``
+    The cell scene's default: ``ε = 0.4`` µm everywhere, nodes 2.08 µm apart
+    (Table 1's cell), walls every 0.4 µm, the forces spread along the
+    segments with the normal-velocity closure (``membrane =
+    segments+correction``, quadrature points at most ``ε/2`` apart, as the
+    cell's): the discretisation whose film the channel's transits rest on.
+``printed``
+    The same with every force a blob at its node (``membrane=nodes``, the
+    paper as printed).
+
+Choices the paper leaves open (it has no such scene): the body is a stadium
+of flat length ``2 length_ratio b - 2r`` and caps of radius ``r = b - h_law``
+(the film it should form, so that the start is close to the steady state);
+the pressure drop is estimated for the target speed ``U_t = Ca_t γ/μ`` as
+plane Poiseuille flow of mean speed ``U_t (1 - h_law/(2b))`` beside the body
+plus the drop that balances the Couette drag of the two flat films,
+:math:`2\mu U_t L_{flat}/h_{law}`, over the body's cross-section ``2(b - h_law)``
+(the drag grows as the film thins, so a pressure drop for the empty channel
+alone left the body ten times slower than its target at Ca = 0.01, and far
+from steady at the run's end; the menisci's own drop is left out, and the
+measured Ca is what the results use); the run ends after the body would
+travel ``travel × b`` at ``U_t``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from comparisons.frames import MEMBRANE_FIELDS, membrane_frame
+from comparisons.params import InputError, param
+from comparisons.registry import Frame, RunResult, Scene, register
+from lagrangian import membrane, walls
+from lagrangian.adaptive import integrate_adaptive
+from lagrangian.comoving import ComovingMembrane, centroid, film_gaps, stadium, straight_channel
+from lagrangian.spreading import make_membrane, points_per_segment
+
+#: Bretherton's constant for the film behind a front meniscus (stress-free interface).
+BRETHERTON = 0.643
+#: An interface that moves with the body thickens the film by this factor (module doc).
+IMMOBILE_FACTOR = 2.0 ** (2.0 / 3.0)
+#: The cell scene's discretisation (``discretisation = channel``): blob, node and wall spacing (µm).
+CHANNEL_EPSILON, CHANNEL_NODE_SPACING, CHANNEL_WALL_SPACING = 0.4, 2.08, 0.4
+#: ... and its membrane strategy, with quadrature points at most this many ε apart.
+CHANNEL_MEMBRANE, CHANNEL_SPACING_RATIO = "segments+correction", 0.5
+
+
+def film_law(capillary_number: float | np.ndarray, corrected: bool = True) -> float | np.ndarray:
+    """``h/b`` of the film for an interface that moves with the body (module doc): ``X/(1+X)`` with
+    the meniscus correction, ``X = 2^(2/3) 0.643 (3Ca)^(2/3)`` without."""
+    X = IMMOBILE_FACTOR * BRETHERTON * (3.0 * np.asarray(capillary_number, dtype=float)) ** (2.0 / 3.0)
+    return X / (1.0 + X) if corrected else X
+
+
+@dataclass(frozen=True)
+class BrethertonParams:
+    """Parameters of the film benchmark (module doc)."""
+
+    half_width: float = param(6.3, unit="µm", doc="channel half-width b (the narrow section's, Table 1)",
+                              positive=True)
+    length_ratio: float = param(2.0, doc="the body's length over the channel's width 2b", positive=True)
+    buffer_ratio: float = param(3.0, doc="channel length beyond the body on each side, over b", positive=True)
+    target_capillary_number: float = param(0.03, doc="the Ca the pressure drop is set for (module doc: the "
+                                                     "measured one differs by the estimate's error)", positive=True)
+    mu: float = param(0.5, unit="Pa·s", doc="fluid viscosity μ (Table 1)", positive=True)
+    gamma: float = param(400.0, unit="pN/µm", doc="membrane resting tension γ (Table 1)", positive=True)
+    membrane_stiffness: float = param(1600.0, unit="pN/µm", doc="membrane stiffness k (Table 1; > 0: the "
+                                                                "interface moves with the body)", positive=True)
+    k_repulsive: float = param(19e3, unit="pN/µm³", doc="wall repulsion stiffness (Eq. 60, Table 1)")
+    delta_w: float = param(0.05, unit="µm", doc="wall repulsion range δ_w (Table 1)", positive=True)
+    discretisation: str = param("film", doc="film: resolved at the film's scale; channel: the cell scene's "
+                                            "default; printed: its membrane=nodes (module doc)",
+                                choices=("film", "channel", "printed"))
+    epsilon_ratio: float = param(0.25, doc="film: blob size ε over the law's film thickness", positive=True)
+    membrane_spacing_ratio: float = param(0.5, doc="film: membrane node spacing over ε", positive=True)
+    wall_spacing_max: float = param(1.0, unit="µm", doc="film: largest wall spacing away from the body",
+                                    positive=True)
+    wall_grading: float = param(0.15, doc="film: growth of the wall spacing per µm beyond the body's menisci")
+    wall_offset_ratio: float = param(0.3, doc="wall points moved this many ε outside the wall (channel-flow doc)")
+    travel: float = param(40.0, doc="run length: the distance the body would travel at the target speed, over b",
+                          positive=True)
+    mobility_refresh_ratio: float = param(0.5, doc="the Jacobian's mobility is formed again once a node has "
+                                                   "moved this many ε (0: at every Jacobian; lagrangian.comoving)")
+    n_outputs: int = param(13, doc="samples of the series, both ends included")
+    rtol: float = param(1e-4, doc="relative tolerance of BDF's error control", positive=True)
+    atol: float = param(1e-5, unit="µm", doc="absolute tolerance on positions", positive=True)
+
+    def validate(self, method: str) -> None:
+        if self.n_outputs < 2:
+            raise InputError(f"n_outputs = {self.n_outputs} must be at least 2 (the start and the end)")
+        if min(self.wall_grading, self.k_repulsive, self.wall_offset_ratio, self.mobility_refresh_ratio) < 0:
+            raise InputError("wall_grading, k_repulsive, wall_offset_ratio and mobility_refresh_ratio must be >= 0")
+        if self.target_capillary_number > 0.5:
+            raise InputError(f"target_capillary_number = {self.target_capillary_number} is not small: the film "
+                             "would fill the channel (use at most 0.5)")
+        if self.length_ratio < 1.0:
+            raise InputError(f"length_ratio = {self.length_ratio}: the body must be at least as long as the "
+                             "channel is wide, for a film to form")
+
+    @property
+    def resolved(self) -> bool:
+        return self.discretisation == "film"
+
+    @property
+    def law_thickness(self) -> float:
+        """``h_law``: the law's film at the target Ca (µm)."""
+        return self.half_width * float(film_law(self.target_capillary_number))
+
+    @property
+    def radius(self) -> float:
+        return self.half_width - self.law_thickness
+
+    @property
+    def flat_length(self) -> float:
+        return 2.0 * self.length_ratio * self.half_width - 2.0 * self.radius
+
+    @property
+    def epsilon(self) -> float:
+        return self.epsilon_ratio * self.law_thickness if self.resolved else CHANNEL_EPSILON
+
+    @property
+    def node_spacing(self) -> float:
+        return self.membrane_spacing_ratio * self.epsilon if self.resolved else CHANNEL_NODE_SPACING
+
+    @property
+    def wall_spacing(self) -> float:
+        return self.epsilon if self.resolved else CHANNEL_WALL_SPACING
+
+    @property
+    def channel_length(self) -> float:
+        return 2.0 * self.length_ratio * self.half_width + 2.0 * self.buffer_ratio * self.half_width
+
+    @property
+    def predicted_points(self) -> float:
+        """Membrane nodes plus wall points, before anything is built (:mod:`comparisons.guard`'s
+        figure; the graded walls' far part counted at its finest spacing, an upper bound)."""
+        nodes = (2.0 * self.flat_length + 2.0 * math.pi * self.radius) / self.node_spacing
+        return nodes + 2.0 * self.channel_length / self.wall_spacing
+
+    @property
+    def target_speed(self) -> float:
+        """``U = Ca γ/μ`` at the target Ca (µm/s)."""
+        return self.target_capillary_number * self.gamma / self.mu
+
+    @property
+    def pressure_drop(self) -> float:
+        """ΔP estimated to push the body at the target speed (module doc), Pa."""
+        b, h, U = self.half_width, self.law_thickness, self.target_speed
+        body = 2.0 * self.length_ratio * b
+        poiseuille = 3.0 * self.mu * U * (1.0 - h / (2.0 * b)) * (self.channel_length - body) / b**2
+        films = self.mu * U * self.flat_length / (h * (b - h))
+        return poiseuille + films
+
+    @property
+    def t_end(self) -> float:
+        return self.travel * self.half_width / self.target_speed
+
+
+def build(p: BrethertonParams) -> tuple[ComovingMembrane, np.ndarray]:
+    """The model and the start (module doc)."""
+    b = p.half_width
+    X0 = stadium(p.flat_length, p.radius, p.node_spacing)
+    channel = straight_channel(b, p.channel_length, fine_half_length=(p.length_ratio + 1.0) * b,
+                               fine_spacing=p.wall_spacing,
+                               max_spacing=p.wall_spacing_max if p.resolved else p.wall_spacing,
+                               grading=p.wall_grading if p.resolved else 0.0, mu=p.mu, force_epsilon=p.epsilon,
+                               offset_ratio=p.wall_offset_ratio)
+    lengths = membrane.segment_lengths(X0)
+    spreading = None
+    if p.discretisation == "channel":
+        loop = np.arange(len(X0))
+        spreading = make_membrane(CHANNEL_MEMBRANE, loop, len(X0),
+                                  points_per_segment(lengths, CHANNEL_EPSILON, CHANNEL_SPACING_RATIO))
+    model = ComovingMembrane(lengths, p.gamma, p.membrane_stiffness, p.k_repulsive, p.delta_w, b, channel,
+                             p.pressure_drop, mobility_refresh=p.mobility_refresh_ratio * p.epsilon, spreading=spreading)
+    return model, X0
+
+
+def cross_section_fluxes(model: ComovingMembrane, X: np.ndarray, n: int = 48) -> dict[str, float]:
+    """The fluid's flux (µm²/s, lab frame) across the vertical line through the body's centroid, by
+    ``n`` Gauss-Legendre points on each interval: in each film (between the membrane and a wall),
+    inside the body relative to its speed (a membrane the fluid cannot pass carries none) and the
+    three together; and across the whole channel one ``b`` ahead of the front."""
+    b = model.half_width
+    x = float(centroid(X)[0])
+    top, bottom = film_gaps(X, b, x)
+    speed = model.speed(X, model.lab_velocity(X))
+    solution = model.channel.solve(model.pressure_drop, *model.sources_and_forces(X))
+    nodes, weights = np.polynomial.legendre.leggauss(n)
+
+    def flux(y0: float, y1: float, at: float = x) -> float:
+        y = 0.5 * (y0 + y1) + 0.5 * (y1 - y0) * nodes
+        u = model.channel.velocity(solution, np.column_stack([np.full(n, at), y]))[:, 0]
+        return float(0.5 * (y1 - y0) * weights @ u)
+
+    films = flux(b - top, b), flux(-b, -b + bottom)
+    inside = flux(-b + bottom, b - top)
+    return {"film_flux_top": films[0], "film_flux_bottom": films[1],
+            "through_flux": inside - speed * (2.0 * b - top - bottom), "body_flux": sum(films) + inside,
+            "ahead_flux": flux(-b, b, at=float(X[:, 0].max()) + b)}
+
+
+def steady_summary(p: BrethertonParams, model: ComovingMembrane, series: dict[str, np.ndarray],
+                   X: np.ndarray) -> dict:
+    """The contract's fields (module doc) from the run's ``series`` and its last state ``X``."""
+    b = p.half_width
+    U, h = series["speed"][-1], series["film_thickness"][-1]
+    tension = membrane.tensions(X, model.reference_lengths, p.gamma, p.membrane_stiffness)
+    # The tips' tension: the mean of the two segments at the node furthest along x, and furthest back.
+    front, rear = int(np.argmax(X[:, 0])), int(np.argmin(X[:, 0]))
+    front_tension = float(0.5 * (tension[front] + tension[front - 1]))
+    rear_tension = float(0.5 * (tension[rear] + tension[rear - 1]))
+    fluxes = cross_section_fluxes(model, X)
+    U_bar = fluxes["ahead_flux"] / (2.0 * b)
+    couette = 0.5 * U * h  # one film's flux when it is flat and the interface moves at U (module doc)
+    area = series["area"]
+    return {
+        "capillary_number": p.mu * U / p.gamma, "half_width": b, "film_thickness": h,
+        "neck_thickness": float(series["neck_thickness"][-1]),
+        "mass_balance_thickness": 2.0 * b * (U - U_bar) / U,
+        "speed": U, "mean_flow_speed": U_bar, "film_law": b * float(film_law(p.mu * U / p.gamma)),
+        "front_tension": front_tension, "rear_tension": rear_tension,
+        "front_capillary_number": p.mu * U / front_tension,
+        "front_film_law": b * float(film_law(p.mu * U / front_tension)),
+        "film_steadiness": abs(h / series["film_thickness"][-2] - 1.0),
+        "area_drift": float(np.max(np.abs(area / area[0] - 1.0))),
+        "film_flux_ratio": 0.5 * (fluxes["film_flux_top"] + fluxes["film_flux_bottom"]) / couette,
+        "through_flux": fluxes["through_flux"], "ahead_flux": fluxes["ahead_flux"], "body_flux": fluxes["body_flux"],
+        "epsilon_um": p.epsilon, "n_membrane_nodes": len(X), "n_wall_points": model.channel.n_wall,
+        "pressure_drop_pa": p.pressure_drop, "n_rhs": model.n_evaluations, "n_mobilities": model.n_mobilities,
+    }
+
+
+def run_lagrangian(p: BrethertonParams, *, frames: bool = False, progress=None) -> RunResult:
+    """The body driven to its steady state in its own frame (module doc)."""
+    model, X0 = build(p)
+    b = p.half_width
+    rows: dict[str, list[float]] = {k: [] for k in ("t", "speed", "film_thickness", "neck_thickness", "area")}
+    out_frames: list[Frame] = []
+    near_wall = [0, 0]
+    last: list[np.ndarray] = []
+
+    def record(t: float, y: np.ndarray) -> None:
+        X = np.array(np.reshape(y, (-1, 2)))
+        u = model.lab_velocity(X)
+        top, bottom = film_gaps(X, b)
+        distance, direction = model.wall_distance(X)
+        rows["t"].append(t)
+        rows["speed"].append(model.speed(X, u))
+        rows["film_thickness"].append(0.5 * (top + bottom))
+        rows["neck_thickness"].append(float(distance.min()))
+        rows["area"].append(model.area(X))
+        last[:] = [X]
+        near_wall[0] += int(np.count_nonzero(distance < p.delta_w))
+        near_wall[1] += len(X)
+        if frames:
+            lengths = model.reference_lengths
+            out_frames.append(membrane_frame(
+                t, X, u, membrane.tensions(X, lengths, p.gamma, p.membrane_stiffness),
+                walls.repulsion_forces(distance, direction, membrane.node_lengths(lengths), p.k_repulsive,
+                                       p.delta_w)))
+        if progress is not None:
+            progress(t)
+
+    def check(t: float, y: np.ndarray) -> None:
+        X = np.reshape(y, (-1, 2))
+        distance, _ = model.wall_distance(X)
+        walls.check_inside(t, X, distance > 0.0, nodes=np.arange(len(X)), distance=distance,
+                           likely_cause=walls.DEFAULT_CAUSE)
+
+    start = time.perf_counter()
+    stats = integrate_adaptive(model, X0, np.linspace(0.0, p.t_end, p.n_outputs), scheme="bdf", rtol=p.rtol,
+                               atol=p.atol, dt_min=1e-12 * p.t_end, jacobian=model.jacobian, on_output=record,
+                               check=check)
+    wall_s = time.perf_counter() - start
+    series = {k: np.array(v) for k, v in rows.items()}
+    extra = steady_summary(p, model, series, last[0])
+    extra.update(repulsion_share=near_wall[0] / near_wall[1], integration_wall_s=wall_s)
+    half_length = 0.5 * p.channel_length
+    walls_drawn = np.array([[[-half_length, -b], [half_length, -b]], [[half_length, b], [-half_length, b]]])
+    return RunResult(series=series, errors={"film_thickness_rel": abs(extra["film_thickness"]
+                                                                       / extra["front_film_law"] - 1.0)},
+                     n_steps=stats.n_accepted, size={"n_nodes": len(X0)},
+                     companion_frames={"membrane": out_frames} if frames else {}, extra=extra,
+                     polylines={"walls": walls_drawn} if frames else {})
+
+
+SCENE = register(
+    Scene(
+        name="bretherton",
+        summary=("a membrane-only body pushed through a straight channel to its steady state: the film between "
+                 "it and the walls against Bretherton's law for an interface that moves with the body"),
+        params=BrethertonParams,
+        methods={"lagrangian": run_lagrangian},
+        vtk={"lagrangian": {"membrane": MEMBRANE_FIELDS, "walls": ()}},
+    )
+)
