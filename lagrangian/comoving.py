@@ -136,7 +136,9 @@ class ComovingMembrane:
         Jacobian's cost.
     spreading : NodeMembrane, optional
         A membrane strategy of :mod:`lagrangian.spreading` over the nodes (its loop
-        ``0 .. N-1``); ``None``: every force a blob at its node, no closure.
+        ``0 .. N-1``), without a closure or with ``+correction``; ``None``: every force a blob at
+        its node, no closure.  (``+traction``'s Jacobian direction is the load's flow through the
+        sources' mobility, which :meth:`jacobian` does not form.)
     """
 
     reference_lengths: np.ndarray
@@ -152,6 +154,10 @@ class ComovingMembrane:
     n_evaluations: int = field(default=0, init=False)
     n_mobilities: int = field(default=0, init=False)
     _mobility_at: tuple | None = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.spreading is not None and self.spreading.closure == "traction":
+            raise ValueError("the comoving body takes a membrane strategy without a closure or with +correction")
 
     def wall_distance(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distance of each node to the nearer wall and the unit vector from that wall to it."""
