@@ -301,8 +301,8 @@ def _cell_relaxation(p, method: str, frames: bool) -> list[Cost]:
 def _bretherton(p, method: str, frames: bool) -> list[Cost]:
     n_out = _safe(lambda: float(p.n_outputs))
     points = _safe(lambda: p.predicted_points)
-    names = ("epsilon_ratio", "membrane_spacing_ratio", "target_capillary_number", "length_ratio", "buffer_ratio")
-    # The channel's dense system (2 points + 1 unknowns) and the membrane's dense mobility and Jacobian.
+    names = ("epsilon_ratio", "membrane_spacing_ratio", "capillary_number", "length_ratio", "buffer_ratio")
+    # Dense: the channel's system (two unknowns a point), the membrane's mobility and BDF's Newton matrix.
     return [Cost(n_out, "output times", "max_outputs", ("n_outputs",)),
             Cost(points, "membrane nodes and wall points", "max_nodes", names),
             Cost(_safe(lambda: DENSE_PEAK_FACTOR * 8.0 * (2.0 * points) ** 2 + _stored(n_out, points, frames)),

@@ -27,6 +27,17 @@ speed ``U``.  The frame changes neither the forces nor the flow (the lab
 frame's walls are at rest, and they are the walls here), only the bookkeeping
 of where the nodes are.
 
+Driven at a given speed
+-----------------------
+The Stokes flow is linear in the pressure drop at fixed forces: at the nodes
+``u = u_0 + ΔP u_1``, with ``u_0`` the membrane's own flow at ``ΔP = 0`` and
+``u_1`` the flow of a unit pressure drop without forces.  With ``speed``
+given, every evaluation takes the ``ΔP`` that moves the membrane's weighted
+mean at that speed, ``ΔP = (U - V_0)/V_1``: the body moves at a known
+capillary number from the start, as a bubble pushed at a set speed does
+(``speed_target``; ``pressure_drop`` is then the last one solved for).  Two force sets share
+one exchange (:meth:`~lagrangian.stokeslets.ChannelStokeslets.velocity_at_force_sets`).
+
 Forces on the fluid at the nodes: the membrane's (Eqs. 58-59,
 :mod:`lagrangian.membrane`) and the walls' repulsion (Eq. 60,
 :mod:`lagrangian.walls`) from the flat walls ``y = ±b``, as regularized
@@ -37,7 +48,8 @@ benchmark can run the cell scene's own discretisation.
 
 The Jacobian
 ------------
-For BDF, ``J = P M K``: ``K = ∂F/∂X`` the forces' exact stiffness
+For BDF, ``J = P M K`` (``P`` also carries ``ΔP``'s change with the forces
+when the speed is given, ``I - u_1 w_xᵀ/V_1``): ``K = ∂F/∂X`` the forces' exact stiffness
 (:func:`lagrangian.membrane.stiffness` plus the repulsion's), ``M`` the
 channel's mobility at the nodes (``Eᵀ M_S E`` through a strategy's spreading
 ``E``, projected by its closure as the cell's is) and ``P`` the subtraction
@@ -127,7 +139,9 @@ class ComovingMembrane:
     channel : ChannelStokeslets
         The factorised straight channel; its ``force_epsilon`` is the membrane's blob size.
     pressure_drop : float
-        ``ΔP`` between the inlet and the outlet (Pa).
+        ``ΔP`` between the inlet and the outlet (Pa); with ``speed``, the last one solved for.
+    speed_target : float, optional
+        Drive the body at this speed (µm/s, module doc) instead of at ``pressure_drop``.
     mobility_refresh : float
         :meth:`jacobian` forms the channel's mobility again once a node has moved more than
         this (µm, any component) since it was last formed; 0 forms it every time.  The body
@@ -149,6 +163,7 @@ class ComovingMembrane:
     half_width: float
     channel: ChannelStokeslets
     pressure_drop: float
+    speed_target: float | None = None
     mobility_refresh: float = 0.0
     spreading: NodeMembrane | None = None
     n_evaluations: int = field(default=0, init=False)
@@ -180,10 +195,25 @@ class ComovingMembrane:
         w = membrane.node_lengths(membrane.segment_lengths(X))
         return w / w.sum()
 
+    def _flows(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``u_0`` and ``u_1`` at the nodes (module doc): the forces' flow at ``ΔP = 0`` and a unit
+        pressure drop's without forces, each gathered by the strategy with its closure."""
+        F = self.forces(X)
+        if self.spreading is None:
+            u = self.channel.velocity_at_force_sets(np.array([0.0, 1.0]), X, np.stack([F, np.zeros_like(F)]))
+            return u[0], u[1]
+        return self.spreading.velocity(self.channel, 0.0, X, F)[0], self._unit_flow(X)
+
     def lab_velocity(self, X: np.ndarray) -> np.ndarray:
         """The nodes' velocity (µm/s, the walls' frame): the fluid's there, or gathered from the
-        strategy's sources with its closure."""
+        strategy's sources with its closure; with ``speed_target``, at the pressure drop that
+        moves the membrane at that speed (module doc)."""
         self.n_evaluations += 1
+        if self.speed_target is not None:
+            u0, u1 = self._flows(X)
+            w = self.weights(X)
+            self.pressure_drop = float((self.speed_target - w @ u0[:, 0]) / (w @ u1[:, 0]))
+            return u0 + self.pressure_drop * u1
         if self.spreading is None:
             return self.channel.velocity_at_forces(self.pressure_drop, X, self.forces(X))[0]
         return self.spreading.velocity(self.channel, self.pressure_drop, X, self.forces(X))[0]
@@ -221,8 +251,22 @@ class ComovingMembrane:
             # The closure keeps g·U = 0 (lagrangian.cell.CellModel.jacobian): its change with X dropped.
             g = self.spreading.pressure_load(X).ravel()
             J -= np.outer(direction, g @ J) / (g @ direction)
-        J[0::2] -= self.weights(X) @ J[0::2]
+        w = self.weights(X)
+        if self.speed_target is not None:
+            # ΔP follows the forces' flow so that the weighted mean stays at the target: the unit
+            # pressure drop's flow, times minus the mean's change over its own mean (its change
+            # with X dropped, as the mobility's is); the mean's rows are then zero already.
+            u1 = self._unit_flow(X)
+            J -= np.outer(u1.ravel(), w @ J[0::2]) / (w @ u1[:, 0])
+        J[0::2] -= w @ J[0::2]
         return J
+
+    def _unit_flow(self, X: np.ndarray) -> np.ndarray:
+        """``u_1`` at the nodes, for :meth:`jacobian` (no forces: the fluid's under a unit ΔP)."""
+        zero = np.zeros_like(X)
+        if self.spreading is None:
+            return self.channel.velocity_at_forces(1.0, X, zero)[0]
+        return self.spreading.velocity(self.channel, 1.0, X, zero)[0]
 
     def _mobility(self, X: np.ndarray) -> np.ndarray:
         """The channel's mobility from the nodes' forces to their velocities (``Eᵀ M_S E`` through a

@@ -603,11 +603,16 @@ class ChannelStokeslets:
         z = scipy.linalg.lu_solve(self._lu, rhs[:, 0] if k == 1 else rhs, check_finite=False).reshape(len(rhs), k)
         wall_forces = np.ascontiguousarray(z[:-1].T).reshape(k, -1, 2)
         if self.backend == "numba":
-            U = np.empty((k,) + X.shape)
+            # The forces' own flow at X by the compiled loops too: at the film benchmark's 900
+            # membrane nodes, the numpy kernel's was most of a right-hand side (cProfile).
+            U = _own_flows(X, F, self.force_epsilon)
+            back = np.empty_like(X)
             for j in range(k):
-                stokeslet_sum_back(self.points, X, wall_forces[j], iso_back, dyad_back, U[j])
+                stokeslet_sum_back(self.points, X, wall_forces[j], iso_back, dyad_back, back)
+                U[j] += back
             U *= scale
-        elif self._shared:
+            return U, z[-1], wall_forces
+        if self._shared:
             U = scale * np.stack([_sum_over_targets(x, iso, dyad, w) for w in wall_forces])
         else:
             U = np.stack([velocity(X, self.points, w, self.epsilon, self.mu) for w in wall_forces])
@@ -643,17 +648,13 @@ class ChannelStokeslets:
                                               self.force_epsilon))
             r[-1, j] = pressure_drops[j] - mean
         out = (far.T @ r[:, 0] if k == 1 else far.T @ r).reshape(len(r), k)
-        U = np.empty((k,) + X.shape)
-        own, scratch, scratch_dyad = np.empty_like(X), np.empty((len(X), len(X))), np.empty((len(X), len(X)))
+        U = _own_flows(X, F, self.force_epsilon)
+        back = np.empty_like(X)
         reduced = np.zeros(2 * len(far.points))
         for j in range(k):
             reduced[far.take] = out[:-1, j]
-            stokeslet_sum_back(far.points, X, reduced.reshape(-1, 2), iso_back, dyad_back, U[j])
-            if j == 0:
-                stokeslet_sum(X, X, F[0], self.force_epsilon, scratch, scratch_dyad, own)
-            else:
-                stokeslet_sum_with(X, X, F[j], scratch, scratch_dyad, own)
-            U[j] += own
+            stokeslet_sum_back(far.points, X, reduced.reshape(-1, 2), iso_back, dyad_back, back)
+            U[j] += back
         U *= scale
         # The far points' own forces are not formed (only their skeleton's): NaN there.
         return U, out[-1], np.full((k, len(self.points), 2), np.nan)
@@ -775,6 +776,19 @@ class ChannelStokeslets:
         p_in = self.inlet_line.weights @ self.pressure(solution, self.inlet_line.points)
         p_out = self.outlet_line.weights @ self.pressure(solution, self.outlet_line.points)
         return float(p_in - p_out + gradient * (self.inlet_line.inset + self.outlet_line.inset))
+
+
+def _own_flows(X: np.ndarray, F: np.ndarray, epsilon: float) -> np.ndarray:
+    """``4πμ u`` at ``X`` of each force set ``F[j]`` at ``X`` itself, shape ``(k, n, 2)``, by the
+    compiled loops: the kernel's coefficients once, every further set from them."""
+    from lagrangian.compiled import stokeslet_sum, stokeslet_sum_with
+
+    own = np.empty(F.shape)
+    iso, dyad = np.empty((len(X), len(X))), np.empty((len(X), len(X)))
+    stokeslet_sum(X, X, F[0], epsilon, iso, dyad, own[0])
+    for j in range(1, len(F)):
+        stokeslet_sum_with(X, X, F[j], iso, dyad, own[j])
+    return own
 
 
 def _corridor_gap(points: np.ndarray, corridor: tuple[float, float, float, float]) -> np.ndarray:

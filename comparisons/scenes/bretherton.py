@@ -4,8 +4,8 @@ The cell's speed in the channel's narrow section is set by the film of fluid
 between its membrane and the walls (paper, end of Section 4.4).  This scene
 isolates that film: a closed membrane (Eqs. 58-59, Table 1's ``γ`` and ``k``,
 no network) in a straight channel of half-width ``b`` (the narrow section's,
-6.3 µm), longer than the channel is wide, driven by a pressure drop until its
-shape and speed are steady.  The right-hand side and the frame that moves with
+6.3 µm), longer than the channel is wide, pushed by a pressure drop at a
+given speed until its shape is steady.  The right-hand side and the frame that moves with
 the body are :mod:`lagrangian.comoving`.
 
 The continuum reference
@@ -39,10 +39,10 @@ pressures).  The film is drawn out of the front meniscus (Bretherton's front
 region; the rear one only closes it), so the law holds with the front's own
 tension, :math:`Ca_f = \mu U/T_{front}`, ``T_front`` the tension at the
 membrane's frontmost node: ``film_law`` at ``μU/γ`` makes the film of a
-longer body thinner than the law (0.97 and 0.89 of it for bodies 2 and 3
-widths long at Ca ≈ 0.018, ε = h_law/4), and at ``Ca_f`` the same runs give
-0.99 and 0.98 (`pvcell run bretherton --set
-length_ratio=L --set travel=60`).  A stress-free interface carries no shear,
+longer body thinner than the law (0.89 and 0.82 of it for bodies 2 and 3
+widths long at Ca = 0.02, ε = h_law/4, where ``T_front`` is 1.14 and 1.31
+γ), and at ``Ca_f`` the same runs give 0.964 and 0.963 (`pvcell run
+bretherton --set length_ratio=L`).  A stress-free interface carries no shear,
 and there the two are one.
 
 Mass balance.  In the body's frame the wall moves at ``-U`` and the
@@ -56,7 +56,7 @@ and its flow is Couette, ``-U h/2`` per film.  The flux far ahead is
 
 Results
 -------
-``extra``: ``capillary_number`` (μU/γ, from the measured ``speed``),
+``extra``: ``capillary_number`` (μU/γ of the measured ``speed``: the driving one to round-off),
 ``half_width``, ``film_thickness`` (the gap at the body's centroid, the
 mean of both walls, µm), ``neck_thickness`` (the smallest gap),
 ``mass_balance_thickness`` (``2b (U - Ū)/U``), ``speed``,
@@ -66,8 +66,8 @@ inlet's nominal ``4 b u_max / 3`` is 1 % more, because the coarse walls there
 leak, and ``U - Ū`` is a few per cent of ``U``), ``film_flux_ratio`` (the
 films' flux at the centroid over the flat Couette film's ``U h/2``: 1 where
 the film is flat), ``through_flux`` (the flux across the body relative to
-it: 0 for a membrane the fluid cannot pass),
-``film_law`` (the law above at the measured Ca), ``front_tension`` and
+it: 0 for a membrane the fluid cannot pass), ``pressure_drop_pa`` (the one
+that pushes the steady body at its speed), ``film_law`` (the law above at the measured Ca), ``front_tension`` and
 ``rear_tension`` (Eq. 59 at the tips, pN/µm), ``front_capillary_number``
 (``Ca_f``) and ``front_film_law`` (the law at ``Ca_f``, µm), ``area_drift``,
 ``film_steadiness`` (the film's relative change over the last output
@@ -80,7 +80,7 @@ Discretisations
 ---------------
 ``film``
     Resolved: the membrane's blob ``ε = epsilon_ratio × h_law`` (``h_law``
-    the law at the target Ca), its nodes ``membrane_spacing_ratio × ε``
+    the law at the driving Ca), its nodes ``membrane_spacing_ratio × ε``
     apart, the walls' points ``ε`` apart (and blobs ``ε``) under the body
     and its menisci, graded to ``wall_spacing_max`` beyond.
 ``channel``
@@ -96,15 +96,13 @@ Discretisations
 Choices the paper leaves open (it has no such scene): the body is a stadium
 of flat length ``2 length_ratio b - 2r`` and caps of radius ``r = b - h_law``
 (the film it should form, so that the start is close to the steady state);
-the pressure drop is estimated for the target speed ``U_t = Ca_t γ/μ`` as
-plane Poiseuille flow of mean speed ``U_t (1 - h_law/(2b))`` beside the body
-plus the drop that balances the Couette drag of the two flat films,
-:math:`2\mu U_t L_{flat}/h_{law}`, over the body's cross-section ``2(b - h_law)``
-(the drag grows as the film thins, so a pressure drop for the empty channel
-alone left the body ten times slower than its target at Ca = 0.01, and far
-from steady at the run's end; the menisci's own drop is left out, and the
-measured Ca is what the results use); the run ends after the body would
-travel ``travel × b`` at ``U_t``.
+the body is driven at the speed ``U = Ca γ/μ`` of ``capillary_number``, the
+pressure drop solved for at every evaluation (:mod:`lagrangian.comoving`), so
+the capillary number is known before the run and the run ends after the body
+has travelled ``travel × b``.  (A fixed pressure drop estimated from
+Poiseuille flow and the films' Couette drag left the body 2 to 5 times
+slower than its target at Ca = 0.01 to 0.005, and the slower body's thinner
+film then under-resolved by an ε chosen for the target.)
 """
 
 from __future__ import annotations
@@ -127,6 +125,8 @@ from lagrangian.spreading import make_membrane, points_per_segment
 BRETHERTON = 0.643
 #: An interface that moves with the body thickens the film by this factor (module doc).
 IMMOBILE_FACTOR = 2.0 ** (2.0 / 3.0)
+#: The narrowest channel (µm): the film at Ca = 1e-3 is then 0.2 nm, a continuum's limit.
+MIN_HALF_WIDTH = 0.01
 #: The cell scene's discretisation (``discretisation = channel``): blob, node and wall spacing (µm).
 CHANNEL_EPSILON, CHANNEL_NODE_SPACING, CHANNEL_WALL_SPACING = 0.4, 2.08, 0.4
 #: ... and its membrane strategy, with quadrature points at most this many ε apart.
@@ -148,8 +148,8 @@ class BrethertonParams:
                               positive=True)
     length_ratio: float = param(2.0, doc="the body's length over the channel's width 2b", positive=True)
     buffer_ratio: float = param(3.0, doc="channel length beyond the body on each side, over b", positive=True)
-    target_capillary_number: float = param(0.03, doc="the Ca the pressure drop is set for (module doc: the "
-                                                     "measured one differs by the estimate's error)", positive=True)
+    capillary_number: float = param(0.02, doc="Ca = μU/γ of the body's speed U, which the pressure drop is "
+                                              "solved for (module doc)", positive=True)
     mu: float = param(0.5, unit="Pa·s", doc="fluid viscosity μ (Table 1)", positive=True)
     gamma: float = param(400.0, unit="pN/µm", doc="membrane resting tension γ (Table 1)", positive=True)
     membrane_stiffness: float = param(1600.0, unit="pN/µm", doc="membrane stiffness k (Table 1; > 0: the "
@@ -165,7 +165,7 @@ class BrethertonParams:
                                     positive=True)
     wall_grading: float = param(0.15, doc="film: growth of the wall spacing per µm beyond the body's menisci")
     wall_offset_ratio: float = param(0.3, doc="wall points moved this many ε outside the wall (channel-flow doc)")
-    travel: float = param(40.0, doc="run length: the distance the body would travel at the target speed, over b",
+    travel: float = param(16.0, doc="run length: the distance the body travels, over b",
                           positive=True)
     mobility_refresh_ratio: float = param(0.5, doc="the Jacobian's mobility is formed again once a node has "
                                                    "moved this many ε (0: at every Jacobian; lagrangian.comoving)")
@@ -178,9 +178,12 @@ class BrethertonParams:
             raise InputError(f"n_outputs = {self.n_outputs} must be at least 2 (the start and the end)")
         if min(self.wall_grading, self.k_repulsive, self.wall_offset_ratio, self.mobility_refresh_ratio) < 0:
             raise InputError("wall_grading, k_repulsive, wall_offset_ratio and mobility_refresh_ratio must be >= 0")
-        if self.target_capillary_number > 0.5:
-            raise InputError(f"target_capillary_number = {self.target_capillary_number} is not small: the film "
+        if self.capillary_number > 0.5:
+            raise InputError(f"capillary_number = {self.capillary_number} is not small: the film "
                              "would fill the channel (use at most 0.5)")
+        if self.half_width < MIN_HALF_WIDTH:
+            raise InputError(f"half_width = {self.half_width} µm is below {MIN_HALF_WIDTH} µm, where a film of "
+                             "the law's thickness is thinner than a molecule")
         if self.length_ratio < 1.0:
             raise InputError(f"length_ratio = {self.length_ratio}: the body must be at least as long as the "
                              "channel is wide, for a film to form")
@@ -191,8 +194,8 @@ class BrethertonParams:
 
     @property
     def law_thickness(self) -> float:
-        """``h_law``: the law's film at the target Ca (µm)."""
-        return self.half_width * float(film_law(self.target_capillary_number))
+        """``h_law``: the law's film at the driving Ca (µm)."""
+        return self.half_width * float(film_law(self.capillary_number))
 
     @property
     def radius(self) -> float:
@@ -226,22 +229,13 @@ class BrethertonParams:
         return nodes + 2.0 * self.channel_length / self.wall_spacing
 
     @property
-    def target_speed(self) -> float:
-        """``U = Ca γ/μ`` at the target Ca (µm/s)."""
-        return self.target_capillary_number * self.gamma / self.mu
-
-    @property
-    def pressure_drop(self) -> float:
-        """ΔP estimated to push the body at the target speed (module doc), Pa."""
-        b, h, U = self.half_width, self.law_thickness, self.target_speed
-        body = 2.0 * self.length_ratio * b
-        poiseuille = 3.0 * self.mu * U * (1.0 - h / (2.0 * b)) * (self.channel_length - body) / b**2
-        films = self.mu * U * self.flat_length / (h * (b - h))
-        return poiseuille + films
+    def speed(self) -> float:
+        """``U = Ca γ/μ`` (µm/s)."""
+        return self.capillary_number * self.gamma / self.mu
 
     @property
     def t_end(self) -> float:
-        return self.travel * self.half_width / self.target_speed
+        return self.travel * self.half_width / self.speed
 
 
 def build(p: BrethertonParams) -> tuple[ComovingMembrane, np.ndarray]:
@@ -256,11 +250,11 @@ def build(p: BrethertonParams) -> tuple[ComovingMembrane, np.ndarray]:
     lengths = membrane.segment_lengths(X0)
     spreading = None
     if p.discretisation == "channel":
-        loop = np.arange(len(X0))
-        spreading = make_membrane(CHANNEL_MEMBRANE, loop, len(X0),
+        spreading = make_membrane(CHANNEL_MEMBRANE, np.arange(len(X0)), len(X0),
                                   points_per_segment(lengths, CHANNEL_EPSILON, CHANNEL_SPACING_RATIO))
     model = ComovingMembrane(lengths, p.gamma, p.membrane_stiffness, p.k_repulsive, p.delta_w, b, channel,
-                             p.pressure_drop, mobility_refresh=p.mobility_refresh_ratio * p.epsilon, spreading=spreading)
+                             pressure_drop=0.0, speed_target=p.speed,
+                             mobility_refresh=p.mobility_refresh_ratio * p.epsilon, spreading=spreading)
     return model, X0
 
 
@@ -315,7 +309,7 @@ def steady_summary(p: BrethertonParams, model: ComovingMembrane, series: dict[st
         "film_flux_ratio": 0.5 * (fluxes["film_flux_top"] + fluxes["film_flux_bottom"]) / couette,
         "through_flux": fluxes["through_flux"], "ahead_flux": fluxes["ahead_flux"], "body_flux": fluxes["body_flux"],
         "epsilon_um": p.epsilon, "n_membrane_nodes": len(X), "n_wall_points": model.channel.n_wall,
-        "pressure_drop_pa": p.pressure_drop, "n_rhs": model.n_evaluations, "n_mobilities": model.n_mobilities,
+        "pressure_drop_pa": model.pressure_drop, "n_rhs": model.n_evaluations, "n_mobilities": model.n_mobilities,
     }
 
 

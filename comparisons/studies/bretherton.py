@@ -23,13 +23,15 @@ from comparisons.reporting import markdown_table, publish, section
 from comparisons.scenes.bretherton import BRETHERTON, BrethertonParams, film_law, run_lagrangian
 
 BASE = resolve(BrethertonParams, "lagrangian", {})
-#: Target capillary numbers (the measured ones are smaller: the pressure drop's estimate leaves out
-#: the menisci, module doc of the scene).
-QUICK_DRIVES = (0.04, 0.16)
-FULL_DRIVES = (0.01, 0.02, 0.04, 0.08, 0.16, 0.24)
-QUICK_EPSILON_RATIO, FULL_EPSILON_RATIO = 0.5, 0.25
-#: The convergence in ε, at the scene's default target Ca (the cell's regime).
-CONVERGENCE_DRIVE = BASE.target_capillary_number
+#: Capillary numbers μU/γ of the body's speed (the law's Ca_f = μU/T_front is smaller).
+QUICK_DRIVES = (0.02, 0.08)
+FULL_DRIVES = (0.003, 0.006, 0.012, 0.024, 0.048, 0.096)
+#: The sweep's ε over the law's film: it follows the film, so its bias (the convergence table) is about
+#: the same at every Ca and the fitted exponent does not see it; h_law/4 at Ca = 0.003 is 1,940 nodes,
+#: whose dense Newton matrix BDF factorises at every step.
+SWEEP_EPSILON_RATIO = 0.5
+#: The convergence in ε, at the scene's default Ca (the cell's regime).
+CONVERGENCE_DRIVE = BASE.capillary_number
 QUICK_CONVERGENCE, FULL_CONVERGENCE = (1.0, 0.5), (0.5, 0.25, 0.125)
 
 
@@ -39,9 +41,9 @@ def film(p: BrethertonParams) -> dict:
     return dict(run_lagrangian(p, frames=False).extra)
 
 
-def _row(drive: float, r: dict) -> list:
+def _row(drive: float, r: dict, label: str = "") -> list:
     b = r["half_width"]
-    return [f"{drive:g}", f"{r['capillary_number']:.4g}", f"{r['front_tension'] / BASE.gamma:.3f}",
+    return [f"{drive:g}" + (f", {label}" if label else ""), f"{r['front_tension'] / BASE.gamma:.3f}",
             f"{r['front_capillary_number']:.4g}", f"{r['film_thickness'] / b:.4g}",
             f"{r['front_film_law'] / b:.4g}", f"{r['film_thickness'] / r['front_film_law'] - 1:+.1%}",
             f"{r['neck_thickness'] / b:.4g}", f"{(r['speed'] - r['mean_flow_speed']) / r['speed']:.4g}",
@@ -65,6 +67,8 @@ def exponent(ca: np.ndarray, h_over_b: np.ndarray) -> tuple[float, float]:
 #: The cell in the stepped channel, with Table 1's network and with a negligible one (moduli in Pa):
 #: whether the network's elasticity, not the film's resolution, sets the cell's gap.
 NEGLIGIBLE_MODULUS = 1e-3
+#: The walls' spacing (and so ε, the cell's blob being the walls') halved: whether the gap follows ε.
+FINE_WALL_SPACING = 0.2
 #: Samples of the transit for the gap (min): 0.03 s, a tenth of a µm of the rear's travel at 30 µm/s.
 GAP_OUTPUT_INTERVAL, GAP_T_END = 0.0005, 1.0
 
@@ -87,15 +91,19 @@ def cell_gap(p) -> dict:
             "epsilon": p.cell_epsilon, "transit_min": run.extra["transit_time_min"]}
 
 
-def _cell_gap_table() -> str:
+def _cell_gap_table(quick: bool) -> str:
     """The cell's gap with and without its network, at the paper's resolution in both report modes (two
-    transits of seconds each; the quick settings' coarse mesh inverts a triangle of the soft network)."""
+    transits of seconds each; the quick settings' coarse mesh inverts a triangle of the soft network),
+    and, in the full report, with walls twice as fine."""
     from comparisons.studies.channel import FULL
 
     base = replace(FULL, output_interval=GAP_OUTPUT_INTERVAL, t_end=GAP_T_END)
     cases = {"Table 1's network": base,
              f"network moduli {NEGLIGIBLE_MODULUS:g} Pa": replace(base, shear_modulus=NEGLIGIBLE_MODULUS,
                                                                   bulk_modulus=NEGLIGIBLE_MODULUS)}
+    if not quick:
+        cases[f"Table 1's network, walls every {FINE_WALL_SPACING:g} µm"] = replace(base,
+                                                                                 wall_spacing=FINE_WALL_SPACING)
     rows = []
     for name, p in cases.items():
         g = cell_gap(p)
@@ -103,45 +111,30 @@ def _cell_gap_table() -> str:
         rows.append([name, f"{g['speed']:.3g}", f"{g['capillary_number']:.3g}", f"{g['gap_min']:.3g}",
                      f"{g['gap_median']:.3g}", f"{law:.3g}", f"{g['gap_median'] / p.delta_w:.1f}",
                      f"{g['epsilon']:g}", g["samples"]])
-    command = (f"pvcell run channel --set output_interval={GAP_OUTPUT_INTERVAL:g} --set t_end={GAP_T_END:g}, and "
-               f"with --set shear_modulus={NEGLIGIBLE_MODULUS:g} --set bulk_modulus={NEGLIGIBLE_MODULUS:g}")
+    command = (f"pvcell run channel --set output_interval={GAP_OUTPUT_INTERVAL:g} --set t_end={GAP_T_END:g}, "
+               f"with --set wall_spacing={FINE_WALL_SPACING:g}, and with --set shear_modulus={NEGLIGIBLE_MODULUS:g} "
+               f"--set bulk_modulus={NEGLIGIBLE_MODULUS:g}")
     caption = (
         "The cell itself in the stepped channel (λ_T = 2 min, the closed membrane; `" + command + "`), while it "
         "is wholly inside the narrow section: the rear's fitted speed, Ca = μU/γ, and the membrane's smallest gap "
         "to a wall (its smallest and median over the samples), beside the law's film at that Ca (an upper bound: "
-        "the front's tension is above γ) and the median over δ_w. With Table 1's network the gap sits at the "
-        "repulsion's range; with a negligible network the same discretisation holds a film of the law's order, as "
-        "in the benchmark above. The network's elasticity presses the membrane onto the wall, and the repulsion "
-        "(Eq. 60) holds it there; whether a resolved lubrication film would hold it further off (a gap of 0.1 µm "
-        "is a quarter of the blob ε, which smooths the lubrication pressure away) is what a channel resolved at "
-        "the film's scale must decide.")
+        "the front's tension is above γ) and the median over δ_w. With Table 1's network the gap sits within a "
+        "few δ_w of the wall, and (full report) it thins with ε: the film under the network's load is set by the "
+        "regularization, not resolved (a gap below ε, which smooths away the lubrication pressure that resists "
+        "its drainage). With a "
+        "negligible network the same discretisation holds a film of the law's order, as in the benchmark above: "
+        "the network's elasticity presses the membrane onto the wall.")
     return caption + "\n\n" + markdown_table(
         ["cell", "U (µm/s)", "Ca", "gap, smallest (µm)", "gap, median (µm)", "law's film (µm)", "median / δ_w",
          "ε (µm)", "samples"], rows)
 
 
-@section("bretherton", "The film between the membrane and the walls (Bretherton's law)", order=39)
-def build(out: Path, quick: bool) -> str:
+def _film_figure(ca: np.ndarray, h: np.ndarray, relative: np.ndarray, ratio: float, unresolved: dict,
+                 channel: dict):
+    """h/b against Ca_f with the laws, and (U - Ū)/U against h/b with the mass balances."""
     import matplotlib.pyplot as plt
 
-    ratio = QUICK_EPSILON_RATIO if quick else FULL_EPSILON_RATIO
-    drives = QUICK_DRIVES if quick else FULL_DRIVES
-    runs = [film(replace(BASE, target_capillary_number=d, epsilon_ratio=ratio)) for d in drives]
-    unresolved = film(replace(BASE, discretisation="printed"))
-    channel = film(replace(BASE, discretisation="channel"))
     b = BASE.half_width
-    # The law holds at the front meniscus's tension (the scene's module doc).
-    ca = np.array([r["front_capillary_number"] for r in runs])
-    h = np.array([r["film_thickness"] for r in runs]) / b
-    relative = np.array([(r["speed"] - r["mean_flow_speed"]) / r["speed"] for r in runs])
-
-    lowest = ca <= 10.0 * ca.min() * (1 + 1e-12)
-    if np.count_nonzero(lowest) < 2:  # quick mode's two points span more than a decade
-        lowest[:2] = True
-    n_low, p_low = exponent(ca[lowest], h[lowest])
-    n_all, p_all = exponent(ca, h)
-    raw_low = float(np.polyfit(np.log(ca[lowest]), np.log(h[lowest]), 1)[0])
-
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4))
     line = np.geomspace(ca.min() / 1.5, max(ca.max(), unresolved["front_capillary_number"]) * 1.5, 100)
     left.loglog(line, film_law(line, corrected=False), "k--", lw=0.8, label="2^(2/3) 0.643 (3Ca)^(2/3)")
@@ -163,16 +156,19 @@ def build(out: Path, quick: bool) -> str:
     right.set_xlabel("h/b")
     right.set_ylabel("(U - Ū)/U")
     right.legend(fontsize=7)
-    fig.tight_layout()
+    return fig
 
-    # The convergence in ε (membrane and wall spacing follow it).
+
+def _convergence_block(quick: bool) -> str:
+    """The film over the law at ε/h_law halved in turn (membrane and wall spacing follow ε), the fitted
+    order of the changes and the extrapolated ratio."""
     conv_ratios = QUICK_CONVERGENCE if quick else FULL_CONVERGENCE
-    conv = [film(replace(BASE, target_capillary_number=CONVERGENCE_DRIVE, epsilon_ratio=e)) for e in conv_ratios]
+    conv = [film(replace(BASE, capillary_number=CONVERGENCE_DRIVE, epsilon_ratio=e)) for e in conv_ratios]
     ratios = np.array([r["film_thickness"] / r["front_film_law"] for r in conv])
     epsilons = np.array([r["epsilon_um"] for r in conv])
-    conv_rows = [[f"{e:g}", f"{r['epsilon_um']:.3g}", r["n_membrane_nodes"], r["n_wall_points"],
-                  f"{r['front_capillary_number']:.4g}", f"{x:.4f}", f"{r['integration_wall_s']:.0f}"]
-                 for e, r, x in zip(conv_ratios, conv, ratios)]
+    rows = [[f"{e:g}", f"{r['epsilon_um']:.3g}", r["n_membrane_nodes"], r["n_wall_points"],
+             f"{r['front_capillary_number']:.4g}", f"{x:.4f}", f"{r['integration_wall_s']:.0f}"]
+            for e, r, x in zip(conv_ratios, conv, ratios)]
     order_text = ""
     if len(conv) >= 3:
         differences = np.abs(np.diff(ratios))
@@ -180,17 +176,44 @@ def build(out: Path, quick: bool) -> str:
         limit = ratios[-1] + (ratios[-1] - ratios[-2]) / (2.0 ** order - 1.0)
         order_text = (f" The film over the law's changes by {differences[0]:.2%} and then {differences[1]:.2%} as ε "
                       f"halves: order {order:.2f}, and the extrapolation h/h_law = {limit:.4f}.")
+    caption = (f"The film's convergence at Ca = {CONVERGENCE_DRIVE:g} (`pvcell run bretherton --set "
+               f"capillary_number={CONVERGENCE_DRIVE:g} --set epsilon_ratio=E`): ε is the membrane's "
+               "and the walls' blob under the body, the node spacing half of it, the wall spacing ε." + order_text)
+    return caption + "\n\n" + markdown_table(
+        ["ε / h_law", "ε (µm)", "membrane nodes", "wall points", "Ca_f", "h / law at Ca_f", "wall (s)"], rows)
 
-    columns = {"target_ca": list(drives), "ca": [r["capillary_number"] for r in runs], "front_ca": ca.tolist(),
-               "h_over_b": h.tolist(), "law_h_over_b": [r["front_film_law"] / b for r in runs], "neck_over_b": [r["neck_thickness"] / b for r in runs],
-               "u_minus_ubar_over_u": relative.tolist(), "film_flux_ratio": [r["film_flux_ratio"] for r in runs],
-               "area_drift": [r["area_drift"] for r in runs]}
-    header = ["target Ca", "Ca = μU/γ", "T_front/γ", "Ca_f = μU/T_front", "h/b", "law at Ca_f", "h/law - 1", "neck/b", "(U-Ū)/U", "film flux / (Uh/2)",
-              "area drift", "steadiness", "repulsion share", "nodes", "wall (s)"]
+
+@section("bretherton", "The film between the membrane and the walls (Bretherton's law)", order=39)
+def build(out: Path, quick: bool) -> str:
+    ratio = SWEEP_EPSILON_RATIO
+    drives = QUICK_DRIVES if quick else FULL_DRIVES
+    runs = [film(replace(BASE, capillary_number=d, epsilon_ratio=ratio)) for d in drives]
+    unresolved = film(replace(BASE, discretisation="printed"))
+    channel = film(replace(BASE, discretisation="channel"))
+    b = BASE.half_width
+    # The law holds at the front meniscus's tension (the scene's module doc).
+    ca = np.array([r["front_capillary_number"] for r in runs])
+    h = np.array([r["film_thickness"] for r in runs]) / b
+    relative = np.array([(r["speed"] - r["mean_flow_speed"]) / r["speed"] for r in runs])
+
+    lowest = ca <= 10.0 * ca.min() * (1 + 1e-12)
+    if np.count_nonzero(lowest) < 2:  # quick mode's two points span more than a decade
+        lowest[:2] = True
+    n_low, p_low = exponent(ca[lowest], h[lowest])
+    n_all, p_all = exponent(ca, h)
+    raw_low = float(np.polyfit(np.log(ca[lowest]), np.log(h[lowest]), 1)[0])
+
+    columns = {"ca": [r["capillary_number"] for r in runs], "front_ca": ca.tolist(),
+               "h_over_b": h.tolist(), "law_h_over_b": [r["front_film_law"] / b for r in runs],
+               "neck_over_b": [r["neck_thickness"] / b for r in runs], "u_minus_ubar_over_u": relative.tolist(),
+               "film_flux_ratio": [r["film_flux_ratio"] for r in runs], "area_drift": [r["area_drift"] for r in runs]}
+    header = ["Ca = μU/γ", "T_front/γ", "Ca_f = μU/T_front", "h/b", "law at Ca_f", "h/law - 1",
+              "neck/b", "(U-Ū)/U", "film flux / (Uh/2)", "area drift", "steadiness", "repulsion share", "nodes",
+              "wall (s)"]
     rows = [_row(d, r) for d, r in zip(drives, runs)] + [
-        [f"{BASE.target_capillary_number:g}, the cell scene's default"] + _row(0.0, channel)[1:],
-        [f"{BASE.target_capillary_number:g}, printed (nodes)"] + _row(0.0, unresolved)[1:]]
-    command = (f"pvcell run bretherton --set target_capillary_number=C --set epsilon_ratio={ratio:g}; the square "
+        _row(BASE.capillary_number, channel, "the cell scene's default"),
+        _row(BASE.capillary_number, unresolved, "printed (nodes)")]
+    command = (f"pvcell run bretherton --set capillary_number=C --set epsilon_ratio={ratio:g}; the square "
                "and the cross: --set discretisation=channel|printed")
     caption = (
         f"The membrane-only body (Table 1's γ and k, half-width b = {b:g} µm, length {BASE.length_ratio:g} × 2b) at "
@@ -203,17 +226,12 @@ def build(out: Path, quick: bool) -> str:
         "2.08 µm apart, walls every 0.4 µm) with its default closed membrane gives a film "
         f"{channel['film_thickness'] / channel['front_film_law']:.2f} times the law's at Ca_f = "
         f"{channel['front_capillary_number']:.3g}, {channel['film_thickness'] / BASE.delta_w:.0f} times δ_w; "
-        f"with every force at its node (printed) it loses {unresolved['area_drift']:.0%} of its area and its gap "
-        f"is {unresolved['film_thickness'] / unresolved['front_film_law']:.1f} times the law's: the fluid passes "
+        f"with every force at its node (printed) it loses {unresolved['area_drift']:.0%} of its area, its membrane "
+        f"goes slack (T_front = {unresolved['front_tension'] / BASE.gamma:.2f} γ) and its gap is "
+        f"{unresolved['film_thickness'] / unresolved['film_law']:.1f} times the law's at μU/γ: the fluid passes "
         "between the nodes. The film's flux at the centroid over U h/2 is 1 for a flat Couette film; above 1 the film "
         "carries a forward pressure-driven flow there too: it is not flat (its neck, near the rear, is thinner "
         "than its middle, as in Bretherton's rear meniscus), which is why (U - Ū)/U falls below h/(2b).")
+    fig = _film_figure(ca, h, relative, ratio, unresolved, channel)
     text = publish(out, "bretherton_film", fig, columns, caption, header, rows)
-    conv_caption = (f"The film's convergence at target Ca = {CONVERGENCE_DRIVE:g} (`pvcell run bretherton --set "
-                    f"target_capillary_number={CONVERGENCE_DRIVE:g} --set epsilon_ratio=E`): ε is the membrane's "
-                    "and the walls' blob under the body, the node spacing half of it, the wall spacing ε."
-                    + order_text)
-    text += "\n\n" + _cell_gap_table()
-    text += "\n\n" + conv_caption + "\n\n" + markdown_table(
-        ["ε / h_law", "ε (µm)", "membrane nodes", "wall points", "Ca_f", "h / law at Ca_f", "wall (s)"], conv_rows)
-    return text
+    return text + "\n\n" + _convergence_block(quick) + "\n\n" + _cell_gap_table(quick)

@@ -29,7 +29,7 @@ def test_a_resolved_film_is_steady_closed_and_within_the_band_of_bretherton_s_la
     assert extra["area_drift"] < 1e-3  # the resolved membrane holds its area (Section 4.1)
     assert extra["repulsion_share"] == 0.0  # the film is ten δ_w thick: Eq. 60 never acts
     ca = extra["capillary_number"]
-    assert 5e-3 < ca < 3e-2
+    assert ca == pytest.approx(0.02, rel=1e-9)  # driven at its speed: the pressure drop is solved for
     # The law at the front meniscus's tension (module doc).  The band: the law is asymptotic in
     # Ca, and its first correction (the meniscus radius b - h, module doc) is X = 15 % here; the
     # terms it leaves out are taken as large as that correction again, and the discretisation at
@@ -37,8 +37,6 @@ def test_a_resolved_film_is_steady_closed_and_within_the_band_of_bretherton_s_la
     # convergence).  15 % in all, and the film must thin with Ca as the law does (below).
     assert extra["film_thickness"] == pytest.approx(extra["front_film_law"], rel=0.15)
     assert extra["front_tension"] > extra["rear_tension"]  # the films' drag, carried by the tension
-    # At this Ca the front's tension is within a few per cent of γ, so the law at μU/γ is in the band too.
-    assert extra["film_thickness"] == pytest.approx(extra["film_law"], rel=0.15)
 
 
 def test_the_printed_nodes_only_discretisation_lands_outside_the_band():
@@ -53,7 +51,7 @@ def test_the_printed_nodes_only_discretisation_lands_outside_the_band():
 
 
 def test_the_resolved_film_thins_with_ca_as_the_law_does(resolved):
-    faster = run_lagrangian(resolve(BrethertonParams, "lagrangian", {"target_capillary_number": 0.1}),
+    faster = run_lagrangian(resolve(BrethertonParams, "lagrangian", {"capillary_number": 0.06}),
                             frames=False).extra
     slow = resolved.extra
     assert faster["front_capillary_number"] > 2 * slow["front_capillary_number"]

@@ -42,9 +42,9 @@ BASE = {
     ("channel", "fem"): {"t_end": 0.002, "output_interval": 0.002, "mesh_size": 3.0, "wall_spacing": 1.6,
                          "fem_mesh_size": 4.0, "fem_corner_size": 0.5, "fem_snapshots": 1},
     ("cell-relaxation", "lagrangian"): {"t_end": 0.002, "n_outputs": 2, "mesh_size": 4.0},
-    ("bretherton", "lagrangian"): {"travel": 0.2, "n_outputs": 2, "epsilon_ratio": 1.0},
     ("cell-relaxation", "fem"): {"t_end": 0.002, "n_outputs": 2, "fem_mesh_size": 3.0, "fem_outer_ratio": 8.0,
                                  "fem_dt": 0.001},
+    ("bretherton", "lagrangian"): {"travel": 0.2, "n_outputs": 2, "epsilon_ratio": 1.0},
 }
 #: Never drawn: the length of the run.
 KEPT = {"t_end", "travel"}

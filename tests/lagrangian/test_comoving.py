@@ -1,6 +1,7 @@
 """The membrane-only body in its own frame (lagrangian.comoving)."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -56,10 +57,11 @@ def test_the_frame_moves_with_the_membrane_s_weighted_mean_velocity(body):
     assert model.speed(X, u) > 0  # pushed toward the outlet
 
 
-def test_the_jacobian_predicts_the_rate_of_a_small_displacement(body):
+@pytest.mark.parametrize("speed", [None, 5.0])
+def test_the_jacobian_predicts_the_rate_of_a_small_displacement(body, speed):
     model, X = body
-    rng = np.random.default_rng(3)
-    dX = 1e-5 * rng.standard_normal(X.shape)
+    model = replace(model, speed_target=speed)  # None: at the fixed pressure drop; else at that speed's
+    dX = 1e-5 * np.random.default_rng(3).standard_normal(X.shape)
     J = model.jacobian(0.0, X.ravel())
     exact = model(0.0, (X + dX).ravel()) - model(0.0, X.ravel())
     # J drops the mobility's and the weights' change with X (module doc), which multiply the
@@ -68,3 +70,12 @@ def test_the_jacobian_predicts_the_rate_of_a_small_displacement(body):
     # wrong sign or a missing term (the stiffness's transverse part alone is most of it) is
     # off by 100 %.
     assert np.linalg.norm(J @ dX.ravel() - exact) < 0.10 * np.linalg.norm(exact)
+
+
+def test_driven_at_a_speed_the_membrane_s_mean_moves_at_it(body):
+    model, X = body
+    model = replace(model, speed_target=5.0)
+    u = model.lab_velocity(X)
+    # ΔP is solved so that the weighted mean is the target, to the solve's round-off.
+    assert model.speed(X, u) == pytest.approx(5.0, rel=1e-10)
+    assert model.pressure_drop > 0  # pushing toward the outlet
