@@ -31,11 +31,11 @@ Driven at a given speed
 -----------------------
 The Stokes flow is linear in the pressure drop at fixed forces: at the nodes
 ``u = u_0 + ΔP u_1``, with ``u_0`` the membrane's own flow at ``ΔP = 0`` and
-``u_1`` the flow of a unit pressure drop without forces.  With ``speed``
-given, every evaluation takes the ``ΔP`` that moves the membrane's weighted
+``u_1`` the flow of a unit pressure drop without forces.  With
+``speed_target`` given, every evaluation takes the ``ΔP`` that moves the membrane's weighted
 mean at that speed, ``ΔP = (U - V_0)/V_1``: the body moves at a known
 capillary number from the start, as a bubble pushed at a set speed does
-(``speed_target``; ``pressure_drop`` is then the last one solved for).  Two force sets share
+(``pressure_drop`` is then the last one solved for).  Two force sets share
 one exchange (:meth:`~lagrangian.stokeslets.ChannelStokeslets.velocity_at_force_sets`).
 
 Forces on the fluid at the nodes: the membrane's (Eqs. 58-59,
@@ -66,10 +66,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from lagrangian import membrane, walls
-from lagrangian.spreading import NodeMembrane, polygon_area
+from lagrangian.spreading import NodeMembrane, polygon_area, polygon_centroid
 from lagrangian.stokeslets import ChannelStokeslets
 
-__all__ = ["ComovingMembrane", "centroid", "film_gaps", "stadium", "straight_channel"]
+__all__ = ["ComovingMembrane", "film_gaps", "stadium", "straight_channel"]
 
 
 def stadium(flat_length: float, radius: float, spacing: float, centre: float = 0.0) -> np.ndarray:
@@ -103,7 +103,7 @@ def film_gaps(X: np.ndarray, half_width: float, x: float | None = None) -> tuple
     abscissa ``x`` (the polygon's area centroid by default): ``half_width`` less the highest
     crossing of the vertical line, and ``half_width`` plus the lowest."""
     if x is None:
-        x = centroid(X)[0]
+        x = polygon_centroid(X)[0]
     a, b = X, np.roll(X, -1, axis=0)
     crosses = (a[:, 0] - x) * (b[:, 0] - x) <= 0.0
     crosses &= a[:, 0] != b[:, 0]
@@ -112,14 +112,6 @@ def film_gaps(X: np.ndarray, half_width: float, x: float | None = None) -> tuple
     t = (x - a[crosses, 0]) / (b[crosses, 0] - a[crosses, 0])
     y = a[crosses, 1] + t * (b[crosses, 1] - a[crosses, 1])
     return half_width - float(y.max()), half_width + float(y.min())
-
-
-def centroid(X: np.ndarray) -> np.ndarray:
-    """The area centroid of the closed polygon ``X`` (µm)."""
-    x, y = X[:, 0], X[:, 1]
-    cross = x * np.roll(y, -1) - np.roll(x, -1) * y
-    area = 0.5 * cross.sum()
-    return np.array([((x + np.roll(x, -1)) * cross).sum(), ((y + np.roll(y, -1)) * cross).sum()]) / (6.0 * area)
 
 
 @dataclass
@@ -139,7 +131,7 @@ class ComovingMembrane:
     channel : ChannelStokeslets
         The factorised straight channel; its ``force_epsilon`` is the membrane's blob size.
     pressure_drop : float
-        ``ΔP`` between the inlet and the outlet (Pa); with ``speed``, the last one solved for.
+        ``ΔP`` between the inlet and the outlet (Pa); with ``speed_target``, the last one solved for.
     speed_target : float, optional
         Drive the body at this speed (µm/s, module doc) instead of at ``pressure_drop``.
     mobility_refresh : float

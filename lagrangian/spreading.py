@@ -111,13 +111,23 @@ import numpy as np
 import scipy.sparse as sp
 
 __all__ = ["AreaRange", "CLOSURES", "MEMBRANES", "MEMBRANE_DOC", "NodeMembrane", "SegmentMembrane", "area_gradient",
-           "interpolation_weights", "local_leak", "make_membrane", "points_per_segment", "polygon_area"]
+           "interpolation_weights", "local_leak", "make_membrane", "points_per_segment", "polygon_area",
+           "polygon_centroid"]
 
 
 def polygon_area(boundary: np.ndarray) -> float:
     """Area of the closed polygon ``boundary`` (counter-clockwise: positive), µm²."""
     x, y = boundary[:, 0], boundary[:, 1]
     return float(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def polygon_centroid(boundary: np.ndarray) -> np.ndarray:
+    """Area centroid of the closed polygon ``boundary`` (counter-clockwise), µm."""
+    x, y = boundary[:, 0], boundary[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = 0.5 * cross.sum()
+    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
 
 
 class AreaRange:

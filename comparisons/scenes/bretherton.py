@@ -118,8 +118,8 @@ from comparisons.params import InputError, param
 from comparisons.registry import Frame, RunResult, Scene, register
 from lagrangian import membrane, walls
 from lagrangian.adaptive import integrate_adaptive
-from lagrangian.comoving import ComovingMembrane, centroid, film_gaps, stadium, straight_channel
-from lagrangian.spreading import make_membrane, points_per_segment
+from lagrangian.comoving import ComovingMembrane, film_gaps, stadium, straight_channel
+from lagrangian.spreading import make_membrane, points_per_segment, polygon_centroid
 
 #: Bretherton's constant for the film behind a front meniscus (stress-free interface).
 BRETHERTON = 0.643
@@ -264,7 +264,7 @@ def cross_section_fluxes(model: ComovingMembrane, X: np.ndarray, n: int = 48) ->
     inside the body relative to its speed (a membrane the fluid cannot pass carries none) and the
     three together; and across the whole channel one ``b`` ahead of the front."""
     b = model.half_width
-    x = float(centroid(X)[0])
+    x = float(polygon_centroid(X)[0])
     top, bottom = film_gaps(X, b, x)
     speed = model.speed(X, model.lab_velocity(X))
     solution = model.channel.solve(model.pressure_drop, *model.sources_and_forces(X))

@@ -154,7 +154,8 @@ from lagrangian.elasticity import CompressibleNeoHookean, ConstitutiveLaw, Force
 from lagrangian.free_space import FreeSpaceStokeslets
 from lagrangian.rates import NetworkRates
 from lagrangian.relaxation import RELAXATION_DOC, RELAXATIONS
-from lagrangian.spreading import MEMBRANE_DOC, MEMBRANES, AreaRange, make_membrane, points_per_segment
+from lagrangian.spreading import (MEMBRANE_DOC, MEMBRANES, AreaRange, make_membrane, points_per_segment,
+                                 polygon_centroid)
 
 SECONDS_PER_MINUTE = 60.0
 LAWS = {"standard": StandardNeoHookean, "paper": CompressibleNeoHookean}
@@ -365,11 +366,7 @@ def mode_amplitude(boundary: np.ndarray, radius: float, n: int) -> tuple[float, 
     flow makes, changes it only at second order.  Returns the coefficient and
     the polygon's area centroid.
     """
-    x, y = boundary[:, 0], boundary[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
-    cross = x * yn - xn * y
-    area = 0.5 * cross.sum()
-    centroid = np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
+    centroid = polygon_centroid(boundary)
     offset = boundary - centroid
     theta = np.unwrap(np.arctan2(offset[:, 1], offset[:, 0]))
     r = np.hypot(offset[:, 0], offset[:, 1])
