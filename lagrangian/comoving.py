@@ -66,6 +66,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from lagrangian import membrane, walls
+from lagrangian.cell import LastResult
 from lagrangian.spreading import NodeMembrane, polygon_area, polygon_centroid
 from lagrangian.stokeslets import ChannelStokeslets
 
@@ -161,10 +162,14 @@ class ComovingMembrane:
     n_evaluations: int = field(default=0, init=False)
     n_mobilities: int = field(default=0, init=False)
     _mobility_at: tuple | None = field(default=None, init=False, repr=False)
+    _flows: LastResult = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.spreading is not None and self.spreading.closure == "traction":
             raise ValueError("the comoving body takes a membrane strategy without a closure or with +correction")
+        # The speed drive's right-hand side and its Jacobian both need u_1 at the same state (BDF forms
+        # J at the Newton iteration's first point, then evaluates the right-hand side there).
+        self._flows = LastResult(self._both_flows)
 
     def wall_distance(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distance of each node to the nearer wall and the unit vector from that wall to it."""
@@ -187,20 +192,19 @@ class ComovingMembrane:
         w = membrane.node_lengths(membrane.segment_lengths(X))
         return w / w.sum()
 
-    def _flows(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``u_0`` and ``u_1`` at the nodes (module doc): the forces' flow at ``ΔP = 0`` and a unit
+    def _both_flows(self, X: np.ndarray) -> np.ndarray:
+        """``u_0`` and ``u_1`` at the nodes, stacked (module doc): the forces' flow at ``ΔP = 0`` and a unit
         pressure drop's without forces, each gathered by the strategy with its closure."""
         F = self.forces(X)
         drops = np.array([0.0, 1.0])
         if self.spreading is None:
-            u = self.channel.velocity_at_force_sets(drops, X, np.stack([F, np.zeros_like(F)]))
-            return u[0], u[1]
+            return self.channel.velocity_at_force_sets(drops, X, np.stack([F, np.zeros_like(F)]))
         # Both flows in one exchange: the kernel's coefficients between the sources and the walls
         # and among the sources are then formed once a right-hand side, not twice.
         s = self.spreading
         at_sources = s.spread(X, F)
         u = self.channel.velocity_at_force_sets(drops, s.sources(X), np.stack([at_sources, np.zeros_like(at_sources)]))
-        return s.corrected(X, s.gather(X, u[0]))[0], s.corrected(X, s.gather(X, u[1]))[0]
+        return np.stack([s.corrected(X, s.gather(X, flow))[0] for flow in u])
 
     def lab_velocity(self, X: np.ndarray) -> np.ndarray:
         """The nodes' velocity (µm/s, the walls' frame): the fluid's there, or gathered from the
@@ -254,17 +258,10 @@ class ComovingMembrane:
             # ΔP follows the forces' flow so that the weighted mean stays at the target: the unit
             # pressure drop's flow, times minus the mean's change over its own mean (its change
             # with X dropped, as the mobility's is); the mean's rows are then zero already.
-            u1 = self._unit_flow(X)
+            u1 = self._flows(X)[1]
             J -= np.outer(u1.ravel(), w @ J[0::2]) / (w @ u1[:, 0])
         J[0::2] -= w @ J[0::2]
         return J
-
-    def _unit_flow(self, X: np.ndarray) -> np.ndarray:
-        """``u_1`` at the nodes, for :meth:`jacobian` (no forces: the fluid's under a unit ΔP)."""
-        zero = np.zeros_like(X)
-        if self.spreading is None:
-            return self.channel.velocity_at_forces(1.0, X, zero)[0]
-        return self.spreading.velocity(self.channel, 1.0, X, zero)[0]
 
     def _mobility(self, X: np.ndarray) -> np.ndarray:
         """The channel's mobility from the nodes' forces to their velocities (``Eᵀ M_S E`` through a
