@@ -72,10 +72,9 @@ than the surfaces the flow sees, and the films' flux over ``U h/2``
 gap and the film the flux defines, ``2b(U - Ū)/U``, converge to one limit
 from either side of it: at Ca = 0.02 the gap at first order and the flux's
 film within about half a per cent from ``ε = h/2`` on, at Ca = 0.003 the
-other way round (the gap over the law 0.9396, 0.9444, 0.9447 at ``ε/h`` =
-0.5, 0.25, 0.125, the flux's film 0.798, 0.870, 0.910: `pvcell run
-bretherton --set capillary_number=0.003 --set epsilon_ratio=E`), so the
-report extrapolates both.  And the regularized walls let a few tenths of a
+other way round (`pvcell run bretherton --set capillary_number=0.003 --set
+epsilon_ratio=E` with E = 0.5, 0.25, 0.125 shows it), so the report
+extrapolates both.  And the regularized walls let a few tenths of a
 per cent of the channel's flux through between two sections (``wall_leak``),
 a tenth of the film's own ``U h`` at Ca = 0.003: the mass balance is taken
 with the flux across the body's own section, which a membrane the fluid

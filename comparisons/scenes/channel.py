@@ -82,9 +82,9 @@ Choices the paper leaves open
     the membrane, its nodes 2.08 µm apart, is pressed to within a few δ_w of
     the wall whatever ε is, while on meshes of 1.2 µm and finer the same load
     rides on a film about ten δ_w thick that changes little with the mesh or
-    ε, and the λ_T = 2 min transit is about a fifth shorter (the report's
-    film section: ``--set mesh_size=0.8 --set wall_spacing=W``, W = 0.4, 0.2,
-    0.1).  The default stays the paper's.
+    ε, and the transit is shorter (the report's film section; its converged
+    section refines ``mesh_size`` 1.6 → 0.8 µm with ``wall_spacing`` 0.4 →
+    0.1 µm and extrapolates).  The default stays the paper's.
 ``k_repulsive``
     Table 1's "19 kPa" is read as 19 000 pN/µm³: Eq. 60 is a force per unit
     membrane length, so ``k_rep (δ_w - d)`` must be in pN/µm² and ``k_rep``

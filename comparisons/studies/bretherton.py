@@ -41,11 +41,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from comparisons.cache import memo
-from comparisons.convergence import fit_order
+from comparisons.convergence import extrapolate, richardson
 from comparisons.params import resolve
 from comparisons.reporting import markdown_table, publish, section
 from comparisons.scenes.bretherton import (AUSSILLOUS_QUERE, BRETHERTON, BrethertonParams, correction_coefficient,
                                            film_law, run_lagrangian)
+from comparisons.studies.converged import LADDER, OUTPUT_INTERVAL, contact, gap_summary
 
 if TYPE_CHECKING:
     from comparisons.scenes.channel import CellChannelParams
@@ -83,13 +84,6 @@ def exponent(ca: np.ndarray, h_over_b: np.ndarray) -> tuple[float, float]:
     y = np.log(np.asarray(h_over_b) / (1.0 - np.asarray(h_over_b)))
     n, log_p = np.polyfit(x, y, 1)
     return float(n), float(math.exp(log_p))
-
-
-def richardson(coarse: float, fine: float, order: float) -> tuple[float, float]:
-    """The limit of a quantity measured at a size and at half of it, converging at ``order``, and the
-    correction's own size (the estimate of what is left): ``fine + (fine - coarse)/(2^p - 1)``."""
-    correction = (fine - coarse) / (2.0 ** order - 1.0)
-    return fine + correction, abs(correction)
 
 
 @dataclass(frozen=True)
@@ -162,12 +156,13 @@ def _convergence(quick: bool) -> tuple[str, float]:
     order, text = ASSUMED_ORDER, ""
     if len(runs) >= 3:
         differences = np.abs(np.diff(ratios))
-        order = fit_order(np.array([r["epsilon_um"] for r in runs[1:]]), differences)
-        limit, _ = richardson(ratios[-2], ratios[-1], order)
+        fit = extrapolate([r["epsilon_um"] for r in runs], ratios)
+        if np.isfinite(fit.order):  # changes that do not fall have no order: the sweep keeps the assumed one
+            order = fit.order
         text = (f" The gap over the law changes by {differences[0]:.2%} and then {differences[1]:.2%} as ε halves: "
-                f"order {order:.2f}, extrapolated to {limit:.4f}; the flux's film changes by "
+                f"order {fit.order:.2f}, extrapolated to {fit.limit:.4f}; the flux's film changes by "
                 f"{abs(flux[1] - flux[0]):.2%} and {abs(flux[2] - flux[1]):.2%}. The sweep extrapolates every Ca "
-                "with this order.")
+                + ("with this order." if np.isfinite(fit.order) else f"with the assumed order {ASSUMED_ORDER:g}."))
     caption = (
         f"The film's convergence at Ca = {CONVERGENCE_DRIVE:g} (`pvcell run bretherton --set capillary_number="
         f"{CONVERGENCE_DRIVE:g} --set epsilon_ratio=E`): ε is the membrane's and the walls' blob under the body, the "
@@ -313,14 +308,15 @@ def build(out: Path, quick: bool) -> str:
 #: The cell in the stepped channel, with Table 1's network and with a negligible one (moduli in Pa):
 #: whether the network's elasticity, not the film's resolution, sets the cell's gap.
 NEGLIGIBLE_MODULUS = 1e-3
+#: Its longest simulated time (min): it passes in a few hundredths; a soft cell that lodged would otherwise
+#: run the scene's hour.
+NEGLIGIBLE_T_END = 1.0
 #: The cell's resolutions (mesh_size, wall_spacing in µm; the cell's ε is the walls'): the paper's mesh (22
-#: membrane nodes 2.08 µm apart) and ε = 0.4 µm; finer networks at that ε and below it.  The quick report runs
-#: the paper's alone, the full one finer meshes and the finest at three ε for the order and the limit.
+#: membrane nodes 2.08 µm apart) at ε = 0.4 and 0.2 µm, then the converged section's ladder (its λ_T = 2 min
+#: runs of the printed reading are these rows', computed once).  The quick report runs the paper's alone.
 PAPER_RESOLUTION = (2.3, 0.4)
 QUICK_RESOLUTIONS = (PAPER_RESOLUTION,)
-FULL_RESOLUTIONS = (PAPER_RESOLUTION, (2.3, 0.2), (1.2, 0.2), (0.8, 0.4), (0.8, 0.2), (0.8, 0.1))
-#: Samples of the transit for the gap (min): 0.03 s, a tenth of a µm of the rear's travel at 30 µm/s.
-GAP_OUTPUT_INTERVAL, GAP_T_END = 0.0005, 1.0
+FULL_RESOLUTIONS = (PAPER_RESOLUTION, (2.3, 0.2)) + LADDER
 
 
 def _cell_cases(quick: bool) -> dict[str, CellChannelParams]:
@@ -328,13 +324,13 @@ def _cell_cases(quick: bool) -> dict[str, CellChannelParams]:
     then a negligible network at the paper's."""
     from comparisons.studies.channel import FULL
 
-    base = replace(FULL, output_interval=GAP_OUTPUT_INTERVAL, t_end=GAP_T_END)
+    base = replace(FULL, output_interval=OUTPUT_INTERVAL)  # the converged ladder's samples
     cases = {f"Table 1's network, mesh {mesh:g} µm, walls {wall:g} µm":
              replace(base, mesh_size=mesh, wall_spacing=wall)
              for mesh, wall in (QUICK_RESOLUTIONS if quick else FULL_RESOLUTIONS)}
     mesh, wall = PAPER_RESOLUTION
     cases[f"network moduli {NEGLIGIBLE_MODULUS:g} Pa, mesh {mesh:g} µm, walls {wall:g} µm"] = replace(
-        base, shear_modulus=NEGLIGIBLE_MODULUS, bulk_modulus=NEGLIGIBLE_MODULUS)
+        base, shear_modulus=NEGLIGIBLE_MODULUS, bulk_modulus=NEGLIGIBLE_MODULUS, t_end=NEGLIGIBLE_T_END)
     return cases
 
 
@@ -343,33 +339,10 @@ def transit_points(quick: bool) -> list[tuple[CellChannelParams, bool]]:
     return [(p, False) for p in _cell_cases(quick).values()]
 
 
-def cell_gap(run: dict) -> dict:
-    """The cell's speed and its gap to the walls while it is wholly inside the narrow section, from one
-    ``channel`` run (:func:`comparisons.studies.channel.run_all`'s): the rear's speed fitted over those
-    samples, Ca = μU/γ, the smallest and the median of the trajectory's ``min_gap`` there, the transit
-    and the area drift."""
-    p, extra = run["params"], run["extra"]
-    trajectory = extra["trajectory"]
-    t = np.asarray(trajectory["t_min"]) * 60.0
-    rear, front, gap = (np.asarray(trajectory[k]) for k in ("rear_x", "front_x", "min_gap"))
-    inside = (rear > 0.0) & (front < p.narrow_length)
-    speed = float(np.polyfit(t[inside], rear[inside], 1)[0]) if inside.sum() >= 2 else math.nan
-    return {"speed": speed, "capillary_number": p.mu * speed / p.gamma, "gap_min": float(gap[inside].min()),
-            "gap_median": float(np.median(gap[inside])), "samples": int(inside.sum()), "epsilon": p.cell_epsilon,
-            "transit_min": extra["transit_time_min"], "area_drift": extra["area_drift"],
-            "wall_s": extra["integration_wall_s"], "mesh_size": p.mesh_size, "wall_spacing": p.wall_spacing,
-            "delta_w": p.delta_w}
-
-
-def _ladder(gaps: list[dict], mesh: float) -> list[dict]:
-    """The runs of one mesh, by ε falling."""
-    return sorted((g for g in gaps if g["mesh_size"] == mesh), key=lambda g: -g["wall_spacing"])
-
-
 def _resolution_findings(gaps: list[dict]) -> str:
-    """What the runs of :func:`_cell_gap_table` with Table 1's network say (:func:`cell_gap`'s summaries,
-    the paper's resolution among them): the finer meshes' film, how it and the paper mesh's move with ε,
-    and the finest mesh's transit extrapolated in ε (with three sizes)."""
+    """What the runs of :func:`_cell_gap_table` with Table 1's network say (their
+    :func:`~comparisons.studies.converged.gap_summary`, the paper's resolution among them): the finer
+    meshes' film, whether Eq. 60 acts on it, and how the paper mesh's gap moves with ε."""
     finer = [g for g in gaps if g["mesh_size"] < PAPER_RESOLUTION[0]]
     if not finer:
         return ""
@@ -377,30 +350,15 @@ def _resolution_findings(gaps: list[dict]) -> str:
     low, high = f"{min(medians):.2g}", f"{max(medians):.2g}"
     closest = min(g["gap_min"] / g["delta_w"] for g in finer)
     text = (f" On finer meshes the loaded film's median is {low}{'' if low == high else ' to ' + high} µm and its "
-            f"smallest {closest:.1f} δ_w (Eq. 60 {'never acts there' if closest > 1.0 else 'still acts'})")
-    finest = min(g["mesh_size"] for g in gaps)
-    ladder, paper_ladder = _ladder(gaps, finest), _ladder(gaps, PAPER_RESOLUTION[0])
-    if len(ladder) >= 2:
-        change = ladder[-1]["gap_median"] / ladder[0]["gap_median"] - 1.0
-        text += (f", and on the {finest:g} µm mesh it moves by {change:+.0%} as ε goes from {ladder[0]['epsilon']:g} "
-                 f"to {ladder[-1]['epsilon']:g} µm")
-    if len(paper_ladder) >= 2:
-        text += (f" (on the paper's mesh it follows ε towards δ_w: {paper_ladder[0]['gap_median']:.2g} µm at "
-                 f"ε = {paper_ladder[0]['epsilon']:g}, {paper_ladder[-1]['gap_median']:.2g} µm at "
-                 f"{paper_ladder[-1]['epsilon']:g})")
-    text += (": the membrane's node spacing, not the regularization, let the network press it onto the wall (likely "
-             "because a film's ramp a few µm long holds one or two of the paper's nodes, too few to build the "
-             "lubrication pressure that carries the load).")
-    if len(ladder) >= 3:
-        transits = np.array([g["transit_min"] for g in ladder])
-        differences = np.abs(np.diff(transits))
-        order = fit_order(np.array([g["epsilon"] for g in ladder[1:]]), differences)
-        value, left = richardson(transits[-2], transits[-1], order)
-        paper = next(g for g in paper_ladder if g["wall_spacing"] == PAPER_RESOLUTION[1])["transit_min"]
-        text += (f" On the {finest:g} µm mesh the transit changes by {differences[0] / transits[0]:.1%} and then "
-                 f"{differences[1] / transits[1]:.1%} as ε halves: order {order:.2f}, extrapolated to {value:.5g} min "
-                 f"(± {left:.1g}), {value / paper - 1:+.0%} from the paper's resolution.")
-    return text
+            f"smallest {closest:.1f} δ_w ({contact(closest)})")
+    paper = sorted((g for g in gaps if g["mesh_size"] == PAPER_RESOLUTION[0]), key=lambda g: -g["wall_spacing"])
+    if len(paper) >= 2:
+        text += (f", where on the paper's mesh it follows ε towards δ_w: {paper[0]['gap_median']:.2g} µm at "
+                 f"ε = {paper[0]['epsilon']:g}, {paper[-1]['gap_median']:.2g} µm at {paper[-1]['epsilon']:g}")
+    return text + (": the membrane's node spacing, not the regularization, let the network press it onto the wall "
+                   "(likely because a film's ramp a few µm long holds one or two of the paper's nodes, too few to "
+                   "build the lubrication pressure that carries the load). The converged section refines the ladder "
+                   "of these finer rows for the transit's order and limit.")
 
 
 def _cell_gap_table(quick: bool) -> str:
@@ -416,7 +374,7 @@ def _cell_gap_table(quick: bool) -> str:
         if "failure" in run:
             rows.append([label, "", "", "", "", "", "", "", f"failed: {run['failure']}", "", "", ""])
             continue
-        g = cell_gap(run)
+        g = gap_summary(run)
         if run["params"].shear_modulus != NEGLIGIBLE_MODULUS:
             loaded.append(g)
         law = run["params"].narrow_width / 2.0 * float(film_law(g["capillary_number"]))
@@ -424,7 +382,7 @@ def _cell_gap_table(quick: bool) -> str:
                      f"{g['gap_min']:.3g}", f"{g['gap_median']:.3g}", f"{law:.3g}",
                      f"{g['gap_median'] / g['delta_w']:.1f}", f"{g['transit_min']:.5g}", f"{g['area_drift']:.0e}",
                      g["samples"], f"{g['wall_s']:.0f}"])
-    command = (f"pvcell run channel --set output_interval={GAP_OUTPUT_INTERVAL:g} --set t_end={GAP_T_END:g} "
+    command = (f"pvcell run channel --set output_interval={OUTPUT_INTERVAL:g} "
                "--set mesh_size=M --set wall_spacing=W, and with --set shear_modulus="
                f"{NEGLIGIBLE_MODULUS:g} --set bulk_modulus={NEGLIGIBLE_MODULUS:g}")
     caption = (

@@ -201,7 +201,8 @@ def transit_pool(points: list[tuple[CellChannelParams, bool]]) -> Iterator[Trans
     executor = local_executor(jobs)(jobs)
     POOL = TransitPool(executor, jobs)
     try:
-        POOL.prefetch(sorted(points, key=lambda item: item[0].mesh_size))  # finest meshes first
+        # Finest first (meshes, then walls): the longest runs, which would otherwise leave a core idle at the end.
+        POOL.prefetch(sorted(points, key=lambda item: (item[0].mesh_size, item[0].wall_spacing)))
         yield POOL
     except BaseException:
         POOL.cancel()
@@ -618,15 +619,15 @@ def resolution_spread(references: list[dict], groups: list[tuple[str, object, li
 def _ordering_text(values: list[float], unit: str, steps: list[float], spread: float, digits: int = 4) -> str:
     listing = ", ".join(f"{v:.{digits}g}" for v in values)
     return (f"{listing} {unit} (poroelastic, 17, 5, 2); each over the next "
-            + ", ".join(f"{r:.4f}" for r in steps) + f", against ±{spread:.2g}: how much poroelastic / "
-            f"λ_T = 2 moves over the resolution settings ({', '.join(RESOLUTION)}), the run-to-run spread "
-            "being 0 (the same command gives the same numbers)")
+            + ", ".join(f"{r:.4f}" for r in steps) + f", against ±{spread:.2g}, the ratio's spread over "
+            f"{', '.join(RESOLUTION)} (the same command gives the same numbers)")
 
 
 def _claims(runs: list[dict], references: list[dict] = (), groups: list[tuple[str, object, list[dict]]] = ()
             ) -> None:
-    """Fig. 9 and Section 4.4's transit times and Fig. 9 a-c's strain energy, for the report's
-    summary table.
+    """Fig. 9's order of the transit times and Fig. 9 a-c's strain energy at the scene's default (the
+    paper's mesh), for the report's summary table.  Section 4.4's transit figures are decided on the
+    converged transits (:mod:`comparisons.studies.converged`).
 
     ``references``: the default runs of :data:`SENSITIVITY_CASES`; ``groups``: ``(parameter,
     value, runs)`` of the sensitivity study.  An ordering holds only where each step is beyond
@@ -639,13 +640,8 @@ def _claims(runs: list[dict], references: list[dict] = (), groups: list[tuple[st
     spread = resolution_spread(references, groups, transit_time) if references else math.nan
     values = [times[lam] for lam in CASES]
     verdict, steps = ordering_verdict(values, spread)
-    claim("Fig. 9", "transit time falls with λ_T: poroelastic > 17 > 5 > 2 min", "ordered",
+    claim("Fig. 9", "transit time falls with λ_T: poroelastic > 17 > 5 > 2 min (the paper's mesh)", "ordered",
           _ordering_text(values, "min", steps, spread), command, verdict)
-    claim("Section 4.4", "the poroelastic cell takes about 30 min", "≈ 30 min", f"{times[math.inf]:.3g} min",
-          "pvcell run channel --set relaxation_time=inf", 15.0 <= times[math.inf] <= 60.0)
-    ratio = times[math.inf] / times[2.0]
-    claim("Section 4.4", "λ_T = 2 min passes an order of magnitude faster", "ratio ≈ 10",
-          f"ratio {ratio:.3g}", command, ratio >= 5.0)
     energy = {run["params"].relaxation_time: strain_energy_at_position(run) for run in runs}
     values = [energy[lam] for lam in CASES]
     spread = resolution_spread(references, groups, strain_energy_at_position) if references else math.nan

@@ -31,6 +31,11 @@ Each reading is one named set of ``--set`` values (:data:`READINGS`), so any
 row can be run with ``pvcell run channel``.  For each, both extreme models run
 (poroelastic and λ_T = 2 min); where they differ by more than
 :data:`DIFFERENCE` the 17 and 5 min models run too.
+
+Every run here is on the paper's mesh, where the loaded film is not resolved
+(the film section): the survey ranks the readings at a fraction of a
+converged run's cost, and :mod:`comparisons.studies.converged` refines the
+best one and the printed one and decides Fig. 9's transit claims on them.
 """
 
 from __future__ import annotations
@@ -42,10 +47,10 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.reporting import INDISTINCT, claim, markdown_table, ordering_verdict, publish, save_table, section
+from comparisons.reporting import publish, section
 from comparisons.scenes.channel import CellChannelParams
-from comparisons.studies.channel import (CASES, FULL, QUICK, RESOLUTION, W_POSITION, _label, resolution_spread,
-                                         run_all, strain_energy_at_position, transit_time)
+from comparisons.studies.channel import (CASES, FULL, QUICK, W_POSITION, _label, run_all, strain_energy_at_position,
+                                         transit_time)
 
 #: μ of each unit reading (Pa·s); Table 1's 0.5 either way.
 UNITS = {"Pa·s": 0.5, "Pa·min": 0.5 * 60.0}
@@ -70,11 +75,6 @@ PAPER_RKF45_STEP_MIN = 5.53e-4
 #: The RKF45 window of each reading: the first COST_T_END of the λ_T = 2 min cell, in the reading's
 #: own time (stretched with μ).
 COST_T_END = 0.02
-#: The sensitivity study of the best reading, beside the same settings as printed (the cell
-#: section's): the discretisation's choices, one at a time, for the two extreme models.
-SENSITIVITY = (("mesh_size", 1.6), ("mesh_size", 1.2), ("cell_epsilon_ratio", 2.0), ("wall_spacing", 0.8),
-               ("delta_w", 0.1), ("rtol", 1e-4))
-QUICK_SENSITIVITY = (("mesh_size", 2.5),)
 
 
 def time_scale(overrides: dict) -> float:
@@ -168,26 +168,6 @@ def rkf45_steps(quick: bool, names) -> dict[str, float]:
     return out
 
 
-def sensitivity(quick: bool, names) -> dict[str, list[tuple[str, object, dict[float, dict]]]]:
-    """For each reading in ``names``: ``(parameter, value, measures by λ_T)`` of every setting of
-    :data:`SENSITIVITY`, the extremes only."""
-    base = QUICK if quick else FULL
-    settings = QUICK_SENSITIVITY if quick else SENSITIVITY
-    keys = [(name, setting, lam) for name in names for setting in settings for lam in EXTREMES]
-    params = [reading_params(name, lam, replace(base, **dict([setting]))) for name, setting, lam in keys]
-    # Longest first (the finest meshes, then μ in Pa·min), so that no long run is left alone at the end.
-    order = sorted(range(len(params)), key=lambda i: (params[i].mesh_size, -params[i].mu))
-    runs: list = [None] * len(params)
-    for i, run in zip(order, run_all([params[i] for i in order], quick)):
-        runs[i] = run
-    out: dict[str, list] = {name: [] for name in names}
-    for (name, (parameter, value), lam), p, run in zip(keys, params, runs):
-        if not out[name] or out[name][-1][:2] != (parameter, value):
-            out[name].append((parameter, value, {}))
-        out[name][-1][2][lam] = measures(run, p) | {"run": run}
-    return out
-
-
 def failed_runs(table: dict[str, dict[float, dict]]) -> list[tuple[str, float, dict]]:
     """``(reading, λ_T, run)`` of every run of ``table`` that stopped on a numerical failure."""
     return [(name, lam, m["run"]) for name, models in table.items() for lam, m in models.items()
@@ -196,34 +176,6 @@ def failed_runs(table: dict[str, dict[float, dict]]) -> list[tuple[str, float, d
 
 def _ratio(models: dict[float, dict]) -> float:
     return models[math.inf]["transit_min"] / models[2.0]["transit_min"]
-
-
-def _sensitivity_text(study: dict[str, list], best: str) -> tuple[str, dict]:
-    """The sensitivity table of the best reading beside the as-printed one, and its data."""
-    as_printed = {(k, v): models for k, v, models in study.get(AS_PRINTED, [])}
-    rows, columns = [], {k: [] for k in ("parameter", "value", "reading", "transit_min_poroelastic",
-                                         "transit_min_lambda2", "ratio", "area_drift")}
-    for parameter, value, models in study[best]:
-        cells = [parameter, f"{value:g}" if isinstance(value, float) else str(value)]
-        for name, m in ((best, models), (AS_PRINTED, as_printed.get((parameter, value)))):
-            if m is None:
-                cells += ["", "", ""]
-                continue
-            ratio = _ratio(m)
-            times = " / ".join(_fmt(m[lam]["transit_min"]) if m[lam]["failure"] is None
-                               else "failed at " + m[lam]["failure"].split(":")[0] for lam in EXTREMES)
-            drift = _drift(m)
-            cells += [times, _fmt(ratio) + (" (ordered)" if ratio > 1.0 else " (reversed)" if ratio <= 1.0 else ""),
-                      _percent(drift)]
-            for key, item in (("parameter", parameter), ("value", str(value)), ("reading", name),
-                              ("transit_min_poroelastic", m[math.inf]["transit_min"]),
-                              ("transit_min_lambda2", m[2.0]["transit_min"]), ("ratio", ratio),
-                              ("area_drift", drift)):
-                columns[key].append(item)
-        rows.append(cells)
-    text = markdown_table(["parameter", "value", f"{best}: inf / λ2 (min)", "ratio", "area drift",
-                           f"{AS_PRINTED}: inf / λ2 (min)", "ratio", "area drift"], rows)
-    return text, columns
 
 
 def _drift(models: dict[float, dict]) -> float:
@@ -248,20 +200,6 @@ def verdict(models: dict[float, dict]) -> dict[str, bool]:
         "poroelastic": bool(np.isfinite(times[math.inf])
                             and 0.5 * PAPER_POROELASTIC_MIN <= times[math.inf] <= 2.0 * PAPER_POROELASTIC_MIN),
     }
-
-
-def ordering(models: dict[float, dict], study: list[tuple[str, object, dict[float, dict]]]
-             ) -> tuple[str, float, list[float]]:
-    """The ordering inf > 17 > 5 > 2 of a reading's transits (the models it ran) judged against the
-    resolution's uncertainty from its sensitivity ``study``
-    (:func:`comparisons.studies.channel.resolution_spread`): the verdict, the uncertainty and
-    each model's transit over the next's (:func:`comparisons.reporting.ordering_verdict`)."""
-    def runs(by_model):
-        return [by_model[lam]["run"] for lam in EXTREMES]
-
-    spread = resolution_spread(runs(models), [(k, v, runs(m)) for k, v, m in study], transit_time)
-    order, steps = ordering_verdict([models[lam]["transit_min"] for lam in CASES if lam in models], spread)
-    return order, spread, steps
 
 
 def best_reading(table: dict[str, dict[float, dict]]) -> str:
@@ -343,23 +281,6 @@ def build(out: Path, quick: bool) -> str:
     ax.set_ylabel("rear of the cell, x (µm)")
     ax.set_title(f"best reading: {best}")
     ax.legend(fontsize=8)
-    study = sensitivity(quick, list(dict.fromkeys([AS_PRINTED, best])))
-    for name in dict.fromkeys([AS_PRINTED, best]):
-        models = table.get(name)
-        if models is None:
-            continue
-        v = verdict(models)
-        ratio = _ratio(models)
-        order, spread, steps = ordering(models, study[name])
-        met = v["ratio"] + v["poroelastic"] + (order == "holds")
-        overall = ("holds" if met == 3 else INDISTINCT if order == INDISTINCT and v["ratio"] and v["poroelastic"]
-                   else "holds in part" if met else "does not hold")
-        claim("Fig. 9", f"transit: poroelastic ≈ 30 min, λ_T = 2 min ten times faster ({name})",
-              f"{PAPER_POROELASTIC_MIN:g} min, ratio {PAPER_RATIO:g}",
-              f"poroelastic {_fmt(models[math.inf]['transit_min'])} min, ratio {_fmt(ratio)}; the ordering "
-              f"{'fails' if order == 'does not hold' else order} (each model over the next "
-              + ", ".join(f"{r:.4f}" for r in steps) + f", against ±{spread:.2g}, how much the ratio moves over "
-              f"the resolution settings {', '.join(RESOLUTION)})", command(name, 2.0), overall)
     text = publish(
         out, "readings", fig, columns,
         "Every reading of the paper's cell model (module doc): transit times of the Fig. 9 models, the "
@@ -372,26 +293,21 @@ def build(out: Path, quick: bool) -> str:
         "closed membrane). Beside it, the rear against time of the "
         f"best reading, {best}: the paper's Fig. 9 has the poroelastic cell at about 30 min and λ_T = 2 min "
         "an order of magnitude faster. Each row runs with the command of its reading "
-        "(pvcell run channel --set mu=... --set law=... --set relaxation=...).",
+        "(pvcell run channel --set mu=... --set law=... --set relaxation=...). Every run here is on the paper's "
+        "mesh, where the film is not resolved: the next section converges the best reading and the printed one, "
+        "and decides the claims there.",
         ["reading", "transits (min)", "ratio inf/2", "(a)(b)(c)", "min gap λ2 (µm)", "mean gap λ2",
          "mean gap inf", "length λ2 (µm)", "length inf", "W λ2 (Pa)", "W inf", "area drift",
          "RKF45 mean dt (min)"], rows,
     )
     reasons = "\n".join(f"- {explain(name, models, (QUICK if quick else FULL).delta_w)}"
                         for name, models in table.items())
-    sensitivity_rows, sensitivity_columns = _sensitivity_text(study, best)
-    sensitivity_table = save_table(out, "readings_sensitivity", sensitivity_columns)
     failures = failed_runs(table)
     return "\n".join([
         text,
         "\n### Why each reading gives what it gives\n",
         "From each reading's own transit, length, gap and strain-energy measurements (the table above):\n",
         reasons,
-        "\n### Does the best reading's order survive the discretisation?\n",
-        f"The cell section's sensitivity settings, one at a time, for the best reading ({best}) beside the "
-        "same settings as printed; each transit is poroelastic / λ_T = 2 min, and the ratio says whether the "
-        f"poroelastic cell is the slower (table: [{sensitivity_table}]({sensitivity_table})):\n",
-        sensitivity_rows,
         "\n" + (f"{len(failures)} run(s) of the readings stopped on a numerical failure; the failures "
                  "section quotes each message and saves its last state." if failures else
                  "No run of the readings failed."),

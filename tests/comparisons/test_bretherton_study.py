@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from comparisons.scenes.bretherton import AUSSILLOUS_QUERE, BRETHERTON, IMMOBILE_FACTOR, film_law
-from comparisons.studies.bretherton import Film, exponent, richardson
+from comparisons.studies.bretherton import Film, exponent
 
 
 def test_the_fit_recovers_the_law_s_exponent_and_prefactor_at_every_ca():
@@ -20,14 +20,6 @@ def test_the_fit_sees_a_film_that_does_not_thin_with_ca():
     ca = np.geomspace(1e-3, 1e-2, 4)
     n, _ = exponent(ca, np.full(4, 0.05))  # a gap held at a fixed size, as by a contact law
     assert abs(n) < 1e-12
-
-
-def test_richardson_removes_an_error_of_the_order_it_is_given():
-    for order in (1.0, 2.0):
-        coarse, fine = 0.3 + 0.8 * 0.2 ** order, 0.3 + 0.8 * 0.1 ** order
-        limit, left = richardson(coarse, fine, order)
-        assert limit == pytest.approx(0.3, abs=1e-14)
-        assert left == pytest.approx(0.8 * 0.1 ** order, rel=1e-12)  # the fine value's own error
 
 
 def _film(front_ca, h, error=0.0):
@@ -54,14 +46,15 @@ def _gap(mesh, wall, transit, median=0.4, smallest=0.2):
             "gap_min": smallest, "delta_w": 0.05}
 
 
-def test_the_cell_s_transit_is_extrapolated_in_the_blob_on_the_finest_mesh():
+def test_the_findings_say_whether_eq_60_acts_on_the_finer_meshes_and_how_the_paper_s_gap_follows_eps():
     from comparisons.studies.bretherton import _resolution_findings
 
-    # A transit of first order in ε on the fine mesh, far off on the paper's.
-    gaps = [_gap(2.3, 0.4, 0.033, 0.1, 0.03)] + [_gap(0.8, w, 0.026 + 0.01 * w) for w in (0.4, 0.2, 0.1)]
+    gaps = [_gap(2.3, 0.4, 0.033, 0.11, 0.03), _gap(2.3, 0.2, 0.032, 0.057, 0.025),
+            _gap(1.2, 0.2, 0.027, 0.47, 0.2), _gap(0.8, 0.1, 0.026, 0.41, 0.04)]
     text = _resolution_findings(gaps)
-    assert "order 1.00" in text and "extrapolated to 0.026 min" in text
-    assert "smallest 4.0 δ_w (Eq. 60 never acts there)" in text
+    assert "median is 0.41 to 0.47 µm" in text
+    assert "smallest 0.8 δ_w (Eq. 60 acts in the narrow section)" in text  # 0.04 µm against δ_w = 0.05
+    assert "0.11 µm at ε = 0.4, 0.057 µm at 0.2" in text
 
 
 def test_without_a_finer_mesh_the_findings_claim_nothing():
@@ -77,3 +70,13 @@ def test_every_resolution_of_the_cell_is_a_run_of_its_own():
         cases = _cell_cases(quick)
         assert len(cases) == len(resolutions) + 1  # and the negligible network
         assert {(p.mesh_size, p.wall_spacing) for p in cases.values()} >= set(resolutions)
+
+
+def test_the_cell_rows_share_the_converged_ladder_s_printed_runs():
+    # The film section's finer rows are the converged section's λ_T = 2 min runs of the printed reading, so
+    # the full report computes them once.
+    from comparisons.studies import converged
+    from comparisons.studies.bretherton import _cell_cases
+
+    shared = set(converged.ladder_params(converged.AS_PRINTED_CLOSED, 2.0, quick=False))
+    assert shared and shared <= set(_cell_cases(False).values())
