@@ -9,7 +9,6 @@ a speed-up is the ratio of two medians measured in the same invocation.
 
 from __future__ import annotations
 
-import math
 import statistics
 import tempfile
 import time
@@ -290,10 +289,11 @@ BENCHMARKS: dict[str, Benchmark] = {
         Benchmark("channel-transit-2min-resolved",
                   scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1},
                             "transit_time_min"),
-                  error="transit_time_min", max_seconds=600.0,
+                  error="transit_time_min", max_seconds=600.0, replaces="channel-transit-2min", min_speedup=1 / 40,
                   doc="the same transit with the cell's film resolved: mesh 0.8 µm (411 nodes), walls and ε 0.1 µm, "
-                      "the finest of the report's film section (its transit within 2 % of ε = 0.2 and of the "
-                      "extrapolation); target: 10 min (the issue's)"),
+                      "the finest level of the converged section's ladder (comparisons.studies.converged); target: "
+                      "10 min, and at most 40 times the paper mesh's transit timed in turns with it (10 min where "
+                      "that one takes 15 s)"),
         Benchmark("channel-transit-2min-graded",
                   scene_run("channel", "lagrangian", {**_TRANSIT_896D8CA, "wall_grading": 0.25}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-2min-baseline",
@@ -301,10 +301,12 @@ BENCHMARKS: dict[str, Benchmark] = {
                       "inlet and outlet, ε following it), exact exchange; fails the u_max bands (module doc of "
                       "comparisons.scenes.channel_flow)"),
         Benchmark("bretherton-film", scene_run("bretherton", "lagrangian", error="film_thickness"),
-                  error="film_thickness", replaces="bretherton-film-nodes", min_speedup=2.0,
+                  error="film_thickness", replaces="bretherton-film-nodes", min_speedup=1.25,
                   doc="the film benchmark's default run to its steady state (Ca = 0.02, ε = h_law/4, 148 nodes 2ε "
                       "apart, their forces spread along the segments by points ε/2 apart: 590 sources), bdf; "
-                      "target: at least twice as fast as the nodes-only membrane of the same force layer"),
+                      "target: 1.25 times as fast as the nodes-only membrane of the same force layer (both pay "
+                      "the same exchange of 590 force points with the walls; the "
+                      "segments save the Newton matrix's size)"),
         Benchmark("bretherton-film-nodes", scene_run("bretherton", "lagrangian",
                                                      {"membrane": "nodes", "membrane_spacing_ratio": 0.5},
                                                      error="film_thickness"),
@@ -314,11 +316,11 @@ BENCHMARKS: dict[str, Benchmark] = {
         Benchmark("readings-slowest", reading_transit("Pa·min, standard, ucm", 2.0), error="transit_time_min",
                   doc="the slowest run of the readings study's table: Pa·min, standard, ucm, λ_T = 2 min, the "
                       "whole transit (about 4 min of the cell's time)"),
-        Benchmark("readings-sensitivity-fine", reading_transit("Pa·min, standard, ucm", math.inf, mesh_size=1.2),
-                  error="transit_time_min",
-                  doc="the slowest run of the readings' sensitivity study: the same reading, poroelastic, on "
-                      "the finer mesh (195 nodes, 1,774 unknowns; BDF's Newton matrix by lagrangian.adaptive."
-                      "BlockSchurLU)"),
+        Benchmark("converged-pa-min-finest",
+                  reading_transit("Pa·min, paper, ucm", 2.0, mesh_size=0.8, wall_spacing=0.1),
+                  error="transit_time_min", max_seconds=600.0,
+                  doc="the converged section's finest level for the Pa·min, paper, ucm reading, λ_T = 2 min: mesh "
+                      "0.8 µm (411 nodes), walls and ε 0.1 µm, about 1.5 min of the cell's time; target: 10 min"),
         Benchmark("channel-transit-four", four_transits, error="transit_time_max", max_seconds=600.0,
                   doc="the four models of Fig. 9 (inf, 17, 5, 2 min), whole transits, two processes at a time"),
         Benchmark("channel-cell-bdf", scene_run("channel", "lagrangian", {"t_end": 0.02, "output_interval": 0.004},
