@@ -167,6 +167,17 @@ def publish(out: Path, name: str, fig, columns: dict, caption: str, header: list
     return figure_block(png, csv_name, caption) + "\n" + markdown_table(header, rows)
 
 
+def number(x: float | None, digits: int = 3) -> str:
+    """``x`` to ``digits`` significant figures for a table's cell or a finding, or "—" where it is
+    missing or not finite (a failed run's)."""
+    return "—" if x is None or not np.isfinite(x) else f"{x:.{digits}g}"
+
+
+def percent(x: float, digits: int = 1) -> str:
+    """``x`` as a percentage with ``digits`` decimals, or "—" where it is not finite."""
+    return "—" if not np.isfinite(x) else f"{x:.{digits}%}"
+
+
 def markdown_table(header: list[str], rows: list[list]) -> str:
     """A small Markdown table; floats in scientific notation."""
     def fmt(v):

@@ -65,7 +65,7 @@ from pathlib import Path
 import numpy as np
 
 from comparisons.convergence import Extrapolation, extrapolate
-from comparisons.reporting import claim, publish, section
+from comparisons.reporting import claim, number, percent, publish, section
 from comparisons.scenes.channel import CellChannelParams
 from comparisons.studies.channel import FULL, QUICK, _label, run_all, transit_time
 from comparisons.studies.readings import (AS_PRINTED, PAPER_POROELASTIC_MIN, PAPER_RATIO, READINGS, best_reading,
@@ -170,22 +170,15 @@ def command(name: str, relaxation_time: float, quick: bool = False) -> str:
             f"--set wall_spacing={p.wall_spacing:g} --set output_interval={p.output_interval:g}")
 
 
-def _fmt(x: float, digits: int = 4) -> str:
-    return "—" if x is None or not np.isfinite(x) else f"{x:.{digits}g}"
-
-
-def _percent(x: float, digits: int = 1) -> str:
-    return "—" if not np.isfinite(x) else f"{x:.{digits}%}"
-
-
 def _rows(name: str, ladders: dict, levels: tuple, columns: dict) -> list[list]:
     """The table's rows of one reading: each model at each level, then its extrapolation."""
     rows = []
     for lam, (e, summaries) in ladders.items():
         for (mesh, wall), value, s in zip(levels, e.values, summaries):
             s = s or {}  # a failed run: its transit is nan, its gap unknown
-            rows.append([name, _model_label(lam), f"{mesh:g}", f"{wall:g}", _fmt(value), _fmt(s.get("gap_median"), 3),
-                         _fmt(s.get("gap_min", math.nan) / s.get("delta_w", math.nan), 2),
+            rows.append([name, _model_label(lam), f"{mesh:g}", f"{wall:g}", number(value, 4),
+                         number(s.get("gap_median"), 3),
+                         number(s.get("gap_min", math.nan) / s.get("delta_w", math.nan), 2),
                          f"{s['area_drift']:.1e}" if s else "—", f"{s['wall_s']:.0f}" if s else "—"])
             for key, item in (("reading", name), ("model", _model_label(lam)), ("mesh_size_um", mesh),
                               ("wall_spacing_um", wall), ("transit_min", value),
@@ -193,8 +186,8 @@ def _rows(name: str, ladders: dict, levels: tuple, columns: dict) -> list[list]:
                               ("gap_min_um", s.get("gap_min", math.nan)),
                               ("area_drift", s.get("area_drift", math.nan))):
                 columns[key].append(item)
-        rows.append([name, _model_label(lam), "→ 0", "→ 0", f"{_fmt(e.limit)} ± {_fmt(e.error, 1)}",
-                     f"order {_fmt(e.order, 3)}", f"finest step {_percent(e.finest_change)}", "", ""])
+        rows.append([name, _model_label(lam), "→ 0", "→ 0", f"{number(e.limit, 4)} ± {number(e.error, 1)}",
+                     f"order {number(e.order, 3)}", f"finest step {percent(e.finest_change)}", "", ""])
     return rows
 
 
@@ -235,15 +228,15 @@ def _decide(name: str, by_model: dict, quick: bool) -> str:
     closest = min((g["gap_min"] / g["delta_w"] for g in finest_gaps), default=math.nan)
     claim("Fig. 9, Section 4.4", f"transit: poroelastic ≈ 30 min, λ_T = 2 min ten times faster ({name}, converged)",
           f"{PAPER_POROELASTIC_MIN:g} min, ratio {PAPER_RATIO:g}",
-          f"poroelastic {_fmt(slow.limit, 3)} min (finest {_fmt(slow.values[-1], 4)}), ratio {_fmt(value)} "
-          f"± {_fmt(error, 1)}; finest step {_percent(worst)}",
+          f"poroelastic {number(slow.limit, 3)} min (finest {number(slow.values[-1], 4)}), ratio {number(value, 4)} "
+          f"± {number(error, 1)}; finest step {percent(worst)}",
           command(name, 2.0, quick), verdict(slow.limit, value))
-    return (f"- {name}: the finest step moves the transits by {_percent(changes[0])} (poroelastic) and "
-            f"{_percent(changes[1])} (λ_T = 2 min), {'under' if worst < FINEST_CHANGE else 'not under'} "
-            f"{FINEST_CHANGE:.0%}; the largest area drift is {_percent(drift, 2)} "
+    return (f"- {name}: the finest step moves the transits by {percent(changes[0])} (poroelastic) and "
+            f"{percent(changes[1])} (λ_T = 2 min), {'under' if worst < FINEST_CHANGE else 'not under'} "
+            f"{FINEST_CHANGE:.0%}; the largest area drift is {percent(drift, 2)} "
             f"({'within' if drift <= AREA_DRIFT else 'beyond'} {AREA_DRIFT:.1%}); at the finest level the smallest "
-            f"gap is {_fmt(closest, 2)} δ_w ({contact(closest)}); poroelastic / "
-            f"λ_T = 2 converges to {_fmt(value)} ± {_fmt(error, 1)}.")
+            f"gap is {number(closest, 2)} δ_w ({contact(closest)}); poroelastic / "
+            f"λ_T = 2 converges to {number(value, 4)} ± {number(error, 1)}.")
 
 
 def _cause(by_reading: dict[str, dict[float, Extrapolation]], soft: Extrapolation) -> str:
@@ -253,14 +246,14 @@ def _cause(by_reading: dict[str, dict[float, Extrapolation]], soft: Extrapolatio
     ceiling, error = ratio(stiff, soft)
     law = READINGS[AS_PRINTED_CLOSED]["law"]
     text = (f"- Why: with the network's moduli a hundredth of Table 1's (what a relaxation much faster than the "
-            f"transit leaves of its stress) the printed reading's cell passes in {_fmt(soft.limit, 3)} min against "
-            f"{_fmt(stiff.limit, 3)} min: Table 1's network lengthens the transit by {_percent(ceiling - 1.0, 0)}, "
-            f"so no relaxation time takes poroelastic / λ_T beyond about {_fmt(ceiling, 3)} ± {_fmt(error, 1)} "
+            f"transit leaves of its stress) the printed reading's cell passes in {number(soft.limit, 3)} min against "
+            f"{number(stiff.limit, 3)} min: Table 1's network lengthens the transit by {percent(ceiling - 1.0, 0)}, "
+            f"so no relaxation time takes poroelastic / λ_T beyond about {number(ceiling, 3)} ± {number(error, 1)} "
             f"(with law={law}, whatever μ's unit: both transits scale with μ). ")
     for name, models in by_reading.items():
         share = (ratio(models[math.inf], models[2.0])[0] - 1.0) / (ceiling - 1.0)
-        text += (f"{name}: the poroelastic transit is {_fmt(models[math.inf].limit / MODELS[-1], 2)} of "
-                 f"λ_T = {MODELS[-1]:g} min, and relaxation takes back {_percent(share, 0)} of that lengthening"
+        text += (f"{name}: the poroelastic transit is {number(models[math.inf].limit / MODELS[-1], 2)} of "
+                 f"λ_T = {MODELS[-1]:g} min, and relaxation takes back {percent(share, 0)} of that lengthening"
                  + ("" if READINGS[name]["law"] == law else f" (the ceiling is law={law}'s, not this reading's)")
                  + ". ")
     return text.rstrip()

@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.reporting import publish, section
+from comparisons.reporting import number, percent, publish, section
 from comparisons.scenes.channel import CellChannelParams
 from comparisons.studies.channel import (CASES, FULL, QUICK, W_POSITION, _label, run_all, strain_energy_at_position,
                                          transit_time)
@@ -184,10 +184,6 @@ def _drift(models: dict[float, dict]) -> float:
     return max(drifts) if drifts else math.nan
 
 
-def _percent(x: float) -> str:
-    return "—" if not np.isfinite(x) else f"{x:.2%}"
-
-
 def verdict(models: dict[float, dict]) -> dict[str, bool]:
     """(a) the ordering inf > 17 > 5 > 2, (b) a ratio inf/2 of at least 5, (c) a poroelastic transit
     within a factor 2 of 30 min."""
@@ -221,23 +217,19 @@ def explain(name: str, models: dict[float, dict], delta_w: float) -> str:
         return f"{name}: a run stopped ({failed['failure'].split(';')[0]}), so no ratio."
     transit = slow["transit_min"]
     if transit < 0.1 * EXTREMES[-1]:
-        return (f"{name}: the poroelastic transit, {_fmt(transit)} min, is {_fmt(transit / EXTREMES[-1])} of the "
+        return (f"{name}: the poroelastic transit, {number(transit)} min, is {number(transit / EXTREMES[-1])} of the "
                 f"shortest relaxation time: the network has no time to relax, and the ratio is "
-                f"{_fmt(_ratio(models))}.")
+                f"{number(_ratio(models))}.")
     gap = fast.get("mean_gap", math.nan)
     widening = gap / slow.get("mean_gap", math.nan) - 1.0
     lengthening = fast.get("length", math.nan) / slow.get("length", math.nan) - 1.0
     prestress = (" (Eq. 9 as printed keeps its prestress P(I) = -G I through relaxation)"
                  if READINGS[name].get("law") == "paper" else "")
     return (f"{name}: relaxation acts, the largest strain energy at x = {W_POSITION:g} µm falling from "
-            f"{_fmt(slow.get('W_at_position'))} to {_fmt(fast.get('W_at_position'))} Pa{prestress}; the relaxing "
+            f"{number(slow.get('W_at_position'))} to {number(fast.get('W_at_position'))} Pa{prestress}; the relaxing "
             f"cell is {lengthening:+.0%} longer in the narrow section and its mean gap {widening:+.0%} wider, "
-            f"{_fmt(gap)} µm ({_fmt(gap / delta_w)} times the repulsion's range δ_w = {delta_w:g} µm); yet the "
-            f"transit shortens by only {1.0 - 1.0 / _ratio(models):.0%}: the ratio is {_fmt(_ratio(models))}.")
-
-
-def _fmt(x) -> str:
-    return "—" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.3g}"
+            f"{number(gap)} µm ({number(gap / delta_w)} times the repulsion's range δ_w = {delta_w:g} µm); yet the "
+            f"transit shortens by only {1.0 - 1.0 / _ratio(models):.0%}: the ratio is {number(_ratio(models))}.")
 
 
 @section("readings", "Fig. 9 decided: the paper's possible readings of its cell model", order=46)
@@ -252,15 +244,16 @@ def build(out: Path, quick: bool) -> str:
     for name, models in table.items():
         v = verdict(models)
         ratio = models[math.inf]["transit_min"] / models[2.0]["transit_min"]
-        times = ", ".join(f"{_label(lam)}: " + (_fmt(models[lam]["transit_min"]) if models[lam]["failure"] is None
+        times = ", ".join(f"{_label(lam)}: " + (number(models[lam]["transit_min"]) if models[lam]["failure"] is None
                                                  else "failed at " + models[lam]["failure"].split(":")[0])
                           for lam in CASES if lam in models)
         two = models[2.0]
-        rows.append([name, times, _fmt(ratio), "".join("✓" if v[k] else "✗" for k in ("ordering", "ratio", "poroelastic")),
-                     _fmt(two.get("min_gap")), _fmt(two.get("mean_gap")), _fmt(models[math.inf].get("mean_gap")),
-                     _fmt(two.get("length")), _fmt(models[math.inf].get("length")),
-                     _fmt(two.get("W_at_position")), _fmt(models[math.inf].get("W_at_position")),
-                     _percent(_drift(models)), _fmt(steps[name])])
+        rows.append([name, times, number(ratio),
+                     "".join("✓" if v[k] else "✗" for k in ("ordering", "ratio", "poroelastic")),
+                     number(two.get("min_gap")), number(two.get("mean_gap")), number(models[math.inf].get("mean_gap")),
+                     number(two.get("length")), number(models[math.inf].get("length")),
+                     number(two.get("W_at_position")), number(models[math.inf].get("W_at_position")),
+                     percent(_drift(models), 2), number(steps[name])])
         for lam, m in models.items():
             columns["reading"].append(name)
             columns["relaxation_time_min"].append(lam)

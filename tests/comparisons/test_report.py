@@ -129,3 +129,11 @@ def test_table_columns_keeps_the_named_columns_and_escaped_pipes():
         "| c | b |\n|---|---|\n| 3 | \\|x - y\\| |\n| 6 | 5 |\n")
     with pytest.raises(ValueError, match="no column 'd'"):
         table_columns(table, ("a", "d"))
+
+
+def test_a_missing_or_non_finite_number_shows_as_a_dash_and_a_finite_one_to_its_digits():
+    from comparisons.reporting import number, percent
+
+    assert [number(None), number(float("nan")), number(float("inf")), percent(float("nan"))] == ["—"] * 4
+    assert (number(0.026094), number(0.026094, 4), percent(0.02437), percent(0.02437, 2)) == (
+        "0.0261", "0.02609", "2.4%", "2.44%")
