@@ -9,6 +9,7 @@ a speed-up is the ratio of two medians measured in the same invocation.
 
 from __future__ import annotations
 
+import math
 import statistics
 import tempfile
 import time
@@ -221,8 +222,14 @@ def four_transits() -> Run:
     return run
 
 
+_BEFORE_CONTACT = {"contact": "paper", "integrator": "bdf-scipy", "jacobian": "forces"}
+"""The contact, Newton test and Jacobian of 9b6ab43 (before lagrangian.contact and lagrangian.bdf)."""
+
+_CREEPING = {"pressure_drop": 40.0, "relaxation_time": 2.0}
+"""A creeping transit: the λ_T = 2 min cell at 40 Pa, which its network holds at the entrance until it relaxes."""
+
 _TRANSIT_896D8CA = {"relaxation_time": 2.0, "far_field_tolerance": 0.0, "mobility_refresh_ratio": 0.0,
-                    "blas_threads": 0, "newton_elimination": False, "membrane": "nodes"}
+                    "blas_threads": 0, "newton_elimination": False, "membrane": "nodes", **_BEFORE_CONTACT}
 """The λ_T = 2 min transit with the design choices of 896d8ca (the baseline of the speed issue)."""
 
 BENCHMARKS: dict[str, Benchmark] = {
@@ -247,13 +254,30 @@ BENCHMARKS: dict[str, Benchmark] = {
         Benchmark("channel-fem", scene_run("channel-flow", "fem", error="u_max", overrides=None),
                   error="u_max", max_seconds=10.0,
                   doc="Taylor-Hood reference of the default stepped channel (~1e5 DOFs), build and solve"),
+        Benchmark("channel-lodged-40pa",
+                  scene_run("channel", "lagrangian", {"pressure_drop": 40.0, "relaxation_time": math.inf,
+                                                      "t_end": 60.0}, "rear_x_final"),
+                  error="rear_x_final", replaces="channel-transit-2min", min_speedup=1 / 5,
+                  doc="the poroelastic cell at 40 Pa, lodged at the entrance, for 60 min of its time, sampled "
+                      "every output_interval = 0.25 min as pvcell run does (the barrier contact, bdf with the full "
+                      "Jacobian: lagrangian.contact, lagrangian.bdf); target: at most 5 times the default transit "
+                      "timed in turns with it"),
+        Benchmark("channel-transit-creeping", scene_run("channel", "lagrangian", _CREEPING, "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-creeping-baseline", min_speedup=8.0,
+                  doc="the lambda_T = 2 min cell at 40 Pa, held at the entrance until it relaxes, the whole transit "
+                      "(about 4 min of its time); target: 8 times as fast as 9b6ab43's design timed in turns"),
+        Benchmark("channel-transit-creeping-baseline",
+                  scene_run("channel", "lagrangian", {**_CREEPING, **_BEFORE_CONTACT}, "transit_time_min"),
+                  error="transit_time_min",
+                  doc="the same creeping transit with 9b6ab43's design: Eq. 60 at the nodes, scipy's Newton test, "
+                      "the Jacobian of the forces alone (the flow frozen where it is)"),
         Benchmark("channel-transit-2min-baseline",
                   scene_run("channel", "lagrangian", _TRANSIT_896D8CA, "transit_time_min"),
                   error="transit_time_min",
                   doc="the same transit with the design of 896d8ca: the exact exchange (every wall point, LU "
                       "solve), the mobility formed at every Jacobian, the BLAS library's own threads, BDF's "
-                      "dense LU of the whole state (today's compiled node areas and wall distance speed it "
-                      "too)"),
+                      "dense LU of the whole state, Eq. 60, scipy's Newton test and the forces' Jacobian "
+                      "(today's compiled node areas and wall distance speed it too)"),
         Benchmark("channel-transit-2min-baseline-one-thread",
                   scene_run("channel", "lagrangian", {**_TRANSIT_896D8CA, "blas_threads": 1}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-2min-baseline",
@@ -285,7 +309,7 @@ BENCHMARKS: dict[str, Benchmark] = {
                                                          "transit_time_min"),
                   error="transit_time_min",
                   doc="the same transit on the finer mesh of the sensitivity study (195 nodes, 780 unknowns; "
-                      "BDF's Newton matrix by lagrangian.adaptive.BlockSchurLU over the node references)"),
+                      "BDF's Newton matrix by lagrangian.block_lu.BlockSchurLU over the node references)"),
         Benchmark("channel-transit-2min-resolved",
                   scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1},
                             "transit_time_min"),

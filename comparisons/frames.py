@@ -71,7 +71,8 @@ def particle_frame(
 def membrane_frame(t: float, boundary: np.ndarray, velocity: np.ndarray, tension: np.ndarray,
                    wall_force: np.ndarray) -> Frame:
     """The membrane as closed lines: its nodes ``boundary`` (in loop order) with their
-    ``velocity`` and ``wall_force`` (Eq. 60), and each segment ``j -> j+1`` with its ``tension``
+    ``velocity`` and ``wall_force`` (the contact's: :mod:`lagrangian.contact`), and each segment
+    ``j -> j+1`` with its ``tension``
     (Eq. 59)."""
     n = len(boundary)
     segments = np.column_stack([np.arange(n), np.roll(np.arange(n), -1)])

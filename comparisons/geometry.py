@@ -156,6 +156,20 @@ class ChannelGeometry:
         """The solid walls (top, bottom and the step faces) as segments, shape ``(n, 2, 2)``."""
         return self._walls[0].copy()
 
+    def protruding_vertices(self) -> tuple[np.ndarray, np.ndarray]:
+        """The walls' vertices that point into the fluid (where the counter-clockwise outline turns
+        clockwise: the re-entrant corners, or the vertices of their rounding arcs), and half the
+        length of the two wall edges at each.  The barrier contact holds the membrane off them
+        (:mod:`lagrangian.contact`)."""
+        vertices, kinds = self._outline
+        before, after = np.roll(vertices, 1, axis=0), np.roll(vertices, -1, axis=0)
+        e_in, e_out = vertices - before, after - vertices
+        turn = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
+        walls_both = np.array([kinds[i - 1] == WALL and kinds[i] == WALL for i in range(len(kinds))])
+        pick = (turn < 0.0) & walls_both
+        share = 0.5 * (np.hypot(*e_in.T) + np.hypot(*e_out.T))
+        return vertices[pick].copy(), share[pick]
+
     def reentrant_corners(self) -> np.ndarray:
         """The four corners where the narrow section meets the steps (the flow's singular points)."""
         if self.straight:
@@ -213,6 +227,18 @@ class ChannelGeometry:
         distance, direction = np.empty(len(points)), np.empty((len(points), 2))
         nearest_on_segments(points, a, ab, length2, distance, direction)
         return distance, direction
+
+    def wall_contact(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`wall_distance` and the curvature of the distance at each point: ``1/d`` where
+        the nearest wall point is a vertex of the walls, 0 on a flat stretch
+        (:func:`lagrangian.compiled.nearest_wall_with_curvature`)."""
+        from lagrangian.compiled import nearest_wall_with_curvature
+
+        points = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=float)))
+        _, a, ab, length2 = self._walls
+        distance, direction, curvature = np.empty(len(points)), np.empty((len(points), 2)), np.empty(len(points))
+        nearest_wall_with_curvature(points, a, ab, length2, distance, direction, curvature)
+        return distance, direction, curvature
 
 
 def _round_corners(vertices: list, kinds: list, corners: tuple[int, ...], radius: float) -> tuple[list, list]:

@@ -27,8 +27,10 @@ Schemes (registered in :data:`ADAPTIVE`)
     (FSAL).
 ``bdf``
     ``scipy.integrate.BDF`` (variable order 1-5, Newton iterations) wrapped
-    in the same contract (:class:`ScipyBDF`): the stiff scheme for the cell,
-    chosen by the measurement below.
+    in the same contract, with CVODE's Newton test and a step filter
+    (:mod:`lagrangian.bdf`): the stiff scheme for the cell, chosen by the
+    measurement below.  ``bdf-scipy`` is the same with scipy's own Newton
+    test, the design before (it fails on a cell at rest: :mod:`lagrangian.bdf`).
 ``ros34pw2``
     Rang & Angermann's ROS34PW2 (BIT 45, 2005): a 4-stage Rosenbrock-W
     method of order 3 for any ``W`` with an embedded order-2 solution,
@@ -165,26 +167,23 @@ from dataclasses import dataclass, field
 from typing import Callable, ClassVar
 
 import numpy as np
-import scipy.integrate
 import scipy.linalg
 import scipy.optimize
 import scipy.sparse as sp
 
+from lagrangian.bdf import BDFScheme
+from lagrangian.block_lu import SplitJacobian, as_matrix
 from lagrangian.diagnostics import NumericalFailure
 from lagrangian.integrators import keeps_last_accepted, shifted_solver, stages, weighted_sum
 
 __all__ = [
     "ADAPTIVE",
     "AdaptiveStats",
-    "BDF_INTERNALS",
     "CANDIDATES",
     "Crossings",
     "DEFAULT_CAUSE",
     "EmbeddedRosenbrock",
     "EmbeddedRungeKutta",
-    "ScipyBDF",
-    "SplitJacobian",
-    "check_bdf_internals",
     "error_norm",
     "finite_difference_jacobian",
     "hermite_interpolant",
@@ -196,40 +195,6 @@ RHS = Callable[[float, np.ndarray], np.ndarray]
 Matrix = np.ndarray | sp.spmatrix | sp.sparray
 JacobianSpec = Matrix | Callable[[float, np.ndarray], "Matrix | SplitJacobian"] | None
 
-
-@dataclass(frozen=True)
-class SplitJacobian:
-    """A Jacobian whose leading rows are dense and the rest sparse, kept apart.
-
-    The cell's: a node's velocity depends on every force through the fluid
-    (``dense``, the positions' rows), a reference's rate only on its own
-    triangle or node neighbourhood (``sparse``, the references' rows).
-    ``bdf`` with ``newton_blocks`` factorises its Newton matrix from the two
-    parts (:meth:`BlockSchurLU.factor`); every other use takes
-    :meth:`toarray`.
-    """
-
-    dense: np.ndarray
-    sparse: sp.csr_matrix
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return self.dense.shape[0] + self.sparse.shape[0], self.dense.shape[1]
-
-    @classmethod
-    def of(cls, J: Matrix, n_dense: int) -> "SplitJacobian":
-        """A matrix split after its first ``n_dense`` rows."""
-        if sp.issparse(J):
-            J = J.toarray()
-        return cls(np.asarray(J[:n_dense]), sp.csr_matrix(J[n_dense:]))
-
-    def toarray(self) -> np.ndarray:
-        return np.vstack([self.dense, self.sparse.toarray()])
-
-
-def _as_matrix(J):
-    """A Jacobian as the Rosenbrock and dense BDF paths take it."""
-    return J.toarray() if isinstance(J, SplitJacobian) else J
 
 DEFAULT_CAUSE = (
     "the problem is stiffer than the scheme can follow at this tolerance (the wall repulsion "
@@ -470,31 +435,9 @@ register(
 )
 
 
-@dataclass(frozen=True)
-class ScipyBDF:
-    """``scipy.integrate.BDF`` (variable order 1-5, Newton iterations) under the driver's contract.
-
-    scipy's own step-size and order control and its own error norm (scaled by
-    ``atol + rtol |y_new|``) are used; one solver runs from the first output
-    time to the last, the outputs are sampled from its dense output, and the
-    driver calls ``check`` after every step and turns a failure of the state
-    into :class:`~lagrangian.diagnostics.NumericalFailure`
-    (:func:`_run_scipy_bdf`).  scipy does not report rejected steps:
-    :attr:`AdaptiveStats.n_rejected` is -1.
-    """
-
-    name: str = "bdf"
-    order: int = 5  # the highest order it uses
-    needs_jacobian: ClassVar[bool] = True  # it uses one: scipy's differences, or the caller's
-
-    @property
-    def error_exponent(self) -> float:
-        """Only for the driver's initial-step estimate (scipy then controls the step)."""
-        return 1.0 / (self.order + 1)
-
-
-Scheme = EmbeddedRungeKutta | EmbeddedRosenbrock | ScipyBDF
-register(ScipyBDF())
+Scheme = EmbeddedRungeKutta | EmbeddedRosenbrock | BDFScheme
+register(BDFScheme("bdf", newton="cvode"))
+register(BDFScheme("bdf-scipy", newton="scipy"))
 
 CANDIDATES: dict[str, Scheme] = {
     # ROS2 as in lagrangian.integrators, with its embedded linearly implicit Euler ŷ = y + Δt k1.
@@ -533,6 +476,9 @@ class AdaptiveStats:
     t_event : float or None
         Where the run's ``event`` was located (its root on the dense output
         of the step that crossed it), or ``None`` if the run reached its end.
+    newton_failures : dict
+        ``bdf``'s failed Newton iterations by cause (:mod:`lagrangian.bdf`);
+        empty for the other schemes.
     """
 
     scheme: str
@@ -543,6 +489,7 @@ class AdaptiveStats:
     steps: np.ndarray = field(repr=False)
     times: np.ndarray = field(repr=False)
     t_event: float | None = None
+    newton_failures: dict = field(default_factory=dict)
 
     @property
     def dt_mean(self) -> float:
@@ -565,6 +512,8 @@ class AdaptiveStats:
             "scheme": self.scheme, "n_accepted": self.n_accepted, "n_rejected": self.n_rejected,
             "n_rhs": self.n_rhs, "n_jacobian": self.n_jacobian,
             "dt_mean": self.dt_mean, "dt_min": self.dt_min, "dt_max": self.dt_max,
+            "n_newton_failures": int(sum(v for k, v in self.newton_failures.items() if k != "damped")),
+            "n_damped_corrections": int(self.newton_failures.get("damped", 0)),
         }
 
 
@@ -648,6 +597,8 @@ def integrate_adaptive(
     max_steps: int | None = None,
     likely_cause: str = DEFAULT_CAUSE,
     newton_blocks: tuple[int, int] | None = None,
+    admissible: Callable[[np.ndarray, np.ndarray | None], bool] | None = None,
+    resolution: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> AdaptiveStats:
     """Integrate ``y' = rhs(t, y)`` with error control, reporting at every time of ``t_out``.
 
@@ -665,7 +616,7 @@ def integrate_adaptive(
     t_out : ndarray
         Increasing output times; the first is the initial time and the last
         the end, which the steps land on.
-    scheme : EmbeddedRungeKutta, EmbeddedRosenbrock, ScipyBDF or str
+    scheme : EmbeddedRungeKutta, EmbeddedRosenbrock, BDFScheme or str
         The scheme or its name in :data:`ADAPTIVE`.
     rtol : float
         Relative tolerance.
@@ -709,8 +660,25 @@ def integrate_adaptive(
         Jacobian couples entries within consecutive blocks of ``block`` (a
         per-triangle reference; a node reference, nearly).  ``bdf`` then
         factorises its Newton matrix by eliminating those blocks
-        (:class:`BlockSchurLU`), from the parts of a callable ``jacobian``'s
-        :class:`SplitJacobian` (a dense one is split).
+        (:class:`~lagrangian.block_lu.BlockSchurLU`), from the parts of a
+        callable ``jacobian``'s :class:`~lagrangian.block_lu.SplitJacobian`
+        (a dense one is split).
+    admissible : callable, optional
+        ``admissible(y, y_from) -> bool``: whether a step from ``y_from`` may
+        reach ``y`` (the states the right-hand side is defined on, and how
+        near their edge a step may go; ``y_from = None`` asks for the set
+        alone).  ``bdf`` tests its predictor and its Newton iterates, damps
+        a correction that leaves the set and halves a step whose predictor
+        does (:mod:`lagrangian.bdf`); the embedded schemes reject a trial
+        state outside it as a non-finite one (five times smaller).  The
+        initial state must be in it.
+    resolution : callable, optional
+        ``resolution(y) -> ndarray`` of ``y``'s shape: for ``bdf``, a cap on
+        each component's error scale ``atol + rtol |y|`` over the steps from
+        ``y`` (``inf`` where there is none): the channel's cell resolves its
+        membrane's nodes to a fraction of their gap to the walls
+        (:meth:`lagrangian.cell.CellModel.gap_resolution`).  The embedded
+        schemes ignore it.
 
     Returns
     -------
@@ -744,26 +712,30 @@ def integrate_adaptive(
     fy = f(t, y)
     if not (np.isfinite(y).all() and np.isfinite(fy).all()):
         raise NumericalFailure(f"state not finite at the start, t = {t:.6g}: y0 or rhs(t0, y0) has NaN or inf")
+    if admissible is not None and not admissible(y):
+        raise ValueError(f"the initial state is not admissible at t = {t:.6g}")
     sampler = _Sampler(t_out, on_output, event, t, y, crossings)
 
     dt = dt0 if dt0 is not None else _initial_step(f, t, y, fy, rtol, atol, scheme.error_exponent)
     dt = min(max(dt, dt_min), dt_max)
-    run = _run_scipy_bdf if isinstance(scheme, ScipyBDF) else _run_embedded
     steps: list[float] = []
     times: list[float] = []
-    n_jacobian, n_rejected = run(
-        f, scheme, y, fy, t_out, sampler, rtol=rtol, atol=atol, dt=dt, dt_min=dt_min, dt_max=dt_max,
-        jacobian=jacobian, jacobian_every=jacobian_every, check=check, max_steps=max_steps,
-        likely_cause=likely_cause, newton_blocks=newton_blocks, steps=steps, times=times,
-    )
+    options = dict(rtol=rtol, atol=atol, dt=dt, dt_min=dt_min, dt_max=dt_max, jacobian=jacobian,
+                   jacobian_every=jacobian_every, check=check, max_steps=max_steps, likely_cause=likely_cause,
+                   newton_blocks=newton_blocks, admissible=admissible, steps=steps, times=times)
+    if isinstance(scheme, BDFScheme):
+        n_jacobian, n_rejected, newton_failures = scheme.run(f, y, fy, t_out, sampler, resolution=resolution,
+                                                             **options)
+    else:
+        (n_jacobian, n_rejected), newton_failures = _run_embedded(f, scheme, y, fy, t_out, sampler, **options), {}
     return AdaptiveStats(scheme=scheme.name, n_accepted=len(steps), n_rejected=n_rejected, n_rhs=f.n,
                          n_jacobian=n_jacobian, steps=np.array(steps), times=np.array(times),
-                         t_event=sampler.t_event)
+                         t_event=sampler.t_event, newton_failures=newton_failures)
 
 
 class _CountedRHS:
     """``rhs`` as a float array, counting its evaluations and remembering whether one was not finite
-    (what makes a scipy error inside a BDF step a :class:`NumericalFailure`, :func:`_run_scipy_bdf`)."""
+    (what makes a scipy error inside a BDF step a :class:`NumericalFailure`, :func:`lagrangian.bdf.run`)."""
 
     def __init__(self, rhs: RHS) -> None:
         self.rhs, self.n, self.not_finite_at = rhs, 0, None
@@ -884,7 +856,7 @@ class _Sampler:
 
 
 def _run_embedded(f, scheme, y, fy, t_out, sampler, *, rtol, atol, dt, dt_min, dt_max, jacobian,
-                  jacobian_every, check, max_steps, likely_cause, newton_blocks, steps, times
+                  jacobian_every, check, max_steps, likely_cause, newton_blocks, admissible, steps, times
                   ) -> tuple[int, int]:
     """The explicit and Rosenbrock-W schemes' stepping (module doc); returns ``(n_jacobian, n_rejected)``."""
     fixed_W = jacobian is not None and not callable(jacobian)
@@ -906,11 +878,12 @@ def _run_embedded(f, scheme, y, fy, t_out, sampler, *, rtol, atol, dt, dt_min, d
                     f"(current step {h:.3g}); likely cause: {likely_cause}"
                 )
             if scheme.needs_jacobian and not fixed_W and (W is None or W_age >= jacobian_every):
-                W = _as_matrix(jacobian(t, y)) if callable(jacobian) else \
+                W = as_matrix(jacobian(t, y)) if callable(jacobian) else \
                     finite_difference_jacobian(f, t, y, fy, rtol, atol)
                 W_age, n_jacobian = 0, n_jacobian + 1
             y_new, error, f_new, _ = scheme.attempt(f, t, y, fy, h, W)
-            err = error_norm(error, y, y_new, rtol, atol) if np.isfinite(y_new).all() else math.inf
+            usable = np.isfinite(y_new).all() and (admissible is None or admissible(y_new, y))
+            err = error_norm(error, y, y_new, rtol, atol) if usable else math.inf
             if err <= 1.0:
                 break
             n_rejected += 1
@@ -959,232 +932,3 @@ def _rejection(error, y, y_new, err, h, rtol, atol) -> str:
         return f"error norm {err:.3g} at dt = {h:.3g}, worst component {_worst_component(error, y, y_new, rtol, atol)}"
     bad = np.unravel_index(int(np.flatnonzero(~np.isfinite(y_new))[0]), y.shape)
     return f"the trial state at dt = {h:.3g} is not finite, first in component {tuple(int(i) for i in bad)}"
-
-
-def _use_block_lu(solver: scipy.integrate.BDF, schur: "BlockSchurLU", jacobian: Callable,
-                  shape: tuple[int, ...]) -> None:
-    """Give scipy's BDF the block elimination of its Newton matrix ``I - cJ`` from the parts of
-    ``jacobian``'s :class:`SplitJacobian`, never forming the matrix.
-
-    scipy 1.x's step (``_ivp/bdf.py``) forms ``self.I - c * J`` with ``J``
-    what ``self.jac`` last returned, passes it to ``self.lu`` and solves with
-    ``self.solve_lu``.  Here ``I = 0`` and ``jac`` returns ``-1`` (and keeps
-    the real Jacobian), so that expression is ``c`` itself, and ``lu(c)``
-    eliminates ``I - c J`` with the latest Jacobian, the one scipy would have
-    used.  Formed densely, that matrix was a fifth of the fine cell's
-    transit (1,774 unknowns: 25 MB per factorisation).  The solver must have
-    been built with a stand-in ``jac`` (:func:`_run_scipy_bdf`), and this
-    evaluates the first Jacobian.
-    """
-    n_dense = schur.n_dense
-
-    def evaluate(t: float, v: np.ndarray) -> SplitJacobian:
-        solver.njev += 1
-        J = jacobian(t, v.reshape(shape))
-        return J if isinstance(J, SplitJacobian) else SplitJacobian.of(J, n_dense)
-
-    latest = [evaluate(solver.t, solver.y)]
-
-    def jac(t: float, v: np.ndarray) -> float:
-        latest[0] = evaluate(t, v)
-        return -1.0
-
-    def lu(c: float):
-        solver.nlu += 1
-        return schur.factor(float(c), latest[0])
-
-    solver.njev = 1  # the stand-in's evaluation at construction was not one
-    solver.I, solver.J, solver.jac = 0.0, -1.0, jac
-    solver.lu, solver.solve_lu = lu, schur.solve
-
-
-class BlockSchurLU:
-    r"""Factor and solve a Newton matrix ``I - cJ`` whose trailing unknowns couple within small blocks.
-
-    With the state split as ``(x, r)``, ``x`` its first ``n_dense`` entries
-    and ``r`` blocks of ``block`` entries, the matrix
-
-    .. math:: A = I - cJ = \begin{pmatrix} A_{11} & A_{12} \\ A_{21} & A_{22} \end{pmatrix},
-              \qquad A_{22} \approx \operatorname{diag}(B_1, \dots, B_m),
-
-    is solved through the Schur complement ``S = A11 - A12 A22⁻¹ A21``:
-    ``y = A22⁻¹ r2``, ``S x1 = r1 - A12 y``, ``x2 = y - A22⁻¹ A21 x1``.  For
-    the cell with a per-triangle reference, ``x`` is the node positions
-    (coupled to one another through the fluid: dense) and each block one
-    triangle's reference (its rate depends on its own reference and its three
-    nodes), so ``A22`` is block diagonal, ``A22⁻¹ A21`` has six non-zero
-    columns per row and ``S`` is the size of the positions alone.  Measured
-    on the paper's cell with ``relaxation=ucm``: the dense LU of scipy's BDF
-    took 3.8, 25 and 100 ms at mesh sizes 2.3, 1.6 and 1.2 (564, 1,094 and
-    1,774 unknowns), scipy's sparse LU 4.9, 18 and 50 ms (the positions'
-    rows are dense).  ``A22`` is ``I - c ∂(rate)/∂r``, the identity plus the
-    relaxation's ``c/λ_T``: eliminating it without pivoting across blocks is
-    stable.
-
-    With the node-level reference (blocks of 2, one node's ``s``), a node's
-    rate also depends on its neighbours' ``s`` (the reference areas and
-    gradients of its triangles), and those entries of ``A22``, of size
-    ``c/λ_T`` against its unit diagonal, are dropped: the Newton matrix is
-    then approximate, as the Jacobian already is (it drops the mobility's
-    change with the positions, :meth:`lagrangian.cell.CellModel.jacobian`).
-    The Newton iteration still converges to the same implicit step (its
-    residual is the exact right-hand side); only its rate changes, by a
-    factor of order ``c/λ_T`` (a few 1e-5 for the λ_T = 2 min transit, whose
-    steps average about 4 ms against λ_T = 120 s).  Measured on that
-    transit, the step count stays within its run-to-run spread (1,423-1,467
-    steps against 1,410-1,447 with the dense LU, the transit time 0.0851 min
-    in both; 1,568 and 1,568 steps on the 195-node mesh).  ``pvcell bench``
-    (rows ``channel-transit-2min`` and ``channel-transit-2min-fine``) times
-    the transits with it.
-    """
-
-    def __init__(self, n_dense: int, block: int) -> None:
-        self.n_dense, self.block = n_dense, block
-        self._parts: tuple | None = None
-
-    def _split(self, J: SplitJacobian) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``J``'s diagonal blocks ``(m, b, b)`` on the references, and its references' rows on the
-        positions block by block: ``(m, b, w)`` values over each block's ``w`` columns, with the
-        ``indices`` and ``indptr`` of that layout as a CSR matrix.  Computed once per Jacobian (BDF
-        factorises each several times); the layout makes ``A22⁻¹ A21`` one batched product (scipy's
-        sparse products cost more than the dense LU on the paper's cell)."""
-        if self._parts is None or self._parts[0] is not J:
-            n, b = self.n_dense, self.block
-            size = J.shape[0]
-            m = (size - n) // b
-            if n + m * b != size or J.dense.shape[0] != n:
-                raise ValueError(f"a matrix of size {size} with {J.dense.shape[0]} dense rows is not "
-                                 f"{n} dense unknowns and blocks of {b}")
-            rows = np.arange(m * b).reshape(m, b)
-            blocks = np.asarray(J.sparse[np.repeat(rows, b, axis=1).ravel(), n + np.tile(rows, (1, b)).ravel()])
-            toward = J.sparse[:, :n].tocsr()
-            toward.sum_duplicates()
-            row = np.repeat(np.arange(m * b), np.diff(toward.indptr))
-            group = row // b
-            pairs, slot_of = np.unique(group * n + toward.indices, return_inverse=True)
-            owner, column = np.divmod(pairs, n)
-            counts = np.bincount(owner, minlength=m)
-            slot = np.arange(len(pairs)) - np.repeat(np.cumsum(counts) - counts, counts)
-            width = max(int(counts.max(initial=0)), 1)
-            columns = np.zeros((m, width), dtype=np.int32)  # padding: column 0 with a zero value
-            columns[owner, slot] = column
-            values = np.zeros((m, b, width))
-            values[group, row % b, slot[slot_of]] = toward.data
-            indptr = np.arange(m * b + 1, dtype=np.int32) * width
-            self._parts = (J, blocks.reshape(m, b, b), values, np.repeat(columns, b, axis=0).ravel(), indptr)
-        return self._parts[1:]
-
-    def factor(self, c: float, J: SplitJacobian):
-        """The factors of ``I - cJ`` for :meth:`solve`."""
-        n, b = self.n_dense, self.block
-        blocks, toward, indices, indptr = self._split(J)
-        m = len(blocks)
-        A11 = -c * J.dense[:, :n]
-        A11[np.diag_indices(n)] += 1.0
-        A12 = -c * J.dense[:, n:]
-        inverse = np.linalg.inv(np.eye(b) - c * blocks)
-        # A22⁻¹ A21, kept sparse: each block row reaches only its own nodes' columns.
-        coupling = sp.csr_matrix(((inverse @ (-c * toward)).ravel(), indices, indptr), shape=(m * b, n))
-        schur = A11 - (coupling.T @ A12.T).T
-        return scipy.linalg.lu_factor(schur, overwrite_a=True, check_finite=False), inverse, coupling, A12
-
-    def solve(self, factors, rhs: np.ndarray) -> np.ndarray:
-        lu, inverse, coupling, A12 = factors
-        n = self.n_dense
-        y = (inverse @ rhs[n:].reshape(len(inverse), -1, 1)).ravel()
-        x1 = scipy.linalg.lu_solve(lu, rhs[:n] - A12 @ y, check_finite=False)
-        return np.concatenate([x1, y - coupling @ x1])
-
-
-BDF_INTERNALS = ("I", "J", "jac", "lu", "solve_lu", "njev", "nlu")
-"""The attributes of ``scipy.integrate.BDF`` that ``newton_blocks`` replaces or reads
-(:func:`_use_block_lu`).  They are private: :func:`check_bdf_internals` refuses a scipy whose solver lacks one, and
-``pyproject.toml`` pins scipy to the releases tested with them."""
-
-
-def check_bdf_internals(solver: scipy.integrate.BDF) -> None:
-    """Raise a ``RuntimeError`` naming the cause if ``solver`` lacks one of :data:`BDF_INTERNALS`."""
-    missing = [name for name in BDF_INTERNALS if not hasattr(solver, name)]
-    if missing:
-        raise RuntimeError(
-            f"scipy {scipy.__version__}'s BDF has no {', '.join(missing)}: the block elimination of its "
-            "Newton matrix (newton_blocks) replaces those private attributes, as scipy 1.15-1.17 have "
-            "them; install a scipy in the range pyproject.toml pins, or run without the elimination "
-            "(the channel: --set newton_elimination=false)"
-        )
-
-
-def _run_scipy_bdf(f, scheme, y, fy, t_out, sampler, *, rtol, atol, dt, dt_min, dt_max, jacobian,
-                   jacobian_every, check, max_steps, likely_cause, newton_blocks, steps, times
-                   ) -> tuple[int, int]:
-    """One scipy solver from the first time of ``t_out`` to its last, the outputs from its dense output.
-
-    A ``ValueError`` or ``LinAlgError`` inside a step (scipy's check of a
-    non-finite Newton matrix) is a :class:`NumericalFailure` only if the
-    right-hand side or the Jacobian was not finite: anything else is an
-    error of the code (or of scipy) and propagates.  Returns
-    ``(n_jacobian, -1)``: scipy does not report rejected steps.
-    """
-    shape = y.shape
-    not_finite_jacobian = [None]
-
-    def flat_rhs(t, v):
-        return np.ravel(f(t, v.reshape(shape)))
-
-    def watched(J, t):
-        parts = (J.dense, J.sparse.data) if isinstance(J, SplitJacobian) else \
-            ((J.data,) if sp.issparse(J) else (np.asarray(J),))
-        if not_finite_jacobian[0] is None and not all(np.isfinite(part).all() for part in parts):
-            not_finite_jacobian[0] = float(t)
-        return J
-
-    jac = jacobian
-    blocks = newton_blocks is not None and callable(jacobian)
-    if blocks:
-        n = y.size
-        jac = lambda t, v: sp.csc_matrix((n, n))  # noqa: E731  (a stand-in: _use_block_lu)
-    elif callable(jacobian):
-        jac = lambda t, v: watched(_as_matrix(jacobian(t, v.reshape(shape))), t)  # noqa: E731
-    atol_flat = np.broadcast_to(np.asarray(atol, dtype=float), shape).ravel()
-    t, t_end = float(t_out[0]), float(t_out[-1])
-    solver = scipy.integrate.BDF(flat_rhs, t, y.ravel(), t_end, rtol=rtol, atol=atol_flat,
-                                 first_step=min(dt, t_end - t), max_step=dt_max, jac=jac)
-    if blocks:
-        check_bdf_internals(solver)
-        _use_block_lu(solver, BlockSchurLU(*newton_blocks), lambda t, v: watched(jacobian(t, v), t), shape)
-    while solver.status == "running":
-        if max_steps is not None and len(steps) >= max_steps:
-            raise NumericalFailure(
-                f"bdf took {max_steps} steps and reached only t = {t:.6g}; likely cause: {likely_cause}"
-            )
-        try:
-            message = solver.step()
-        except (ValueError, np.linalg.LinAlgError) as error:
-            where = f.not_finite_at if f.not_finite_at is not None else not_finite_jacobian[0]
-            if where is None:
-                raise  # the state was finite: not the physics
-            what = "rhs(t, y)" if f.not_finite_at is not None else "the Jacobian"
-            raise NumericalFailure(
-                f"state not finite at t = {where:.6g}: {what} has NaN or inf and bdf failed ({error}); "
-                f"likely cause: {likely_cause}"
-            ) from error
-        if solver.status == "failed" or (solver.status == "running" and solver.step_size < dt_min):
-            h = solver.step_size if solver.step_size is not None else math.nan
-            raise NumericalFailure(
-                f"step size collapsed at t = {solver.t:.6g}: bdf needs dt = {h:.3g} < dt_min = "
-                f"{dt_min:.3g} ({message or 'below dt_min'}); likely cause: {likely_cause}"
-            )
-        y = solver.y.reshape(shape).copy()
-        if not np.isfinite(y).all():
-            raise NumericalFailure(
-                f"state not finite at t = {solver.t:.6g} after a bdf step; likely cause: {likely_cause}"
-            )
-        t_new = float(solver.t)
-        steps.append(t_new - t)
-        times.append(t_new)
-        check(t_new, y)
-        dense = solver.dense_output()
-        if sampler.step(t, t_new, y, lambda s: dense(s).reshape(shape)):
-            break
-        t = t_new
-    return solver.njev, -1

@@ -13,7 +13,10 @@ printed, or along the membrane's segments):
   force density of Eq. 13 times each node's reference area;
 * the membrane-cortex force, Eqs. 58-59 (:mod:`lagrangian.membrane`), at the
   boundary nodes;
-* the wall repulsion, Eq. 60 (:mod:`lagrangian.walls`), at the boundary nodes;
+* the walls' push on the membrane (:mod:`lagrangian.contact`): Eq. 60 at the
+  boundary nodes (``paper``, :mod:`lagrangian.walls`), or the log-barrier at
+  the membrane's points (``barrier``), which the membrane strategy puts on the
+  fluid where they are;
 * with the ``+traction`` closure, the uniform pressure that holds the
   enclosed area (``+correction`` holds it by a normal velocity instead).
 
@@ -36,17 +39,19 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-import scipy.sparse
+import scipy.sparse as sp
 
 from lagrangian import membrane, walls
-from lagrangian.adaptive import SplitJacobian
+from lagrangian.block_lu import SplitJacobian
+from lagrangian.contact import GAP_RESOLUTION, PaperContact, SegmentPoints, penetration
 from lagrangian.rates import GroupedDifferences, NetworkRates, state_sparsity
 from lagrangian.spreading import NodeMembrane, local_leak
 from lagrangian.stokeslets import ChannelStokeslets
 
 
 class LastResult:
-    """``function`` of arrays that returns its last result again for equal arguments (read-only)."""
+    """``function`` of arrays that returns its last result again for equal arguments (an array, or a
+    tuple whose arrays are made read-only; a sparse part is shared as it is)."""
 
     def __init__(self, function: Callable[..., np.ndarray]) -> None:
         self.function, self._arguments, self._result = function, None, None
@@ -55,7 +60,9 @@ class LastResult:
         if self._arguments is None or not all(
                 np.array_equal(a, b) for a, b in zip(arguments, self._arguments)):
             self._result = self.function(*arguments)
-            self._result.setflags(write=False)
+            for part in self._result if isinstance(self._result, tuple) else (self._result,):
+                if isinstance(part, np.ndarray):
+                    part.setflags(write=False)
             self._arguments = [np.array(a) for a in arguments]
         return self._result
 
@@ -68,6 +75,7 @@ class Evaluation(NamedTuple):
     forces: np.ndarray          #: nodal forces on the fluid (pN/µm), the closure's pressure included
     pressure: float             #: the traction closure's pressure p_c (Pa), else 0 (lagrangian.spreading)
     correction_speed: float     #: the correction closure's normal speed c (µm/s), else 0
+    point_forces: np.ndarray | None = None  #: the barrier's forces at the membrane's points (pN/µm), else None
 
 
 def boundary_loop(points: np.ndarray, boundary: np.ndarray) -> np.ndarray:
@@ -113,9 +121,19 @@ class CellModel:
         A wall vertex may sit ``pierce_tolerance`` (µm) inside the membrane
         polygon, or the sagitta of its membrane chord over a corner of
         ``corner_radius`` if that is more.
+    full_jacobian : bool
+        :meth:`jacobian` with the flow's own change as the points move (the channel's
+        :meth:`~lagrangian.stokeslets.ChannelStokeslets.flow_jacobian`), not only the forces'.
     membrane : NodeMembrane, optional
         Where the forces sit and how the velocities are gathered
         (:mod:`lagrangian.spreading`); the paper's nodes by default.
+    contact : PaperContact or BarrierContact, optional
+        How the walls push the membrane (:mod:`lagrangian.contact`); Eq. 60 with
+        ``k_repulsive`` and ``delta_w`` at the nodes by default.
+    wall_contact : callable, optional
+        ``points -> (distance, direction, curvature)`` to the nearest wall, for the barrier
+        (:meth:`comparisons.geometry.ChannelGeometry.wall_contact`); by default
+        ``wall_distance`` with a flat wall's zero curvature.
     mobility_refresh : float
         :meth:`jacobian` forms the channel's mobility again once a node has
         moved more than this (µm, any component) since it was last formed;
@@ -154,7 +172,10 @@ class CellModel:
     pierce_tolerance: float = 0.0
     corner_radius: float = 0.0
     mobility_refresh: float = 0.0
+    full_jacobian: bool = False
     membrane: NodeMembrane | None = None
+    contact: PaperContact | None = None
+    wall_contact: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
     pierced_cause: str = "a wall corner passed between two membrane nodes: round the corners or refine the cell"
     likely_cause: str = "time step or tolerance too large for the membrane and repulsion stiffness"
 
@@ -166,6 +187,16 @@ class CellModel:
         # Most columns of ``jacobian`` move an interior node or a reference: the membrane
         # stays where it was, and its forces keep their last result.
         self._membrane_forces = LastResult(self._membrane_and_wall)
+        if self.contact is None:
+            self.contact = PaperContact(self.k_repulsive, self.delta_w, SegmentPoints(len(self.loop), 1))
+        if self.wall_contact is None:
+            def flat(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                distance, direction = self.wall_distance(points)
+                return distance, direction, np.zeros(len(distance))
+
+            self.wall_contact = flat
+        self.contact.bind(self.wall_contact)
+        self._contact_forces = LastResult(self._contact_at_points)
         self._mobility_at: tuple[np.ndarray, np.ndarray] | None = None
         self.n_mobilities = 0
         n = self.rates.kernel.n_nodes
@@ -177,27 +208,51 @@ class CellModel:
         # the grouped differences of ``jacobian``: forces at the sources (those of the nodes
         # they carry), densities at the nodes, then rates.
         ring = np.column_stack([self.loop, np.roll(self.loop, -1)])
-        links = scipy.sparse.csr_matrix((np.ones(2 * len(ring)), (ring.ravel(), ring[:, ::-1].ravel())),
+        links = sp.csr_matrix((np.ones(2 * len(ring)), (ring.ravel(), ring[:, ::-1].ravel())),
                                         shape=(n, n))
         reach = state_sparsity(relaxation, links)
         node_reach = reach[: 2 * n]
-        carried = scipy.sparse.kron(self.membrane.source_nodes.astype(float), np.ones((2, 2)), format="csr")
+        carried = sp.kron(self.membrane.source_nodes.astype(float), np.ones((2, 2)), format="csr")
         source_reach = (carried @ node_reach.astype(float)).astype(bool)
         self._differences = GroupedDifferences(
-            scipy.sparse.vstack([source_reach, node_reach, reach[2 * n:]], format="csc"))
+            sp.vstack([source_reach, node_reach, reach[2 * n:]], format="csc"))
 
-    def fluid_forces(self, X: np.ndarray, s: np.ndarray, t: float = 0.0
+    def fluid_forces(self, X: np.ndarray, s: np.ndarray, t: float = 0.0, contact: bool = True
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Forces on the fluid at the membrane strategy's sources (pN/µm; at the nodes for
         ``nodes``), the network's elastic force density and its reference's rate (one kernel
         pass gives both); ``s`` is the reference.  The ``+traction`` closure's pressure is not in
-        them (:meth:`evaluate` solves for it)."""
-        forces, density, reference_rate = self._nodal_forces(X, s)
+        them (:meth:`evaluate` solves for it); ``contact=False`` leaves out the barrier's point
+        forces (:meth:`jacobian` takes their exact derivative)."""
+        forces, density, reference_rate = self._nodal_forces(X, s, contact)
         return self.membrane.spread(X, forces), density, reference_rate
 
-    def _nodal_forces(self, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Nodal forces on the fluid (network, membrane and wall), the network's elastic force
-        density and its reference's rate."""
+    def _contact_at_points(self, boundary: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """The contact's forces at the membrane's points, as a pair ``(forces, None)`` (:meth:`jacobian`
+        asks for the stiffness itself), or ``None`` (Eq. 60 acts at the nodes); not finite where a point
+        is outside the channel, where the barrier is not defined."""
+        result = self.contact.point_forces(boundary, self.wall_contact)
+        if result is not None and not np.all(self.contains(self.contact.segment_points.points(boundary))):
+            result = (np.full_like(result[0], np.nan), result[1])
+        return result
+
+    def _point_forces(self, X: np.ndarray) -> np.ndarray | None:
+        result = self._contact_forces(X[self.loop])
+        return None if result is None else result[0]
+
+    def _nodal_forces(self, X: np.ndarray, s: np.ndarray, contact: bool = True
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Nodal forces on the fluid (network, membrane and wall; ``contact=False`` leaves out the
+        barrier's), the network's elastic force density and its reference's rate.
+
+        The barrier's forces at the membrane's points are collected at the nodes with the hat
+        weights (their energy's exact nodal gradient) and go to the fluid as every other nodal
+        force does, through the membrane's spreading, whose transpose gathers the nodes'
+        velocities: the barrier's power is then ``-dE/dt`` through a symmetric positive mobility,
+        so the drive's finite work bounds its energy and no gap closes.  Put on the fluid at the
+        points themselves instead, a trial run let a node creep through the flat wall of the
+        narrow section at t = 0.57 s of the default transit: there the gathered velocity of the
+        node pointed into the wall while the barrier's own flow pointed out."""
         # A trial state of an implicit step (a Newton iterate) may invert a triangle on its
         # way to the solution: its forces are still defined (Eq. 9 divides by J², not log J),
         # so they are returned, and only an accepted state is judged, by ``check``.
@@ -205,6 +260,9 @@ class CellModel:
         density, reference_rate, _ = self.rates(X, s, areas)
         forces = density * areas[:, None]
         forces[self.loop] += self._membrane_forces(X[self.loop], self._reference_lengths(s))
+        points = self._point_forces(X) if contact else None
+        if points is not None:
+            forces[self.loop] += self.contact.segment_points.to_nodes(points)
         return forces, density, reference_rate
 
     def _reference_lengths(self, s: np.ndarray) -> np.ndarray:
@@ -215,10 +273,14 @@ class CellModel:
         """The membrane's segment tensions (Eq. 59, pN/µm; segment ``j`` joins ``loop[j]`` to
         ``loop[j+1]``) and the wall repulsion on its nodes (Eq. 60, pN/µm), for the frames."""
         boundary, lengths = X[self.loop], self._reference_lengths(s)
-        distance, direction = self.wall_distance(boundary)
-        return (membrane.tensions(boundary, lengths, self.gamma, self.k),
-                walls.repulsion_forces(distance, direction, membrane.node_lengths(lengths),
-                                       self.k_repulsive, self.delta_w))
+        points = self._point_forces(X)
+        if points is not None:
+            wall_force = self.contact.segment_points.to_nodes(points)
+        else:
+            distance, direction = self.wall_distance(boundary)
+            wall_force = walls.repulsion_forces(distance, direction, membrane.node_lengths(lengths),
+                                                self.contact.nodal_stiffness, self.delta_w)
+        return membrane.tensions(boundary, lengths, self.gamma, self.k), wall_force
 
     def _membrane_and_wall(self, boundary: np.ndarray, lengths: np.ndarray) -> np.ndarray:
         """Membrane (Eqs. 58-59) and wall (Eq. 60) forces on the membrane's nodes (the compiled
@@ -230,20 +292,22 @@ class CellModel:
 
             out = np.empty_like(boundary)
             membrane_wall_forces(np.ascontiguousarray(boundary), np.ascontiguousarray(lengths, dtype=float),
-                                 self.gamma, self.k, distance, direction, self.k_repulsive, self.delta_w, out)
+                                 self.gamma, self.k, distance, direction, self.contact.nodal_stiffness,
+                                 self.delta_w, out)
             return out
         return membrane.forces(boundary, lengths, self.gamma, self.k) + walls.repulsion_forces(
-            distance, direction, membrane.node_lengths(lengths), self.k_repulsive, self.delta_w)
+            distance, direction, membrane.node_lengths(lengths), self.contact.nodal_stiffness, self.delta_w)
 
     def evaluate(self, t: float, X: np.ndarray, s: np.ndarray) -> Evaluation:
         """Node velocities (Eqs. 62-63), the reference rate (Eq. 35), the nodal forces on the
         fluid and the closure's multiplier (:mod:`lagrangian.spreading`)."""
         forces, density, reference_rate = self._nodal_forces(X, s)
+        points = self._point_forces(X)
         U, pressure, speed = self.membrane.velocity(self.channel, self.pressure_drop, X, forces)
         if pressure:
             forces = forces + pressure * self.membrane.pressure_load(X)
         U[self._interior] += density[self._interior] / self.xi
-        return Evaluation(U, reference_rate, forces, pressure, speed)
+        return Evaluation(U, reference_rate, forces, pressure, speed, points)
 
     def sources_and_forces(self, t: float, X: np.ndarray, s: np.ndarray
                            ) -> tuple[np.ndarray, np.ndarray, Evaluation]:
@@ -287,9 +351,58 @@ class CellModel:
         walls.check_not_pierced(t, boundary, self.wall_vertices, tolerance=self.pierce_tolerance,
                                 corner_radius=self.corner_radius, nodes=self.loop, likely_cause=self.pierced_cause)
 
+    def admissible(self, y: np.ndarray, y_from: np.ndarray | None = None) -> bool:
+        """Whether the contact is defined at ``y`` and a step from ``y_from`` may reach it
+        (:meth:`lagrangian.contact.BarrierContact.admissible`; every state for Eq. 60): the
+        integrator's step filter (:mod:`lagrangian.bdf`)."""
+        unpack = self.rates.relaxation.unpack
+        B_from = None if y_from is None else unpack(y_from)[0][self.loop]
+        return self.contact.admissible(unpack(y)[0][self.loop], self.contains, self.wall_vertices, B_from)
+
+    def gap_resolution(self, y: np.ndarray) -> np.ndarray | None:
+        """A cap on the error scale of each component of ``y`` (µm; ``inf`` where there is none):
+        a membrane node within ``δ_w`` of a wall is resolved to :data:`~lagrangian.contact.GAP_RESOLUTION`
+        of its gap along the gap's normal ``n`` (component ``k`` capped at that over ``|n_k|``, so
+        a node sliding along a flat wall keeps its scale along it:
+        :meth:`lagrangian.contact.BarrierContact.node_gaps`).  Then the Newton iteration and the
+        error control of ``bdf`` see a gap of 1e-3 µm, which the scale of positions,
+        ``atol + rtol |x|`` (about 0.01 µm), does not.  ``None`` for Eq. 60."""
+        X = self.rates.relaxation.unpack(y)[0]
+        found = self.contact.node_gaps(X[self.loop])
+        if found is None:
+            return None
+        gaps, normals = found
+        cap = np.full(np.shape(y), np.inf)
+        near = gaps < self.delta_w
+        with np.errstate(divide="ignore"):
+            node_cap = GAP_RESOLUTION * gaps[near, None] / np.abs(normals[near])
+        self.rates.relaxation.unpack(cap)[0][self.loop[near]] = node_cap
+        return cap
+
+    def contact_cause(self, X: np.ndarray) -> str | None:
+        """The contact's part in a run that stopped at ``X``, when the barrier holds a membrane node
+        within a thousandth of ``δ_w`` of a wall (its stiffness there is 10⁶ times its value at
+        ``δ_w/2``), else ``None``."""
+        found = self.contact.node_gaps(X[self.loop])
+        if found is None:
+            return None
+        gaps = found[0]
+        j = int(np.argmin(gaps))
+        if gaps[j] >= 1e-3 * self.delta_w:
+            return None
+        x, y = X[self.loop[j]]
+        return (f"contact: gap {gaps[j]:.2g} µm at membrane node {j} (mesh node {int(self.loop[j])}) near "
+                f"({x:.4g}, {y:.4g}) µm, where the barrier's stiffness outgrows the step control")
+
+    def penetration(self, X: np.ndarray) -> float:
+        """How deep the membrane is in the walls (µm; :func:`lagrangian.contact.penetration`): minus
+        the smallest gap while it is outside them."""
+        return penetration(X[self.loop], self.contact.segment_points, self.contains, self.wall_distance,
+                           self.wall_vertices)
+
     def jacobian(self, t: float, y: np.ndarray) -> SplitJacobian:
         r"""An approximate Jacobian of :meth:`__call__` on ``y.ravel()``, for the implicit schemes,
-        as a :class:`~lagrangian.adaptive.SplitJacobian`: the positions' rows dense, the
+        as a :class:`~lagrangian.block_lu.SplitJacobian`: the positions' rows dense, the
         references' rows sparse (the local differences are kept sparse, so ``M ∂F/∂y`` costs
         ``M``'s size times their stored entries, not a dense product).
 
@@ -343,29 +456,73 @@ class CellModel:
         n = len(X)
 
         def local(v: np.ndarray) -> np.ndarray:
-            return np.concatenate([np.ravel(part) for part in self.fluid_forces(*relaxation.unpack(v), t)])
+            parts = self.fluid_forces(*relaxation.unpack(v), t, contact=False)
+            return np.concatenate([np.ravel(part) for part in parts])
 
         columns = self._differences(local, y).tocsr()
         m = 2 * self.membrane.n_sources
         dF, dD, dR = columns[:m], columns[m: m + 2 * n], columns[m + 2 * n:]
-        mobility = self._mobility(X)
-        dU = mobility @ dF  # dense times sparse: the reference columns of dF are mostly zero
+        contact = self._contact_derivative(X, y.size)
+        if contact is not None:
+            dF = dF + contact
+        if self.full_jacobian:
+            dU, mobility, gathered = self._flow_jacobian(t, X, reference, dF)
+        else:
+            mobility = self._mobility(X)
+            dU = mobility @ dF  # dense times sparse: the reference columns of dF are mostly zero
         direction = self.membrane.closure_direction(X, mobility)
         if direction is not None:
-            # The closure's multiplier keeps g·U = 0: dU projected along the closure's direction
-            # (its change with the positions, like the mobility's, is dropped).
+            # The closure's multiplier keeps g·U = 0: dU projected along the closure's direction.
             g = self.membrane.pressure_load(X).ravel()
             dU -= np.outer(direction, g @ dU) / (g @ direction)
+            closure = self.membrane.closure_derivative(X, gathered) if self.full_jacobian else None
+            if closure is not None:
+                dU[:, :2 * n] += closure
         interior = np.flatnonzero(np.repeat(self._interior, 2))
         dU[interior] += dD[interior].toarray() / self.xi
         return SplitJacobian(dU, dR)
+
+    def _contact_derivative(self, X: np.ndarray, size: int) -> sp.csr_matrix | None:
+        """The barrier's forces at the sources differentiated in the state: its exact stiffness
+        (:func:`lagrangian.contact.barrier_forces`, :func:`~lagrangian.contact.corner_forces`) through the
+        points' interpolation, collected at the nodes and spread (the spreading's own change with the
+        nodes, second order at contact, is left out), shape ``(2 n_sources, size)``; ``None`` for Eq. 60,
+        whose nodal force the differences take."""
+        if self._contact_forces(X[self.loop]) is None:
+            return None
+        result = self.contact.point_forces(X[self.loop], self.wall_contact, stiffness=True)
+        points = self.contact.segment_points
+        coords = (2 * self.loop[:, None] + np.arange(2)).ravel()
+        select = sp.csr_matrix((np.ones(len(coords)), (np.arange(len(coords)), coords)), shape=(len(coords), size))
+        to_nodes = sp.kron(points.hats.T, sp.identity(2), format="csr")
+        nodal = select[:, : 2 * len(X)].T @ to_nodes @ (-result[1]) @ points.interpolation @ select
+        E = self.membrane.spreading_matrix(X)
+        return (nodal if E is None else E @ nodal).tocsr()
+
+    def _flow_jacobian(self, t: float, X: np.ndarray, reference: np.ndarray, dF: sp.csr_matrix
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``∂U/∂y`` through the fluid with the flow's own change in the positions (:meth:`jacobian`):
+        ``(dU, mobility, U)``, ``U`` the gathered velocities before the closure."""
+        n = len(X)
+        sources = self.membrane.sources(X)
+        at_sources = self.fluid_forces(X, reference, t)[0]
+        E = self.membrane.spreading_matrix(X)
+        gather = None if E is None else E.T.tocsr()
+        mobility, flow, u = self.channel.flow_jacobian(self.pressure_drop, sources, at_sources, gather)
+        self.n_mobilities += 1
+        dU = mobility @ dF
+        dU[:, :2 * n] += np.asarray(flow @ self.membrane.source_matrix())
+        weights = self.membrane.gather_derivative(X, u)
+        if weights is not None:
+            dU[:, :2 * n] += weights.toarray()
+        return dU, mobility, self.membrane.gather(X, u)
 
     @property
     def newton_blocks(self) -> tuple[int, int]:
         """``(2 n_nodes, 4)`` with a per-triangle reference: each triangle's reference rate depends
         on its own reference and nodes only; ``(2 n_nodes, 2)`` with the node-level one, whose
         rates also couple neighbouring nodes' references, by terms of size ``c/λ_T`` that the
-        elimination drops (:class:`lagrangian.adaptive.BlockSchurLU`)."""
+        elimination drops (:class:`lagrangian.block_lu.BlockSchurLU`)."""
         relaxation = self.rates.relaxation
         return 2 * relaxation.n_nodes, 4 if relaxation.per_triangle else 2
 

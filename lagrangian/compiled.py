@@ -252,6 +252,87 @@ def _stokeslet_coefficients(r2, epsilon):
     return epsilon * rpe * dyad - math.log(rpe), dyad
 
 
+@njit(cache=True, inline="always", fastmath=STOKESLET_MATH)
+def _stokeslet_slopes(r2, epsilon):
+    """The derivatives of :func:`_stokeslet_coefficients` with respect to ``r2``: with
+    ``ρ = √(r² + ε²)``, ``d iso/dρ = -1/(ρ+ε) - ε(ρ² + 4ερ + 2ε²)/(ρ²(ρ+ε)²)`` and
+    ``d dyad/dρ = -2(ρ² + 3ερ + ε²)/(ρ²(ρ+ε)³)``, each over ``2ρ``."""
+    rho = math.sqrt(r2 + epsilon * epsilon)
+    rpe = rho + epsilon
+    e = epsilon
+    d_iso = -1.0 / rpe - e * (rho * rho + 4.0 * e * rho + 2.0 * e * e) / (rho * rho * rpe * rpe)
+    d_dyad = -2.0 * (rho * rho + 3.0 * e * rho + e * e) / (rho * rho * rpe * rpe * rpe)
+    return 0.5 * d_iso / rho, 0.5 * d_dyad / rho
+
+
+@njit(cache=True, inline="always", fastmath=STOKESLET_MATH)
+def _stokeslet_gradient(dx, dy, fx, fy, epsilon):
+    """``∂(4πμ u)/∂x`` of a force ``f`` at offset ``x``, ``u = iso f + dyad (f·x) x``:
+    ``∂u_i/∂x_d = 2 iso' x_d f_i + 2 dyad' x_d (f·x) x_i + dyad f_d x_i + dyad (f·x) δ_id``
+    (``'`` the derivative in ``r²``).  Returns the four entries ``(i, d)`` row by row."""
+    r2 = dx * dx + dy * dy
+    a, b = _stokeslet_coefficients(r2, epsilon)
+    a1, b1 = _stokeslet_slopes(r2, epsilon)
+    fdx = fx * dx + fy * dy
+    g00 = 2.0 * a1 * dx * fx + 2.0 * b1 * dx * fdx * dx + b * fx * dx + b * fdx
+    g01 = 2.0 * a1 * dy * fx + 2.0 * b1 * dy * fdx * dx + b * fy * dx
+    g10 = 2.0 * a1 * dx * fy + 2.0 * b1 * dx * fdx * dy + b * fx * dy
+    g11 = 2.0 * a1 * dy * fy + 2.0 * b1 * dy * fdx * dy + b * fy * dy + b * fdx
+    return g00, g01, g10, g11
+
+
+@njit(cache=True, fastmath=STOKESLET_MATH)
+def stokeslet_gradient_matrix(targets, sources, forces, epsilon, scale, out):
+    """``out[2t + i, 2k + d] = scale ∂(4πμ u_i)/∂x_d`` of ``forces[k]`` at the offset
+    ``x = targets[t] - sources[k]``: how the flow of each source's force at each target changes
+    as the target moves (minus: as the source moves).  ``scale = 1/(4πμ)`` gives velocities.
+
+    Parameters
+    ----------
+    targets : ndarray, shape (n_t, 2)
+    sources, forces : ndarray, shape (n_s, 2)
+    epsilon, scale : float
+    out : ndarray, shape (2 n_t, 2 n_s)
+        Output.
+    """
+    for t in range(targets.shape[0]):
+        for k in range(sources.shape[0]):
+            g00, g01, g10, g11 = _stokeslet_gradient(targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1],
+                                                     forces[k, 0], forces[k, 1], epsilon)
+            out[2 * t, 2 * k] = scale * g00
+            out[2 * t, 2 * k + 1] = scale * g01
+            out[2 * t + 1, 2 * k] = scale * g10
+            out[2 * t + 1, 2 * k + 1] = scale * g11
+
+
+@njit(cache=True, fastmath=STOKESLET_MATH)
+def stokeslet_gradient_sum(targets, sources, forces, epsilons, scale, out):
+    """The velocity gradient at each target of every source's force, each source with its own blob
+    size: ``out[t] = scale Σ_k ∂(4πμ u)/∂x`` (:func:`stokeslet_gradient_matrix`'s blocks summed).
+
+    Parameters
+    ----------
+    targets : ndarray, shape (n_t, 2)
+    sources, forces : ndarray, shape (n_s, 2)
+    epsilons : ndarray, shape (n_s,)
+    scale : float
+    out : ndarray, shape (n_t, 2, 2)
+        Output, ``out[t, i, d] = ∂u_i/∂x_d``.
+    """
+    for t in range(targets.shape[0]):
+        g00, g01, g10, g11 = 0.0, 0.0, 0.0, 0.0
+        for k in range(sources.shape[0]):
+            if forces[k, 0] == 0.0 and forces[k, 1] == 0.0:
+                continue
+            h00, h01, h10, h11 = _stokeslet_gradient(targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1],
+                                                     forces[k, 0], forces[k, 1], epsilons[k])
+            g00 += h00
+            g01 += h01
+            g10 += h10
+            g11 += h11
+        out[t, 0, 0], out[t, 0, 1], out[t, 1, 0], out[t, 1, 1] = scale * g00, scale * g01, scale * g10, scale * g11
+
+
 @njit(cache=True, fastmath=STOKESLET_MATH)
 def stokeslet_sum(targets, sources, forces, epsilon, iso, dyad, out):
     """``4πμ u`` at ``targets`` of regularized ``forces`` at ``sources`` (the kernel of
@@ -529,6 +610,40 @@ def nearest_on_segments(points, a, ab, length2, distance, direction):
             direction[p, 0], direction[p, 1] = bx / best, by / best
         else:
             direction[p, 0], direction[p, 1] = 0.0, 0.0
+
+
+@njit(cache=True)
+def nearest_wall_with_curvature(points, a, ab, length2, distance, direction, curvature):
+    """:func:`nearest_on_segments`, and the curvature of the distance function at each point:
+    ``1/d`` where the nearest wall point is a segment's end (the distance is then ``|p - v|``,
+    whose Hessian is ``(I - m mᵀ)/d``), 0 where it is inside a segment (a flat wall, whose
+    distance is linear).  :mod:`lagrangian.contact` needs both for the barrier's exact Hessian.
+
+    Parameters
+    ----------
+    points, a, ab, length2, distance, direction
+        As for :func:`nearest_on_segments`.
+    curvature : ndarray, shape (n,)
+        Output, overwritten.
+    """
+    for p in range(points.shape[0]):
+        best, bx, by, end = math.inf, 0.0, 0.0, False
+        for s in range(a.shape[0]):
+            t = ((points[p, 0] - a[s, 0]) * ab[s, 0] + (points[p, 1] - a[s, 1]) * ab[s, 1]) / length2[s]
+            clipped = t <= 0.0 or t >= 1.0
+            t = min(max(t, 0.0), 1.0)
+            dx = points[p, 0] - (a[s, 0] + t * ab[s, 0])
+            dy = points[p, 1] - (a[s, 1] + t * ab[s, 1])
+            d = math.sqrt(dx * dx + dy * dy)
+            if d < best:
+                best, bx, by, end = d, dx, dy, clipped
+        distance[p] = best
+        if best > 0.0:
+            direction[p, 0], direction[p, 1] = bx / best, by / best
+            curvature[p] = 1.0 / best if end else 0.0
+        else:
+            direction[p, 0], direction[p, 1] = 0.0, 0.0
+            curvature[p] = 0.0
 
 
 @njit(cache=True)

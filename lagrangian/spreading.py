@@ -64,6 +64,12 @@ Discretisations
     side of the node lie within δ_w, and ``k_rep δ_w`` over them (about
     700 pN/µm at full penetration) is what the network pushes out with;
     Table 1's ``k_rep`` and ``δ_w`` hold a node with its whole ``Δs``.
+    The barrier contact (``contact=barrier``, :mod:`lagrangian.contact`)
+    acts at points along the segments, but its forces are collected at the
+    nodes (the hat weights, its energy's nodal gradient) and spread from
+    there with every other nodal force, so that the mobility they act
+    through is the one the nodes' gathered velocities see
+    (:meth:`lagrangian.cell.CellModel._nodal_forces` has the reason).
 
 Closures (``+traction``, ``+correction``)
 ----------------------------------------
@@ -211,6 +217,47 @@ class NodeMembrane:
     def spreading_matrix(self, X: np.ndarray) -> None:
         """``None``: the spreading is the identity."""
         return None
+
+    def source_matrix(self) -> sp.csr_matrix:
+        """``∂S/∂X``, shape ``(2 n_sources, 2 n_nodes)``: how the sources move with the nodes (constant:
+        the sources are nodes, or points at fixed fractions of the segments)."""
+        return sp.identity(2 * self.n_nodes, format="csr")
+
+    def gather_derivative(self, X: np.ndarray, u: np.ndarray) -> sp.csr_matrix | None:
+        """``∂(gather(X, u))/∂X`` at fixed ``u``, or ``None`` where the gathering does not depend on
+        ``X`` (here: it is the identity)."""
+        return None
+
+    def closure_derivative(self, X: np.ndarray, U: np.ndarray) -> np.ndarray | None:
+        r"""``∂U_c/∂X`` at fixed gathered velocities ``U`` of the ``correction`` closure's
+        ``U_c = U + c\,\mathbf n``, ``c = -\sum g·U / \sum g·n`` (module doc), shape
+        ``(2 n_nodes, 2 n_nodes)``; ``None`` for the other closures (the traction's is left out
+        of the Jacobian).  With ``g_i = ½ R (B_{i+1} - B_{i-1})``, ``R`` the quarter turn
+        ``(x, y) → (y, -x)``: ``∂(Σ g·U)/∂B_j = ½ Rᵀ (U_{j-1} - U_{j+1})``, ``∂(Σ|g|)/∂B_j =
+        ½ Rᵀ (n_{j-1} - n_{j+1})`` and ``∂n_i/∂B_{i±1} = ±(I - n_i n_iᵀ) R / (2|g_i|)``."""
+        if self.closure != "correction":
+            return None
+        B, V = X[self.loop], U[self.loop]
+        g = area_gradient(B)
+        size = np.hypot(g[:, 0], g[:, 1])
+        n = g / size[:, None]
+        R = np.array([[0.0, 1.0], [-1.0, 0.0]])
+        flux, length = float(np.sum(g * V)), float(size.sum())
+        c = -flux / length
+        d_flux = 0.5 * (np.roll(V, 1, axis=0) - np.roll(V, -1, axis=0)) @ R  # rows: Rᵀ v = v R
+        d_length = 0.5 * (np.roll(n, 1, axis=0) - np.roll(n, -1, axis=0)) @ R
+        dc = (-d_flux / length + flux * d_length / length**2).ravel()  # over the loop's coordinates
+        nb = len(self.loop)
+        J = np.zeros((2 * nb, 2 * nb))
+        J += np.outer(n.ravel(), dc)
+        projector = (np.eye(2)[None] - n[:, :, None] * n[:, None, :]) / size[:, None, None] @ (0.5 * R)
+        for i in range(nb):
+            for j, sign in (((i + 1) % nb, 1.0), ((i - 1) % nb, -1.0)):
+                J[2 * i:2 * i + 2, 2 * j:2 * j + 2] += sign * c * projector[i]
+        out = np.zeros((2 * self.n_nodes, 2 * self.n_nodes))
+        coords = (2 * self.loop[:, None] + np.arange(2)).ravel()
+        out[np.ix_(coords, coords)] = J
+        return out
 
     def pressure_load(self, X: np.ndarray) -> np.ndarray:
         """The nodal load of a unit pressure inside the membrane, ``g_j`` at its nodes
@@ -416,6 +463,35 @@ class SegmentMembrane(NodeMembrane):
         values = np.concatenate([np.ones(n_interior), (w[:, None] * self._W / D[self._around]).ravel()])
         E = sp.csr_matrix((values, (rows, cols)), shape=(self.n_sources, self.n_nodes))
         return sp.kron(E, sp.identity(2), format="csr")
+
+    def source_matrix(self) -> sp.csr_matrix:
+        """``∂S/∂X`` (:meth:`NodeMembrane.source_matrix`): the interior nodes, then each point
+        ``(1 - t) B_j + t B_{j+1}``."""
+        nb, n_interior = len(self.loop), len(self.interior)
+        segment = np.repeat(np.arange(nb), self.q)
+        t = np.tile(self.t, nb)
+        rows = np.concatenate([np.arange(n_interior), np.repeat(n_interior + np.arange(nb * self.q), 2)])
+        cols = np.concatenate([self.interior, np.column_stack([self.loop[segment],
+                                                               self.loop[(segment + 1) % nb]]).ravel()])
+        values = np.concatenate([np.ones(n_interior), np.column_stack([1.0 - t, t]).ravel()])
+        S = sp.csr_matrix((values, (rows, cols)), shape=(self.n_sources, self.n_nodes))
+        return sp.kron(S, sp.identity(2), format="csr")
+
+    def gather_derivative(self, X: np.ndarray, u: np.ndarray) -> sp.csr_matrix:
+        """``∂(gather(X, u))/∂X`` at fixed ``u`` (:meth:`NodeMembrane.gather_derivative`): the weights
+        change with the segments' lengths.  A node's weights reach the lengths of the segments three
+        nodes around it, so grouped forward differences give it (:class:`lagrangian.rates.GroupedDifferences`)."""
+        from lagrangian.rates import GroupedDifferences
+
+        if getattr(self, "_gather_differences", None) is None:
+            nb = len(self.loop)
+            offsets = np.arange(-3, 4)
+            rows = np.repeat(self.loop, len(offsets))
+            cols = self.loop[(np.arange(nb)[:, None] + offsets[None, :]) % nb].ravel()
+            links = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.n_nodes, self.n_nodes))
+            self._gather_differences = GroupedDifferences(sp.kron(links, np.ones((2, 2)), format="csc"))
+        shape = X.shape
+        return self._gather_differences(lambda v: self.gather(v.reshape(shape), u).ravel(), X.ravel()).tocsr()
 
 
 #: Every membrane strategy, ``discretisation[+closure]``: ``nodes`` is the paper as printed.

@@ -723,6 +723,112 @@ class ChannelStokeslets:
         response = scipy.linalg.lu_solve(lu, rhs, check_finite=False)[:-1].astype(float)
         return back @ response + own
 
+    def flow_jacobian(self, pressure_drop: float, force_points: np.ndarray, forces: np.ndarray, gather=None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r"""The mobility and the derivative of the flow in the points' positions, for a Jacobian.
+
+        The fluid's velocity at the points ``X`` of forces ``F`` there is
+        ``u(X, F) = M(X) F + u_ΔP(X)`` (:meth:`velocity_at_forces`).  A Jacobian
+        of anything that moves with the fluid needs both ``∂u/∂F = M`` and
+        ``J = ∂u/∂X`` at fixed ``F``: the flow's change as the points move
+        under their forces.  With ``K`` the regularized kernel, ``D(x)[f] =
+        ∂(K(x) f)/∂x`` its derivative (:func:`lagrangian.compiled.stokeslet_gradient_matrix`)
+        and the walls' forces ``w`` solving ``A w = r(X, F)``,
+
+        .. math:: \frac{\partial u_q}{\partial X_m} = -D(X_q - X_m)[F_m]
+                  + \delta_{qm}\Big(\sum_k D(X_q - X_k)[F_k] + \sum_p D(X_q - P_p)[w_p]\Big)
+                  + K(X_q, P)\,A^{-1}\frac{\partial r}{\partial X_m},
+
+        ``∂r/∂X_m`` being the source's dipole ``D(P - X_m)[F_m]`` seen at the
+        walls' points and the change of its mean-pressure row: moving a
+        source is a dipole of its force, and the walls answer it as they
+        answer a force.  The last term shares ``K(X, P) A^{-1}`` with the
+        mobility (one adjoint solve with ``2m`` right-hand sides under
+        ``gather``, as :meth:`mobility` forms it; with a far field, the product
+        with :class:`FarFieldExchange`'s ``T``), so both come at once, in
+        double precision.  The tests hold ``J`` to finite differences of
+        :meth:`velocity_at_forces`.
+
+        Parameters
+        ----------
+        pressure_drop : float
+        force_points, forces : ndarray, shape (n, 2)
+        gather : matrix, shape (2m, 2n), optional
+            As for :meth:`mobility`: both results come multiplied by it on the left.
+
+        Returns
+        -------
+        mobility : ndarray, shape (2m, 2n)
+        flow_derivative : ndarray, shape (2m, 2n)
+            ``gather @ J``.
+        velocity : ndarray, shape (n, 2)
+            ``u`` at the points (not gathered).
+        """
+        from lagrangian.compiled import (stokeslet_gradient_matrix, stokeslet_gradient_sum, stokeslet_matrix,
+                                         stokeslet_matrix_pair)
+
+        X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
+        F = np.ascontiguousarray(forces, dtype=float).reshape(-1, 2)
+        far = self._far_field_for(X) if self.backend == "numba" else None
+        points, epsilons = (far.points, far.epsilons) if far is not None else (self.points, self.epsilons)
+        rows = far.take if far is not None else np.arange(2 * len(points))
+        scale = 1.0 / (4.0 * math.pi * self.mu)
+        to_points = np.empty((2 * len(points), 2 * len(X)))
+        if self._shared:
+            stokeslet_matrix(points, X, self.force_epsilon, scale, to_points)
+            from_points = to_points
+        else:
+            from_points = np.empty_like(to_points)
+            stokeslet_matrix_pair(points, np.ascontiguousarray(epsilons), X, self.force_epsilon, scale, to_points,
+                                  from_points)
+        unit = np.empty((len(rows) + 1, 2 * len(X)))  # the system's right-hand side per unit force
+        unit[:-1] = -to_points[rows]
+        unit[-1] = -self._pressure_row(X, self.force_epsilon)
+        left = from_points[rows].T if gather is None else np.asarray(gather @ from_points[rows].T)
+        if far is not None:
+            adjoint = left @ far.T[:-1]
+            reduced = far.T[:-1] @ (unit @ F.ravel() + np.eye(len(rows) + 1)[-1] * pressure_drop)
+            wall_forces = np.zeros(2 * len(points))
+            wall_forces[rows] = reduced
+        else:
+            padded = np.zeros((self.n_unknowns, left.shape[0]))
+            padded[:-1] = left.T
+            adjoint = scipy.linalg.lu_solve(self._lu, padded, trans=1, check_finite=False).T
+            rhs = unit @ F.ravel()
+            rhs[-1] += pressure_drop
+            wall_forces = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)[:-1]
+        own = np.empty((2 * len(X), 2 * len(X)))
+        stokeslet_matrix(X, X, self.force_epsilon, scale, own)
+        gathered = (lambda A: A) if gather is None else (lambda A: np.asarray(gather @ A))
+        mobility = adjoint @ unit + gathered(own)
+        # The dipoles: moving source m changes the walls' right-hand side by D(P - X_m)[F_m] and
+        # its mean-pressure row (central differences of that row: each source's entry depends on
+        # its own position only, so two evaluations per direction give them all).
+        dipoles = np.empty((len(rows) + 1, 2 * len(X)))
+        at_points = np.empty((2 * len(points), 2 * len(X)))
+        stokeslet_gradient_matrix(points, X, F, self.force_epsilon, scale, at_points)
+        dipoles[:-1] = at_points[rows]
+        h = 1e-6 * self.force_epsilon
+        for d in range(2):
+            shift = np.zeros(2)
+            shift[d] = h
+            slope = (self._pressure_row(X + shift, self.force_epsilon)
+                     - self._pressure_row(X - shift, self.force_epsilon)).reshape(-1, 2) / (2.0 * h)
+            dipoles[-1, d::2] = -np.einsum("mc,mc->m", slope, F)
+        # The points' own flow: -D(X_q - X_m)[F_m] off the diagonal, the field's gradient on it.
+        among = np.empty((2 * len(X), 2 * len(X)))
+        stokeslet_gradient_matrix(X, X, F, self.force_epsilon, scale, among)
+        field = among.reshape(len(X), 2, len(X), 2).sum(axis=2)
+        walls_field = np.empty((len(X), 2, 2))
+        stokeslet_gradient_sum(X, points, wall_forces.reshape(-1, 2), np.ascontiguousarray(epsilons), scale,
+                               walls_field)
+        local = -among
+        for q in range(len(X)):
+            local[2 * q:2 * q + 2, 2 * q:2 * q + 2] += field[q] + walls_field[q]
+        derivative = adjoint @ dipoles + gathered(local)
+        velocity = (own @ F.ravel() + from_points.T @ wall_forces).reshape(-1, 2)
+        return mobility, derivative, velocity
+
     def _compressed_mobility(self, far: "FarFieldExchange", X: np.ndarray, gather=None) -> np.ndarray:
         """:meth:`mobility` through ``far`` (in double precision: the product with ``T`` is
         small enough)."""

@@ -90,6 +90,28 @@ Choices the paper leaves open
     membrane length, so ``k_rep (δ_w - d)`` must be in pN/µm² and ``k_rep``
     in pN/µm³ (19 kPa taken literally, 0.019 pN/µm², could not stop a
     membrane moving at µm/s).
+``contact = barrier``
+    How the walls push the membrane (:mod:`lagrangian.contact`, whose
+    docstring has the equations and the measurements behind each choice).
+    ``paper`` is Eq. 60 at the nodes as printed.  It has a ceiling (its force
+    per length is at most ``k_rep δ_w`` = 950 Pa, so a larger contact load
+    presses the membrane through: the moduli ×10 at 190 Pa, and the test's
+    cell at ten times Table 1's load), a kink at ``d = δ_w``, and it acts at
+    the nodes only, so a wall corner can pass between two of them.
+    ``barrier`` is Incremental Potential Contact's C² log-barrier with its
+    activation distance at ``δ_w``, along the segments and at the walls'
+    corners, unbounded as a gap closes, with its exact Hessian in the
+    Jacobian and a step filter that rejects a step before it crosses a wall
+    (:mod:`lagrangian.bdf`).  ``docs/channel-entrance.md`` compares the two
+    on the transits.
+``jacobian = full``
+    BDF's Jacobian (:meth:`lagrangian.cell.CellModel.jacobian`): with
+    ``full`` the derivative of the velocities goes through the flow's own
+    change as the forces' points move (the channel's
+    :meth:`~lagrangian.stokeslets.ChannelStokeslets.flow_jacobian`) and the
+    spreading's; ``forces`` keeps the flow where it is, the design before.
+    On the lodged cell the Newton iteration with ``forces`` diverges for
+    steps past about 0.2 s (:mod:`lagrangian.bdf` has the measurements).
 ``cell_epsilon_ratio = 1``
     One blob size for every force, the walls' and the cell's.
 ``membrane_relaxes = false``
@@ -106,7 +128,7 @@ Choices the paper leaves open
     the library (``threadpoolctl``).
 ``newton_elimination = true``
     BDF's Newton matrix is factorised by eliminating the references' blocks
-    from the Jacobian's two parts (:class:`lagrangian.adaptive.BlockSchurLU`,
+    from the Jacobian's two parts (:class:`lagrangian.block_lu.BlockSchurLU`,
     whose docstring has the reasons and what it drops for the node-level
     reference); ``false`` is scipy's dense LU of the whole state, the design
     of 896d8ca, kept for the ``channel-transit-2min-baseline`` rows and for
@@ -178,12 +200,13 @@ from comparisons.scenes.channel_flow import FEM_GRADING_DISTANCE, ChannelParams
 from lagrangian import membrane
 from lagrangian.adaptive import ADAPTIVE, Crossings, integrate_adaptive
 from lagrangian.cell import CellModel, boundary_loop
+from lagrangian.contact import CONTACT_DOC, CONTACTS, SegmentPoints, make_contact
 from lagrangian.elasticity import CompressibleNeoHookean, ForceKernel, StandardNeoHookean, jacobians
 from lagrangian.rates import NetworkRates
 from lagrangian.relaxation import RELAXATION_DOC, RELAXATIONS
 from lagrangian.spreading import MEMBRANE_DOC, MEMBRANES, AreaRange, make_membrane, points_per_segment
 
-INTEGRATORS = ("bdf", "rkf45", "dopri54", "ros34pw2")
+INTEGRATORS = ("bdf", "bdf-scipy", "rkf45", "dopri54", "ros34pw2")
 SECONDS_PER_MINUTE = 60.0
 
 
@@ -221,6 +244,7 @@ class CellChannelParams(ChannelParams):
     law: str = param("paper", choices=("paper", "standard"),
                      doc="paper: Eq. 9 as printed (tr C/J², prestressed P(I) = -G I); standard: tr C/J, "
                          "stress-free at rest (lagrangian.elasticity)")
+    contact: str = param("barrier", doc=CONTACT_DOC + " (module doc)", choices=tuple(CONTACTS))
     k_repulsive: float = param(19e3, unit="pN/µm³", doc="wall repulsion stiffness (Table 1, module doc)")
     delta_w: float = param(0.05, unit="µm", doc="wall repulsion range δ_w (Table 1)", positive=True)
     cell_epsilon_ratio: float = param(1.0, doc="blob size of the cell's forces over the walls' ε", positive=True)
@@ -238,9 +262,14 @@ class CellChannelParams(ChannelParams):
     blas_threads: int = param(1, doc="BLAS threads during the integration; 0: the BLAS library's own "
                                      "choice (module doc)")
     newton_elimination: bool = param(True, doc="bdf factorises its Newton matrix by eliminating the "
-                                               "references (lagrangian.adaptive.BlockSchurLU); false: "
+                                               "references (lagrangian.block_lu.BlockSchurLU); false: "
                                                "scipy's dense LU of the whole state, 896d8ca's")
-    integrator: str = param("bdf", doc="adaptive scheme (lagrangian.adaptive)", choices=INTEGRATORS)
+    jacobian: str = param("full", choices=("full", "forces"),
+                          doc="the bdf Jacobian: full, the forces' derivative through the mobility and the flow's "
+                              "own change as the points move; forces, the first alone (the flow frozen where it "
+                              "is: the design before, lagrangian.cell.CellModel.jacobian)")
+    integrator: str = param("bdf", doc="adaptive scheme (lagrangian.adaptive; bdf-scipy: scipy's Newton test, the "
+                                       "design before, lagrangian.bdf)", choices=INTEGRATORS)
     rtol: float = param(1e-3, doc="relative tolerance of the error control (Section 4.3)", positive=True)
     atol: float = param(1e-4, unit="µm", doc="absolute tolerance on positions (module doc)", positive=True)
     dt_min: float = param(1e-7, unit="s", doc="step floor: a smaller step stops the run", positive=True)
@@ -296,6 +325,9 @@ class CellChannelParams(ChannelParams):
         if self.mobility_refresh_ratio < 0.0:
             raise InputError(f"mobility_refresh_ratio = {self.mobility_refresh_ratio} must be 0 (every Jacobian) "
                              f"or more")
+        if self.contact == "barrier" and not self.k_repulsive > 0.0:
+            raise InputError(f"contact=barrier needs k_repulsive > 0 (got {self.k_repulsive}): without it "
+                             f"nothing holds the membrane off the walls; contact=paper runs with no repulsion")
         if self.blas_threads < 0:
             raise InputError(f"blas_threads = {self.blas_threads} must be 0 (the library's choice) or more")
         if self.membrane_relaxes and RELAXATIONS[self.relaxation].per_triangle:
@@ -332,10 +364,13 @@ def build(p: CellChannelParams) -> CellSetup:
     g = p.geometry
     rates = NetworkRates(ForceKernel(mesh.triangles, mesh.n_nodes), law, relaxation_time, relaxation=p.relaxation)
     lengths = membrane.segment_lengths(points[loop])
-    strategy = make_membrane(p.membrane, loop, mesh.n_nodes,
-                             points_per_segment(lengths, p.cell_epsilon, p.membrane_spacing_ratio))
+    q = points_per_segment(lengths, p.cell_epsilon, p.membrane_spacing_ratio)
+    strategy = make_membrane(p.membrane, loop, mesh.n_nodes, q)
+    contact = make_contact(p.contact, p.k_repulsive, p.delta_w, SegmentPoints(len(loop), q), lengths,
+                           g.protruding_vertices())
     model = CellModel(
-        rates=rates, membrane=strategy,
+        rates=rates, membrane=strategy, contact=contact, wall_contact=g.wall_contact,
+        full_jacobian=p.jacobian == "full",
         loop=loop, membrane_lengths=lengths, xi=p.xi,
         gamma=p.gamma, k=p.membrane_stiffness, k_repulsive=p.k_repulsive, delta_w=p.delta_w,
         channel=p.stokeslets(force_epsilon=p.cell_epsilon), pressure_drop=p.pressure_drop,
@@ -388,7 +423,10 @@ class Transit:
     """What :func:`transit` gives: the trajectory (dict of lists, one entry per output), the
     network's and the membrane's frames in time order, the adaptive statistics, the wall time,
     the accepted states ``(t, X, reference)`` picked for the FEM check (:class:`StateSamples`),
-    and the largest ``|A/A0 - 1|`` of the area inside the membrane over every accepted step."""
+    the largest ``|A/A0 - 1|`` of the area inside the membrane over every accepted step, the
+    membrane's deepest penetration into the walls over every accepted step
+    (:meth:`lagrangian.cell.CellModel.penetration`: minus the smallest gap while it stays
+    outside), and the rear's x-velocity at the last accepted state (µm/min)."""
 
     setup: CellSetup
     trajectory: dict
@@ -398,6 +436,8 @@ class Transit:
     wall: float
     snapshots: list
     area_drift: float
+    penetration_max: float
+    rear_speed_final: float
 
 
 class StateSamples:
@@ -457,6 +497,8 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
     X_start = relaxation.unpack(setup.y0)[0].copy()
     areas = AreaRange(loop, X_start)
     samples = StateSamples(snapshots) if snapshots else None
+    deepest = [-math.inf]
+    last: list[tuple[float, np.ndarray]] = [(0.0, setup.y0)]
 
     def add_frames(t: float, X: np.ndarray, s: np.ndarray, evaluation) -> None:
         network, boundary = cell_frames(t / SECONDS_PER_MINUTE, X, X_start, s, model, law, evaluation)
@@ -500,6 +542,8 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
         model.check(t, y)
         X, s = relaxation.unpack(y)
         areas(X)
+        deepest[0] = max(deepest[0], model.penetration(X))
+        last[0] = (t, y.copy())
         if samples is not None:
             samples.add(t, X, s, float(model.wall_distance(X[loop])[0].min()))
 
@@ -512,6 +556,8 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
                 likely_cause=model.likely_cause,
                 jacobian=model.jacobian if ADAPTIVE[p.integrator].needs_jacobian else None,
                 newton_blocks=model.newton_blocks if p.newton_elimination else None,
+                admissible=model.admissible if p.contact == "barrier" else None,
+                resolution=model.gap_resolution if p.contact == "barrier" else None,
             )
     except NumericalFailure as failure:
         # The integrator's last accepted step (not the last output sample), for the CLI to save.
@@ -520,13 +566,17 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
         failure.last_state = Frame(t=failure.times["t_min"], points=X, cells=triangles,
                                    cell_data={"J": jacobians(relaxation.deformation_gradient(X, s)),
                                               "reference_area": relaxation.reference_areas(s)})
-        cause = collapsed_reference(relaxation, X, s)
+        cause = collapsed_reference(relaxation, X, s) or model.contact_cause(X)
         if cause is not None and "likely cause:" in str(failure):
             failure.args = (str(failure).split("; likely cause:")[0] + f"; likely cause: {cause}",)
         raise
     wall = time.perf_counter() - start
+    t_last, y_last = last[0]
+    rear = loop[int(np.argmin(relaxation.unpack(y_last)[0][loop, 0]))]
+    rear_speed = float(relaxation.unpack(model(t_last, y_last))[0][rear, 0]) * SECONDS_PER_MINUTE
     return Transit(setup, trajectory, in_time_order(out_frames), in_time_order(membrane_frames),
-                   stats, wall, samples.picked() if samples else [], areas.drift)
+                   stats, wall, samples.picked() if samples else [], areas.drift,
+                   max(deepest[0], model.penetration(relaxation.unpack(setup.y0)[0])), rear_speed)
 
 
 def in_time_order(frames: list[Frame]) -> list[Frame]:
@@ -552,20 +602,23 @@ def _contract(p: CellChannelParams, run: Transit) -> dict:
     t, rear = trajectory["t_min"], trajectory["rear_x"]
     if stats.t_event is not None:
         # The crossing of the line, located on the dense output of the step that made it.
-        transit_time, reason = stats.t_event / SECONDS_PER_MINUTE, None
+        transit_time, reason, status = stats.t_event / SECONDS_PER_MINUTE, None, "passed"
     else:
-        transit_time = None
+        transit_time, status = None, "did_not_pass"
         reason = (f"the rear reached x = {max(rear):.3g} µm, short of {p.transit_x:g} µm, by t_end = "
                   f"{p.t_end:g} min")
     summary = stats.summary()
     return {
+        "status": status,
         "transit_time_min": transit_time,
         "transit_reason": reason,
         "trajectory": trajectory,
         "dt_mean": summary["dt_mean"], "dt_min": summary["dt_min"], "dt_max": summary["dt_max"],
         "n_rejected": summary["n_rejected"], "n_rhs": summary["n_rhs"], "n_jacobian": summary["n_jacobian"],
+        "n_newton_failures": summary["n_newton_failures"], "n_damped_corrections": summary["n_damped_corrections"],
         "integrator": p.integrator, "simulated_min": t[-1], "integration_wall_s": wall,
         "rear_x_final": rear[-1], "front_x_final": trajectory["front_x"][-1],
+        "rear_speed_final": run.rear_speed_final, "wall_penetration_max": run.penetration_max,
         "area_drift": run.area_drift, "leak_speed_max": max(trajectory["leak_speed"]),
         "membrane_points": getattr(run.setup.model.membrane, "q", 1),
     }

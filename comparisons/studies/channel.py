@@ -77,6 +77,9 @@ COST_REFERENCE_RTOL = 1e-5
 COST_TIGHT = (("bdf", 1e-4), ("rkf45", 1e-4))
 #: The cases of the transit GIFs.
 GIF_CASES = (math.inf, 2.0)
+#: The contact comparison's loads beside Fig. 9's: the lodged 40 Pa cell and the moduli x10 at 190 Pa.
+CONTACT_LOADS = (("ΔP = 40 Pa", {"pressure_drop": 40.0}),
+                 ("moduli ×10", {"shear_modulus": 1425.0, "bulk_modulus": 2850.0}))
 CACHE_NAME = "channel-transit"
 
 
@@ -394,12 +397,54 @@ def _corner_study(out: Path, base: CellChannelParams, points: list[CellChannelPa
         "corner_radius": [p.corner_radius for p in points], "case": [_label(p.relaxation_time) for p in points],
         "transit_time_min": [transit_time(run) for run in runs], "outcome": [_outcome(run) for run in runs],
     })
-    return ("The paper gives the narrow section's width and length but not the shape of its entrance. The "
-            "wall repulsion acts at the membrane's nodes, so a sharp corner, or one rounded too little, passes "
-            "between two of them and the cell is impaled on it (the `pierced` failure); rounded "
-            f"enough ({base.corner_radius:g} µm, the runs of Fig. 9), the cell enters. Each run up to "
+    return ("The paper gives the narrow section's width and length but not the shape of its entrance. Eq. 60 "
+            "acts at the membrane's nodes, so a sharp corner, or one rounded too little, passes between two of "
+            "them and the cell is impaled on it (the `pierced` failure); the barrier contact, the default, also "
+            "holds the membrane's segments off the walls' corners. The table gives what each radius does with "
+            f"the default contact ({base.corner_radius:g} µm is the runs of Fig. 9). Each run up to "
             f"{t_end:g} min (table: [{table}]({table})):\n\n"
             + markdown_table(["corner radius (µm)", "model", "outcome", "area drift"], rows))
+
+
+def _contact_points(quick: bool, base: CellChannelParams) -> list[CellChannelParams]:
+    """Eq. 60 (``contact=paper``) on Fig. 9's cases, and both contacts on the poroelastic cell under
+    :data:`CONTACT_LOADS` to 60 min (the Fig. 9 cases with the barrier are the section's own runs)."""
+    if quick:
+        return [replace(base, relaxation_time=2.0, contact="paper")]
+    points = [replace(base, relaxation_time=lam, contact="paper") for lam in CASES]
+    for _, load in CONTACT_LOADS:
+        for contact in ("barrier", "paper"):
+            points.append(replace(base, relaxation_time=math.inf, contact=contact, output_interval=1.0, **load))
+    return points
+
+
+def _penetration(run: dict) -> str:
+    if "failure" in run:
+        return "—"
+    return f"{run['extra']['wall_penetration_max']:.2g}"
+
+
+def _contact_study(points: list[CellChannelParams], runs: list[dict], case_runs: list[dict]) -> str:
+    """Both contacts side by side (lagrangian.contact): outcome, deepest penetration, area drift, steps."""
+    by_case = {run["params"].relaxation_time: run for run in case_runs}
+    rows = []
+    for p, run in zip(points, runs):
+        load = next((name for name, values in CONTACT_LOADS
+                     if all(getattr(p, k) == v for k, v in values.items())), "Table 1")
+        pairs = [(p.contact, run)]
+        if load == "Table 1" and p.relaxation_time in by_case:
+            pairs.insert(0, ("barrier", by_case[p.relaxation_time]))
+        for contact, r in pairs:
+            rows.append([load, _label(p.relaxation_time), contact, _outcome(r), _penetration(r), _drift(r),
+                         r.get("n_steps", "—")])
+    return ("The walls push the membrane by Eq. 60 at its nodes (`contact=paper`, as printed) or by Incremental "
+            "Potential Contact's log-barrier along its segments and at the walls' corners (`contact=barrier`, the "
+            "default: `lagrangian/contact.py` has the equations and `docs/channel-entrance.md` the reasons). "
+            "The penetration is the deepest a membrane point (node or segment point) went into a wall over every "
+            "accepted step, or minus the smallest gap if none did (µm); each run is `pvcell run channel --set "
+            "contact=... --set relaxation_time=...` with the load's settings (`--set pressure_drop=40`, or "
+            "`--set shear_modulus=1425 --set bulk_modulus=2850`).\n\n"
+            + markdown_table(["load", "model", "contact", "outcome", "penetration (µm)", "area drift", "steps"], rows))
 
 
 def _sensitivity_points(quick: bool, base: CellChannelParams) -> list[CellChannelParams]:
@@ -656,7 +701,8 @@ def _studies(quick: bool) -> dict[str, list[CellChannelParams]]:
     base = QUICK if quick else FULL
     cases = [replace(base, relaxation_time=lam) for lam in (QUICK_CASES if quick else CASES)]
     return {"sensitivity": _sensitivity_points(quick, base), "cases": cases,
-            "corners": _corner_points(quick, base), "cost": _cost_points(quick, base)}
+            "corners": _corner_points(quick, base), "cost": _cost_points(quick, base),
+            "contact": _contact_points(quick, base)}
 
 
 def _with_frames(studies: dict[str, list[CellChannelParams]]) -> list[tuple[CellChannelParams, bool]]:
@@ -690,6 +736,8 @@ def build(out: Path, quick: bool) -> str:
         "### Fig. 9: transit against λ_T\n", _fig9(out, case_runs, base),
         "### Strain energy at the same position (Fig. 9 a-c)\n", snapshots,
         "### The transit, animated\n", _transit_gifs(out, case_runs, base),
+        "### The walls' contact: Eq. 60 and the barrier\n",
+        _contact_study(studies["contact"], runs["contact"], case_runs),
         "### The entrance corner decides the transit\n",
         _corner_study(out, base, studies["corners"], runs["corners"]),
         "### Sensitivity to the discretisation and to the membrane's reference\n",

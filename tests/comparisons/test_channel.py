@@ -118,7 +118,8 @@ def test_relaxation_time_is_in_minutes_and_inf_freezes_the_reference():
 
 def test_a_membrane_pushed_through_the_wall_is_caught_with_time_place_and_cause():
     # Without repulsion and with a loose tolerance the membrane is carried into the step face.
-    p = CellChannelParams(**{**COARSE, "t_end": 0.05}, k_repulsive=0.0, rtol=0.3, atol=0.3)
+    # Eq. 60's pierce check (contact=paper): the barrier refuses k_repulsive = 0 at input.
+    p = CellChannelParams(**{**COARSE, "t_end": 0.05}, contact="paper", k_repulsive=0.0, rtol=0.3, atol=0.3)
     with pytest.raises(NumericalFailure, match=r"membrane crossed a channel wall at t = .* s: membrane node"):
         transit(p)
 
@@ -150,7 +151,8 @@ def test_an_inverted_triangle_is_caught(monkeypatch):
 def test_a_failed_run_saves_its_last_state_beside_the_output(tmp_path, capsys):
     out = tmp_path / "run"
     code = main(["run", "channel", "--quiet", "--out", str(out), "--set", "mesh_size=4", "--set",
-                 "wall_spacing=1.6", "--set", "t_end=0.05", "--set", "output_interval=0.002", "--set", "k_repulsive=0", "--set", "rtol=0.3",
+                 "wall_spacing=1.6", "--set", "t_end=0.05", "--set", "output_interval=0.002", "--set", "contact=paper", "--set", "k_repulsive=0",
+                 "--set", "rtol=0.3",
                  "--set", "atol=0.3"])
     assert code == 1
     assert not out.exists()
@@ -240,3 +242,86 @@ def test_a_squeezed_cell_keeps_its_area_only_with_the_closed_membrane(membrane, 
     assert low < result.extra["area_drift"] < high, result.extra["area_drift"]
     area = np.asarray(result.series["area"])
     assert np.max(np.abs(area / area[0] - 1.0)) <= result.extra["area_drift"] + 1e-15  # every step, not only the samples
+
+
+# 10x Table 1's load: ΔP = 1900 Pa, with the moduli x100 so that the network holds the cell at the
+# entrance (G/ΔP = 7.5, the moduli-x10 case at 190 Pa), for 10 minutes on the coarse mesh.
+PRESSED = dict(COARSE, t_end=10.0, output_interval=1.0, pressure_drop=1900.0, shear_modulus=14250.0,
+               bulk_modulus=28500.0, relaxation_time=math.inf)
+
+
+def test_a_cell_pressed_at_ten_times_the_load_never_crosses_a_flat_wall_or_a_rounded_corner():
+    result = run_lagrangian(CellChannelParams(**PRESSED))
+    extra = result.extra
+    assert extra["status"] == "did_not_pass" and extra["simulated_min"] == pytest.approx(10.0)
+    # Lodged: its front in the narrow section, pressed on both flat walls and both rounded corners.
+    assert extra["front_x_final"] > 2.0 and -12.0 < extra["rear_x_final"] < 0.0
+    # Over every accepted step no membrane point (node or segment point) is in a wall and no wall
+    # vertex is inside the membrane: the largest penetration is minus the smallest gap.
+    assert extra["wall_penetration_max"] < 0.0
+    assert extra["area_drift"] < 5e-3
+
+
+def test_eq_60_lets_the_same_pressed_cell_through_the_wall():
+    # 9b6ab43's design: Eq. 60 at the nodes, scipy's Newton test, the forces' Jacobian. Its force
+    # per length is at most k_rep δ_w = 950 Pa, below this load.
+    p = CellChannelParams(**PRESSED, contact="paper", integrator="bdf-scipy", jacobian="forces")
+    with pytest.raises(NumericalFailure, match=r"membrane crossed a channel wall at t = .* s: membrane node"):
+        transit(p)
+
+
+def test_a_lodged_run_exits_0_and_says_it_did_not_pass(tmp_path):
+    out = tmp_path / "lodged"
+    settings = [f"{k}={v}" for k, v in {**PRESSED, "t_end": 2.0}.items()]
+    code = main(["run", "channel", "--quiet", "--no-vtk", "--out", str(out),
+                 *[a for s in settings for a in ("--set", s)]])
+    assert code == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "did_not_pass" and result["transit_time_min"] is None
+    assert result["wall_penetration_max"] < 0.0
+    # The cell has stopped: its rear moves far slower than its free speed (about 2 mm/min at 1900 Pa).
+    assert abs(result["rear_speed_final"]) < 1.0
+
+
+def test_the_full_jacobian_is_the_right_hand_side_s_derivative():
+    from comparisons.scenes.channel import build
+    from lagrangian.block_lu import as_matrix
+
+    # The coarse cell at its start: the flow's change as the sources move is what the forces'
+    # Jacobian misses.
+    setup = build(CellChannelParams(**COARSE))
+    model = setup.model
+    y = setup.y0.ravel().copy()
+    h = 1e-6
+    columns = []
+    for j in range(y.size):
+        e = np.zeros_like(y)
+        e[j] = h
+        columns.append((np.ravel(model(0.0, y + e)) - np.ravel(model(0.0, y - e))) / (2 * h))
+    fd = np.column_stack(columns)
+    errors = {}
+    for full in (True, False):
+        model.full_jacobian = full
+        J = as_matrix(model.jacobian(0.0, y))
+        J = J.toarray() if hasattr(J, "toarray") else np.asarray(J)
+        errors[full] = np.linalg.norm(J - fd) / np.linalg.norm(fd)
+    # Central differences at h = 1e-6 µm: truncation and round-off near 1e-7 relative (measured
+    # 1.6e-7). The forces' Jacobian misses the flow's change as the sources move (measured 0.11
+    # here, 3.5e-2 on the lodged paper-mesh cell, where the full one was 3.7e-5).
+    assert errors[True] < 1e-5, errors
+    assert errors[True] < 0.1 * errors[False], errors
+
+
+def test_a_stop_with_a_node_at_the_wall_names_the_contact_and_the_place():
+    from comparisons.scenes.channel import build
+
+    setup = build(CellChannelParams(**COARSE))
+    model = setup.model
+    X = model.rates.relaxation.unpack(setup.y0)[0].copy()
+    assert model.contact_cause(X) is None  # the cell starts far from every wall
+    # The whole cell moved up until its top node is 1e-6 µm under the wide section's top wall.
+    j = int(np.argmax(X[model.loop, 1]))
+    top = float(model.wall_vertices[:, 1].max())
+    X[model.loop] += np.array([0.0, top - 1e-6 - X[model.loop[j], 1]])
+    cause = model.contact_cause(X)
+    assert cause is not None and cause.startswith(f"contact: gap 1e-06 µm at membrane node {j} ")

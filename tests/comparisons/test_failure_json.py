@@ -10,10 +10,10 @@ from comparisons.cli import main
 
 def test_failure_json_has_the_last_accepted_step_its_parameters_and_version(tmp_path, capsys):
     out = tmp_path / "run"
-    # No wall repulsion and loose tolerances: the membrane crosses a wall within 0.4 s.  One
+    # Eq. 60 without repulsion and loose tolerances: the membrane crosses a wall within 0.4 s.  One
     # output interval over the whole run, so the last output sample is t = 0.
     code = main(["run", "channel", "--quiet", "--out", str(out), "--set", "mesh_size=4", "--set", "wall_spacing=1.6",
-                 "--set", "t_end=0.05", "--set", "output_interval=0.05", "--set", "k_repulsive=0",
+                 "--set", "t_end=0.05", "--set", "output_interval=0.05", "--set", "contact=paper", "--set", "k_repulsive=0",
                  "--set", "rtol=0.3", "--set", "atol=0.3"])
     assert code == 1
     err = capsys.readouterr().err

@@ -15,13 +15,14 @@ from lagrangian.adaptive import (
     CANDIDATES,
     DEFAULT_CAUSE,
     AdaptiveStats,
-    ScipyBDF,
     error_norm,
     integrate_adaptive,
 )
+from lagrangian.bdf import BDFScheme
+from lagrangian.block_lu import BlockSchurLU, SplitJacobian
 from lagrangian.diagnostics import NumericalFailure
 
-NATIVE = [name for name, s in ADAPTIVE.items() if not isinstance(s, ScipyBDF)]  # the embedded pairs
+NATIVE = [name for name, s in ADAPTIVE.items() if not isinstance(s, BDFScheme)]  # the embedded pairs
 ROSENBROCK = [name for name in NATIVE if ADAPTIVE[name].needs_jacobian]
 
 
@@ -160,7 +161,7 @@ def test_global_error_scales_with_the_tolerance(name, problem):
     # BDF has no single p; it behaves like the 4(5) pair (measured 0.78-0.79), so 0.8.
     # Measured: 0.84-0.87 for rkf45, 0.99-1.06 for the other pairs; ±0.15 covers that
     # with margin while separating 0.8 from 1.
-    if isinstance(scheme, ScipyBDF):
+    if isinstance(scheme, BDFScheme):
         expected = 0.8
     else:
         expected = scheme.order / (min(scheme.order, scheme.embedded_order) + 1)
@@ -210,7 +211,7 @@ def test_step_statistics_are_consistent(name):
                                dt_min=1e-12, check=lambda t, y: calls["check"].append(t))
     assert isinstance(stats, AdaptiveStats) and stats.scheme == name
     # scipy's BDF does not report its rejections; the native pairs do.
-    assert stats.n_rejected == -1 if isinstance(ADAPTIVE[name], ScipyBDF) else stats.n_rejected >= 0
+    assert stats.n_rejected == -1 if isinstance(ADAPTIVE[name], BDFScheme) else stats.n_rejected >= 0
     assert stats.n_accepted == len(stats.steps) == len(stats.times) == len(calls["check"])
     np.testing.assert_array_equal(stats.times, calls["check"])  # check runs after every accepted step
     assert stats.dt_min <= stats.dt_mean <= stats.dt_max
@@ -337,20 +338,16 @@ def test_an_error_of_the_code_inside_a_bdf_step_is_not_a_numerical_failure(error
                            dt_min=1e-9)
 
 
-def test_a_scipy_without_the_bdf_internals_the_elimination_needs_is_refused(monkeypatch):
-    import scipy.integrate
+def test_a_scipy_without_the_bdf_internals_the_step_needs_is_refused(monkeypatch):
+    # lagrangian.bdf's step is scipy 1.17's and reads its private helpers: a future scipy that
+    # renamed one must be refused with the cause, not fail inside a step.
+    from lagrangian import bdf
 
-    class Renamed(scipy.integrate.BDF):  # a future scipy that renamed its LU hook
-        def __getattribute__(self, name):
-            if name == "solve_lu":
-                raise AttributeError(name)
-            return super().__getattribute__(name)
-
-    monkeypatch.setattr(scipy.integrate, "BDF", Renamed)
+    monkeypatch.delattr(bdf._scipy_bdf, "change_D")
     J = np.array([[-1.0, 0.0], [0.0, -2.0]])
-    with pytest.raises(RuntimeError, match=r"BDF has no solve_lu: the block elimination"):
+    with pytest.raises(RuntimeError, match=r"BDF has no change_D: lagrangian.bdf's step"):
         integrate_adaptive(lambda t, y: J @ y, np.ones(2), np.array([0.0, 1.0]), scheme="bdf", rtol=1e-3,
-                           atol=1e-6, dt_min=1e-9, jacobian=lambda t, y: J, newton_blocks=(1, 1))
+                           atol=1e-6, dt_min=1e-9, jacobian=lambda t, y: J)
 
 
 def test_a_non_finite_rate_at_an_accepted_state_stops_the_run():
@@ -513,7 +510,6 @@ def test_stiff_schemes_follow_the_exact_solution_of_prothero_robinson(name):
 
 
 def test_block_schur_lu_solves_a_newton_matrix_with_block_diagonal_trailing_unknowns():
-    from lagrangian.adaptive import BlockSchurLU, SplitJacobian
 
     rng = np.random.default_rng(7)
     n, b, m = 12, 4, 9
@@ -536,7 +532,6 @@ def test_block_schur_lu_solves_a_newton_matrix_with_block_diagonal_trailing_unkn
 def test_block_schur_lu_drops_only_the_coupling_between_blocks():
     """With entries of A22 outside its blocks (the node-level reference), the elimination solves
     the matrix without them: a Newton matrix off by those entries, not a wrong one."""
-    from lagrangian.adaptive import BlockSchurLU, SplitJacobian
 
     rng = np.random.default_rng(8)
     n, b, m = 10, 2, 15
@@ -559,7 +554,6 @@ def test_bdf_with_newton_blocks_takes_the_steps_of_the_dense_newton_matrix(monke
     not the steps: on a linear stiff system with block-diagonal trailing unknowns both runs
     take the same steps to round-off, and only the run given the blocks factorises through
     the elimination."""
-    from lagrangian.adaptive import BlockSchurLU, SplitJacobian
 
     # Without this count the test passes when the elimination is switched off: both runs are
     # then the same dense LU and take the same steps trivially.

@@ -1,0 +1,91 @@
+"""lagrangian.bdf: scipy's steps under scipy's test, CVODE's test on a state at rest, the step filter."""
+
+import numpy as np
+import pytest
+import scipy.integrate
+
+from lagrangian.adaptive import integrate_adaptive
+from lagrangian.bdf import FilteredBDF
+
+
+def van_der_pol(t, y, mu=50.0):
+    return np.array([y[1], mu * (1.0 - y[0] ** 2) * y[1] - y[0]])
+
+
+def step_times(solver) -> np.ndarray:
+    times = []
+    while solver.status == "running":
+        solver.step()
+        times.append(solver.t)
+    return np.array(times)
+
+
+def test_bdf_scipy_takes_exactly_the_steps_of_scipy_s_bdf():
+    # FilteredBDF's step is scipy 1.17's with its Newton iteration apart: under scipy's own test it is
+    # the same method, step for step, to the bit (a stiff van der Pol oscillator, 56 steps).
+    options = dict(rtol=1e-4, atol=1e-7)
+    reference = step_times(scipy.integrate.BDF(van_der_pol, 0.0, np.array([2.0, 0.0]), 20.0, **options))
+    ours = step_times(FilteredBDF(van_der_pol, 0.0, np.array([2.0, 0.0]), 20.0, newton="scipy", **options))
+    assert len(reference) > 20
+    np.testing.assert_array_equal(ours, reference)
+
+
+class AtRest:
+    """``y' = -(y - 1)`` at ``y = 1`` plus a fixed sequence of round-off-sized terms: a state at rest whose
+    right-hand side is noise, as the lodged cell's is."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def __call__(self, t, y):
+        self.calls += 1
+        return -(y - 1.0) + 1e-12 * (((self.calls * 7919) % 13) - 6) / 6.0
+
+
+@pytest.mark.parametrize("newton", ["scipy", "cvode"])
+def test_cvode_s_test_converges_on_a_state_at_rest_where_scipy_s_declares_divergence(newton):
+    solver = FilteredBDF(AtRest(), 0.0, np.ones(3), 1e5, rtol=1e-3, atol=1e-6, newton=newton,
+                         jac=lambda t, y: -np.eye(3))
+    step_times(solver)
+    assert solver.status == "finished"
+    failures = sum(solver.newton_failures.values())
+    if newton == "scipy":
+        # Two corrections of round-off have a ratio near 1: scipy's rate test calls that divergence
+        # (measured 11 failures in 21 steps).
+        assert solver.newton_failures["diverged"] >= 5
+    else:
+        # A correction below the tolerance has converged whatever its rate (the CVODE guide).
+        assert failures == 0
+
+
+def test_the_step_filter_keeps_every_state_the_right_hand_side_sees_admissible():
+    # y is pushed toward a wall at 0 by a unit load and held off it by a barrier, 1e-3/y, at
+    # y* = 1e-4. Without the filter BDF evaluates the barrier at y <= 0 (a non-finite rate, the
+    # failure of the second run); with it, no evaluated state closes the gap more than tenfold.
+    seen = []
+
+    def rhs(t, y):
+        seen.append(float(y.min()))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return -10.0 + 1e-3 / y
+
+    def jacobian(t, y):
+        with np.errstate(divide="ignore"):
+            return np.array([[-1e-3 / y[0] ** 2]])
+
+    def admissible(y, y_from=None):
+        return bool(y.min() > 0.0 and (y_from is None or y.min() >= 0.1 * min(y_from.min(), 1.0)))
+
+    final = []
+    options = dict(scheme="bdf", rtol=1e-3, atol=1e-6, dt_min=1e-12, jacobian=jacobian)
+    stats = integrate_adaptive(rhs, np.array([1.0]), np.array([0.0, 10.0]), admissible=admissible,
+                               on_output=lambda t, y: final.append(float(y[0])), **options)
+    assert min(seen) > 0.0 and stats.newton_failures["inadmissible"] > 0
+    # The equilibrium 1e-4, to the tolerance of the error scale (atol 1e-6 on a 1e-4 state: 1 %).
+    assert final[-1] == pytest.approx(1e-4, rel=0.02)
+    seen.clear()
+    from lagrangian.diagnostics import NumericalFailure
+
+    with pytest.raises(NumericalFailure, match="not finite"):
+        integrate_adaptive(rhs, np.array([1.0]), np.array([0.0, 10.0]), **options)
+    assert min(seen) <= 0.0
