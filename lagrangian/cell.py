@@ -15,8 +15,8 @@ printed, or along the membrane's segments):
   boundary nodes;
 * the walls' push on the membrane (:mod:`lagrangian.contact`): Eq. 60 at the
   boundary nodes (``paper``, :mod:`lagrangian.walls`), or the log-barrier at
-  the membrane's points (``barrier``), which the membrane strategy puts on the
-  fluid where they are;
+  the membrane's points and the walls' corners (``barrier``), collected at the
+  boundary nodes;
 * with the ``+traction`` closure, the uniform pressure that holds the
   enclosed area (``+correction`` holds it by a normal velocity instead).
 
@@ -75,7 +75,6 @@ class Evaluation(NamedTuple):
     forces: np.ndarray          #: nodal forces on the fluid (pN/µm), the closure's pressure included
     pressure: float             #: the traction closure's pressure p_c (Pa), else 0 (lagrangian.spreading)
     correction_speed: float     #: the correction closure's normal speed c (µm/s), else 0
-    point_forces: np.ndarray | None = None  #: the barrier's forces at the membrane's points (pN/µm), else None
 
 
 def boundary_loop(points: np.ndarray, boundary: np.ndarray) -> np.ndarray:
@@ -248,11 +247,11 @@ class CellModel:
         The barrier's forces at the membrane's points are collected at the nodes with the hat
         weights (their energy's exact nodal gradient) and go to the fluid as every other nodal
         force does, through the membrane's spreading, whose transpose gathers the nodes'
-        velocities: the barrier's power is then ``-dE/dt`` through a symmetric positive mobility,
-        so the drive's finite work bounds its energy and no gap closes.  Put on the fluid at the
-        points themselves instead, a trial run let a node creep through the flat wall of the
-        narrow section at t = 0.57 s of the default transit: there the gathered velocity of the
-        node pointed into the wall while the barrier's own flow pointed out."""
+        velocities: the barrier then acts through the symmetric positive mobility the nodes move
+        by, and (the closure's projection aside) its energy grows only by the drive's work.  Put
+        on the fluid at the points themselves instead, a trial run let a node creep through the
+        flat wall of the narrow section at t = 0.57 s of the default transit: there the gathered
+        velocity of the node pointed into the wall while the barrier's own flow pointed out."""
         # A trial state of an implicit step (a Newton iterate) may invert a triangle on its
         # way to the solution: its forces are still defined (Eq. 9 divides by J², not log J),
         # so they are returned, and only an accepted state is judged, by ``check``.
@@ -302,12 +301,11 @@ class CellModel:
         """Node velocities (Eqs. 62-63), the reference rate (Eq. 35), the nodal forces on the
         fluid and the closure's multiplier (:mod:`lagrangian.spreading`)."""
         forces, density, reference_rate = self._nodal_forces(X, s)
-        points = self._point_forces(X)
         U, pressure, speed = self.membrane.velocity(self.channel, self.pressure_drop, X, forces)
         if pressure:
             forces = forces + pressure * self.membrane.pressure_load(X)
         U[self._interior] += density[self._interior] / self.xi
-        return Evaluation(U, reference_rate, forces, pressure, speed, points)
+        return Evaluation(U, reference_rate, forces, pressure, speed)
 
     def sources_and_forces(self, t: float, X: np.ndarray, s: np.ndarray
                            ) -> tuple[np.ndarray, np.ndarray, Evaluation]:

@@ -427,3 +427,31 @@ def test_a_gathered_mobility_is_the_gathering_times_the_mobility(straight, compr
     tolerance = 1e-4 if single else 1e-10
     expected = gather @ M
     assert np.linalg.norm(G - expected) / np.linalg.norm(expected) < tolerance
+
+
+@pytest.mark.parametrize("far_field", [False, True])
+def test_flow_jacobian_is_the_derivative_of_velocity_at_forces_and_its_mobility_the_mobility(straight, far_field):
+    channel = _channel_like(straight, 0.125, 0.3)
+    if far_field:
+        channel.compress_far_field((2.0, 28.0, -3.0, 3.0), 2.0, 1e-10)
+    rng = np.random.default_rng(11)
+    X = np.column_stack([rng.uniform(5.0, 25.0, 7), rng.uniform(-2.5, 2.5, 7)])
+    F = rng.normal(size=X.shape)
+    mobility, derivative, velocity = channel.flow_jacobian(40.0, X, F)
+    U = channel.velocity_at_forces(40.0, X, F)[0]
+    np.testing.assert_allclose(velocity, U, rtol=0, atol=1e-9 * np.abs(U).max())
+    assert np.linalg.norm(mobility - channel.mobility(X)) <= 1e-8 * np.linalg.norm(mobility)
+    h = 1e-6
+    fd = np.empty_like(derivative)
+    for j in range(X.size):
+        e = np.zeros(X.size)
+        e[j] = h
+        plus = channel.velocity_at_forces(40.0, X + e.reshape(X.shape), F)[0]
+        minus = channel.velocity_at_forces(40.0, X - e.reshape(X.shape), F)[0]
+        fd[:, j] = (plus - minus).ravel() / (2 * h)
+    # Central differences at h = 1e-6 on kernels that vary over ε = 0.3: truncation ~ (h/ε)² and
+    # round-off ~ 1e-16 |u| / h, both far below 1e-6 of the derivative (measured about 1e-9; the
+    # far field's own tolerance is 1e-10).
+    assert np.linalg.norm(derivative - fd) <= 1e-6 * np.linalg.norm(fd)
+    # Moving the points changes the flow: the derivative is no round-off term.
+    assert np.linalg.norm(fd) > 1e-2 * np.linalg.norm(mobility) * np.abs(F).max()
