@@ -38,6 +38,10 @@ CANDIDATES = tuple(MEMBRANES)
 QUICK_CANDIDATES = ("nodes", FULL.membrane)
 #: The transit of the comparison: Fig. 9's fastest model, where the printed cell's area changes most.
 RELAXATION_TIME = 2.0
+#: The contact the strategies are compared under: Eq. 60, as printed.  Under the barrier (the channel's
+#: default) the printed membrane, which swells by 15 % in the transit's first second, lodges at the
+#: entrance and creeps for minutes of the report's time (docs/channel-entrance.md).
+CONTACT = "paper"
 #: The printed membrane's blob size in the cell-relaxation scene before the closed one: the spacing.
 PRINTED_RELAXATION_EPSILON = 1.0
 
@@ -49,7 +53,8 @@ def _candidates(quick: bool) -> tuple[str, ...]:
 def transit_points(quick: bool) -> list:
     """The section's transits, ``(params, frames)``, for the report's pool."""
     base = QUICK if quick else FULL
-    return [(replace(base, relaxation_time=RELAXATION_TIME, membrane=name), False) for name in _candidates(quick)]
+    return [(replace(base, relaxation_time=RELAXATION_TIME, membrane=name, contact=CONTACT), False)
+            for name in _candidates(quick)]
 
 
 def _rates(name: str, **values) -> list[float]:
@@ -110,7 +115,8 @@ def build(out: Path, quick: bool) -> str:
     base = QUICK if quick else FULL
     caption = (
         f"Each membrane strategy (lagrangian.spreading) on the λ_T = {RELAXATION_TIME:g} min transit "
-        f"(`pvcell run channel --set relaxation_time={RELAXATION_TIME:g} --set membrane=NAME`; cell ε = "
+        f"(`pvcell run channel --set relaxation_time={RELAXATION_TIME:g} --set contact={CONTACT} --set membrane=NAME`: "
+        "Eq. 60, the contact the strategies were designed under; cell ε = "
         f"{base.cell_epsilon:g} µm) and in the cell-relaxation scene at its 66 nodes (`pvcell run "
         "cell-relaxation --set membrane=NAME`, membrane only: `--set shear_modulus=0 --set bulk_modulus=0 "
         f"--set membrane_stiffness=0 --set mode=2|3`; the exact rate {exact2:g}/s for n = 2). The area drift is "
@@ -133,6 +139,7 @@ def build(out: Path, quick: bool) -> str:
             claim("Section 4.1", "the membrane is impermeable: the area inside it is constant", "constant",
                   f"area drift {printed['extra']['area_drift']:.1%} as printed (membrane=nodes), "
                   f"{closed['extra']['area_drift']:.2%} with the closed membrane",
-                  f"pvcell run channel --set relaxation_time={RELAXATION_TIME:g} --set membrane=nodes",
+                  f"pvcell run channel --set relaxation_time={RELAXATION_TIME:g} --set contact={CONTACT} "
+                  "--set membrane=nodes",
                   "does not hold")
     return text

@@ -148,7 +148,13 @@ def test_the_fig9_claim_s_command_gives_the_report_s_transit_to_the_last_bit(tmp
     # test_reproducibility).
     case = next(p for p in channel._studies(False)["cases"] if p.relaxation_time == 2.0)
     assert case.output_interval != CellChannelParams().output_interval
-    report = channel._run(case)["extra"]["transit_time_min"]
+    # In a spawned process, as the report's pool runs it: this worker's earlier tests leave
+    # process-wide caches (the channels' systems) that a fresh process does not have.
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        report = pool.submit(channel._run, case).result()["extra"]["transit_time_min"]
     done = subprocess.run([sys.executable, "-m", "comparisons.cli", "run", "channel", "--set", "relaxation_time=2",
                            "--no-vtk", "--quiet", "--out", str(tmp_path / "run")],
                           capture_output=True, text=True, timeout=600)
