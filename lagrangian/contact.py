@@ -147,8 +147,8 @@ def barrier(d: np.ndarray, d_hat: float) -> tuple[np.ndarray, np.ndarray, np.nda
     return b, b1, b2
 
 
-def barrier_forces(points: np.ndarray, weights: np.ndarray, kappa: float, d_hat: float, wall: WallContact
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def barrier_forces(points: np.ndarray, weights: np.ndarray, kappa: float, d_hat: float, wall: WallContact,
+                   stiffness: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """The barrier's force on the fluid at each point and its stiffness ``-∂f/∂p`` (module doc).
 
     Parameters
@@ -160,17 +160,21 @@ def barrier_forces(points: np.ndarray, weights: np.ndarray, kappa: float, d_hat:
         ``κ`` (pN/µm³) and the activation distance (µm).
     wall : callable
         ``wall(points) -> (distance, direction, curvature)``.
+    stiffness : bool
+        Whether to form the stiffness blocks too (the Jacobian's call; the right-hand side's skips them).
 
     Returns
     -------
     forces : ndarray, shape (n, 2)
         pN/µm; zero beyond ``d_hat``.
-    stiffness : ndarray, shape (n, 2, 2)
-        Symmetric blocks (pN/µm per µm): ``∂f/∂p = -stiffness``.
+    stiffness : ndarray, shape (n, 2, 2), or None
+        Symmetric blocks (pN/µm per µm): ``∂f/∂p = -stiffness``; ``None`` unless asked for.
     """
     distance, direction, curvature = wall(points)
     _, b1, b2 = barrier(distance, d_hat)
     forces = -(kappa * weights * b1)[:, None] * direction
+    if not stiffness:  # the right-hand side's call: the blocks are for the Jacobian only
+        return forces, None
     outer = direction[:, :, None] * direction[:, None, :]
     flat = np.eye(2)[None] - outer
     stiffness = (kappa * weights)[:, None, None] * (b2[:, None, None] * outer
@@ -300,7 +304,7 @@ class BarrierContact(PaperContact):
         :func:`corner_forces`) and, with ``stiffness``, their stiffness ``-∂f/∂p``, shape
         ``(2 n_points, 2 n_points)``."""
         P = self.segment_points.points(B)
-        forces, blocks = barrier_forces(P, self.point_weights, self.kappa, self.delta_w, wall)
+        forces, blocks = barrier_forces(P, self.point_weights, self.kappa, self.delta_w, wall, stiffness)
         n = len(P)
         K = sp.bsr_matrix((blocks, np.arange(n), np.arange(n + 1)), shape=(2 * n, 2 * n)).tocsr() \
             if stiffness else None
