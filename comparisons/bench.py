@@ -292,6 +292,13 @@ BENCHMARKS: dict[str, Benchmark] = {
                       "x = 51), far walls compressed (lagrangian.stokeslets.FarFieldExchange), the Jacobian's "
                       "mobility kept while the nodes move less than 2.5 ε (lagrangian.cell.CellModel), one BLAS "
                       "thread; target: at most twice the printed membrane's time"),
+        Benchmark("channel-transit-2min-sampled-extremes",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "step_extremes": False},
+                            "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-2min",
+                  doc="the same transit with the leak's and the closure's extremes taken at the output samples "
+                      "only (step_extremes = false, as the report's runs that do not read them): the ratio is what "
+                      "the default's extremes over every accepted step cost (comparisons.scenes.channel.StepExtremes)"),
         Benchmark("channel-transit-2min-vtk", scene_run("channel", "lagrangian", {"relaxation_time": 2.0},
                                                         "transit_time_min", vtk=True),
                   error="transit_time_min", replaces="channel-transit-2min", min_speedup=1 / 1.1,

@@ -352,6 +352,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except NumericalFailure as error:
         return fail(1, f"pvcell: numerical failure: {_one_line(error, limit=None)}", error)
     except KeyboardInterrupt as interrupt:
+        from comparisons.progress import close_open_bars
+
+        close_open_bars()
         out = getattr(args, "out", None)
         kept = f"; no partial result was written to {out}" if out and args.command in ("run", "report") else ""
         # A progress bar cut short may have left its line open: start a fresh one.

@@ -123,3 +123,15 @@ class ReportProgress:
     def _postfix(self, refresh: bool) -> None:
         c = self.counts
         self.bar.set_postfix_str(f"done {c['done']}, cached {c['cached']}, failed {c['failed']}", refresh=refresh)
+
+
+def close_open_bars() -> None:
+    """Close every tqdm bar still open: a section or a run cut short by an interrupt never reached its
+    bar's ``close``, and the bar's finalizer would print its last refresh at exit, below the CLI's
+    one-line message.  Closed here, before the message, that refresh comes first.  (tqdm keeps its
+    open bars in ``tqdm._instances``; nothing if tqdm was never imported.)"""
+    module = sys.modules.get("tqdm")
+    if module is None:
+        return
+    for bar in list(getattr(module.tqdm, "_instances", ())):
+        bar.close()

@@ -35,8 +35,11 @@ SECTIONS: dict[str, Section] = {}
 
 #: The verdict of an ordering whose steps are within their uncertainty (:func:`ordering_verdict`).
 INDISTINCT = "not distinguishable at this resolution"
+#: The verdict of a claim whose run failed: the claim stays in the table, with the failure as its
+#: measurement, rather than leaving it silently (a section that skipped it once lost the Section 4.1 row).
+UNMEASURED = "not measured: a run failed"
 #: The verdicts a claim can get.
-VERDICTS = ("holds", "holds in part", "does not hold", INDISTINCT)
+VERDICTS = ("holds", "holds in part", "does not hold", INDISTINCT, UNMEASURED)
 
 
 @dataclass(frozen=True)

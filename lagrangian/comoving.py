@@ -48,14 +48,28 @@ benchmark can run the cell scene's own discretisation.
 
 The Jacobian
 ------------
-For BDF, ``J = P M K`` (``P`` also carries ``ΔP``'s change with the forces
-when the speed is given, ``I - u_1 w_xᵀ/V_1``): ``K = ∂F/∂X`` the forces' exact stiffness
-(:func:`lagrangian.membrane.stiffness` plus the repulsion's), ``M`` the
-channel's mobility at the nodes (``Eᵀ M_S E`` through a strategy's spreading
-``E``, projected by its closure as the cell's is) and ``P`` the subtraction
-of the weighted mean (its weights' change with ``X`` dropped, as is
-``M``'s): the cell's approximation (:meth:`lagrangian.cell.CellModel.jacobian`)
-with no network.
+For BDF, ``J = P M K`` plus the weights' own change: ``K = ∂F/∂X`` the
+forces' exact stiffness (:func:`lagrangian.membrane.stiffness` plus the
+repulsion's), ``M`` the channel's mobility at the nodes (``Eᵀ M_S E`` through
+a strategy's spreading ``E``, projected by its closure as the cell's is; its
+change with ``X`` dropped, as the cell's is:
+:meth:`lagrangian.cell.CellModel.jacobian`) and ``P`` the subtraction of the
+weighted mean.  The mean ``V = w(X)·u_x`` changes with the weights too,
+
+.. math:: \frac{\partial (w\cdot v)}{\partial \mathbf X} = \sum_j
+          \frac{\tfrac12 (v_j + v_{j+1}) - w\cdot v}{L}\,
+          \frac{\partial L_j}{\partial \mathbf X}, \qquad
+          \frac{\partial L_j}{\partial \mathbf X_{j+1}} = -\frac{\partial L_j}{\partial \mathbf X_j} = \mathbf t_j,
+
+(``L_j`` the length of segment ``j → j+1``, ``t_j`` its unit tangent, ``L``
+the perimeter) at fixed ``v = u_x``, and this term is not small: the fluid's
+velocity is far from uniform over a deforming body, so stretching it moves
+its weighted mean by more than it moves the velocities (for a uniform
+stretch along the channel of the body in ``tests/lagrangian/test_comoving.py``,
+the solved ``ΔP`` moved 280 times more through the weights than through the
+flow; without the term the Jacobian's speed part was 98 % off there).  When the speed is given, ``ΔP``
+follows, ``∂ΔP/∂X = -(w·∂u_{0,x}/∂X + ∂(w·u_x)/∂X)/V_1`` with ``V_1 = w·u_{1,x}``,
+and the mean is then the target at every ``X``, so ``P`` subtracts nothing more.
 """
 
 from __future__ import annotations
@@ -255,13 +269,27 @@ class ComovingMembrane:
             J -= np.outer(direction, g @ J) / (g @ direction)
         w = self.weights(X)
         if self.speed_target is not None:
-            # ΔP follows the forces' flow so that the weighted mean stays at the target: the unit
-            # pressure drop's flow, times minus the mean's change over its own mean (its change
-            # with X dropped, as the mobility's is); the mean's rows are then zero already.
-            u1 = self._flows(X)[1]
-            J -= np.outer(u1.ravel(), w @ J[0::2]) / (w @ u1[:, 0])
-        J[0::2] -= w @ J[0::2]
+            # ΔP follows the forces' flow and the weights so that the mean stays at the target
+            # (module doc); the mean's change is then zero, and so is what P subtracts.
+            u0, u1 = self._flows(X)
+            u = u0 + self.pressure_drop * u1
+            J -= np.outer(u1.ravel(), w @ J[0::2] + self.mean_gradient(X, u[:, 0])) / (w @ u1[:, 0])
+            return J
+        u = self.channel.velocity_at_forces(self.pressure_drop, X, self.forces(X))[0] if self.spreading is None \
+            else self.spreading.velocity(self.channel, self.pressure_drop, X, self.forces(X))[0]
+        J[0::2] -= w @ J[0::2] + self.mean_gradient(X, u[:, 0])
         return J
+
+    @staticmethod
+    def mean_gradient(X: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``∂(w(X)·v)/∂X`` at fixed ``v`` (one value per node), flattened as ``X.ravel()``: the
+        length-weighted mean's change with the nodes through its weights alone (module doc)."""
+        e = np.roll(X, -1, axis=0) - X
+        L = np.linalg.norm(e, axis=1)
+        w = membrane.node_lengths(L) / L.sum()
+        per_segment = ((0.5 * (v + np.roll(v, -1)) - w @ v) / L.sum())[:, None] * (e / L[:, None])
+        # Segment j pulls node j back along its tangent and node j + 1 forward.
+        return (np.roll(per_segment, 1, axis=0) - per_segment).ravel()
 
     def _mobility(self, X: np.ndarray) -> np.ndarray:
         """The channel's mobility from the nodes' forces to their velocities (``Eᵀ M_S E`` through a

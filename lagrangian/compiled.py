@@ -389,6 +389,33 @@ def stokeslet_sum_with(targets, sources, forces, iso, dyad, out):
 
 
 @njit(cache=True, fastmath=STOKESLET_MATH)
+def stokeslet_velocity(targets, sources, forces, epsilon, out):
+    """``4πμ u`` at ``targets`` of regularized ``forces`` at ``sources``: :func:`stokeslet_sum`
+    without keeping the coefficients, for a field evaluated once (the channel's full solve and
+    its velocity at arbitrary points, :meth:`lagrangian.stokeslets.ChannelStokeslets.velocity`).
+
+    Parameters
+    ----------
+    targets : ndarray, shape (n_t, 2)
+    sources, forces : ndarray, shape (n_s, 2)
+    epsilon : float
+        Blob size.
+    out : ndarray, shape (n_t, 2)
+        Output.
+    """
+    for t in range(targets.shape[0]):
+        ux, uy = 0.0, 0.0
+        for k in range(sources.shape[0]):
+            dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
+            a, b = _stokeslet_coefficients(dx * dx + dy * dy, epsilon)
+            fx, fy = forces[k, 0], forces[k, 1]
+            along = b * (fx * dx + fy * dy)
+            ux += a * fx + along * dx
+            uy += a * fy + along * dy
+        out[t, 0], out[t, 1] = ux, uy
+
+
+@njit(cache=True, fastmath=STOKESLET_MATH)
 def stokeslet_self_sum(points, forces, epsilon, out):
     """``4πμ u`` at ``points`` of regularized ``forces`` at the same ``points``: :func:`stokeslet_sum`
     with ``targets = sources``, each pair's coefficients formed once for both of its points (the

@@ -523,7 +523,7 @@ class ChannelStokeslets:
         rhs = np.zeros(self.n_unknowns)
         rhs[-1] = pressure_drop
         if len(force_points):
-            rhs[:-1] = -velocity(self.points, force_points, forces, self.force_epsilon, self.mu).ravel()
+            rhs[:-1] = -self._field(self.points, force_points, forces, self.force_epsilon).ravel()
             rhs[-1] -= self._pressure_row(force_points, self.force_epsilon) @ forces.ravel()
         z = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)
         return ChannelSolution(u_max=float(z[-1]), forces=z[:-1].reshape(-1, 2), force_points=force_points,
@@ -856,10 +856,25 @@ class ChannelStokeslets:
     def velocity(self, solution: ChannelSolution, targets: np.ndarray) -> np.ndarray:
         """Fluid velocity at ``targets``, shape ``(n, 2)``."""
         targets = np.atleast_2d(targets)
-        u = velocity(targets, self.points, solution.forces, self.epsilon, self.mu)
+        u = self._field(targets, self.points, solution.forces, self.epsilon)
         if len(solution.force_points):
-            u += velocity(targets, solution.force_points, solution.external_forces, self.force_epsilon, self.mu)
+            u += self._field(targets, solution.force_points, solution.external_forces, self.force_epsilon)
         return u
+
+    def _field(self, targets: np.ndarray, sources: np.ndarray, forces: np.ndarray,
+               epsilon: float | np.ndarray) -> np.ndarray:
+        """:func:`velocity` of ``forces`` at ``sources`` (shape ``(n_t, 2)``), compiled with ``backend="numba"``
+        (:func:`lagrangian.compiled.stokeslet_velocity`: no ``(n_t, n_s, 2)`` temporaries, the leak's
+        thousands of points at a fraction of the cost; one ε for every source: a per-source ε, graded
+        walls', goes through numpy)."""
+        if self.backend != "numba" or len(sources) == 0 or np.ndim(epsilon) > 0:
+            return velocity(targets, sources, forces, epsilon, self.mu)
+        from lagrangian.compiled import stokeslet_velocity
+
+        out = np.empty((len(targets), 2))
+        stokeslet_velocity(np.ascontiguousarray(targets, dtype=float), np.ascontiguousarray(sources, dtype=float),
+                           np.ascontiguousarray(np.reshape(forces, (-1, 2)), dtype=float), float(epsilon), out)
+        return out / (4.0 * math.pi * self.mu)
 
     def pressure(self, solution: ChannelSolution, targets: np.ndarray) -> np.ndarray:
         """Pressure at ``targets``, shape ``(n,)``; the same gauge as the constraint uses."""

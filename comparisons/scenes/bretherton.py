@@ -99,7 +99,7 @@ films' flux at the centroid over the flat Couette film's ``U h/2`` with
 the fluid cannot pass), ``pressure_drop_pa`` (the one
 that pushes the steady body at its speed), ``film_law`` (the law above at the measured Ca), ``front_tension`` and
 ``rear_tension`` (Eq. 59 at the tips, pN/µm), ``front_capillary_number``
-(``Ca_f``) and ``front_film_law`` (the law at ``Ca_f``, µm), ``area_drift``,
+(``Ca_f``) and ``front_film_law`` (the law at ``Ca_f``, µm), ``area_drift`` (over every accepted step),
 ``film_steadiness`` (the film's relative change over the last output
 interval), ``repulsion_share`` (the share of membrane nodes within ``δ_w`` of
 a wall at the outputs: where Eq. 60 acts); ``series`` of the speed, the
@@ -157,7 +157,7 @@ from comparisons.registry import Frame, RunResult, Scene, register
 from lagrangian import membrane, walls
 from lagrangian.adaptive import integrate_adaptive
 from lagrangian.comoving import ComovingMembrane, film_gaps, stadium, straight_channel
-from lagrangian.spreading import make_membrane, points_per_segment, polygon_centroid
+from lagrangian.spreading import AreaRange, make_membrane, points_per_segment, polygon_centroid
 
 #: Bretherton's constant for the film behind a front meniscus (stress-free interface).
 BRETHERTON = 0.643
@@ -360,8 +360,9 @@ def cross_section_fluxes(model: ComovingMembrane, X: np.ndarray, n: int = 48) ->
 
 
 def steady_summary(p: BrethertonParams, model: ComovingMembrane, series: dict[str, np.ndarray],
-                   X: np.ndarray) -> dict:
-    """The contract's fields (module doc) from the run's ``series`` and its last state ``X``."""
+                   X: np.ndarray, drift: float | None = None) -> dict:
+    """The contract's fields (module doc) from the run's ``series`` and its last state ``X``; ``drift``, the
+    area's largest ``|A/A0 - 1|`` over every accepted step, else the samples' is taken."""
     b = p.half_width
     U, h = series["speed"][-1], series["film_thickness"][-1]
     tension = membrane.tensions(X, model.reference_lengths, p.gamma, p.membrane_stiffness)
@@ -385,7 +386,7 @@ def steady_summary(p: BrethertonParams, model: ComovingMembrane, series: dict[st
         "front_capillary_number": p.mu * U / front_tension,
         "front_film_law": b * float(film_law(p.mu * U / front_tension)),
         "film_steadiness": abs(h / series["film_thickness"][-2] - 1.0),
-        "area_drift": float(np.max(np.abs(area / area[0] - 1.0))),
+        "area_drift": float(np.max(np.abs(area / area[0] - 1.0))) if drift is None else drift,
         "film_flux_ratio": 0.5 * (fluxes["film_flux_top"] + fluxes["film_flux_bottom"]) / couette,
         "through_flux": fluxes["through_flux"], "ahead_flux": fluxes["ahead_flux"], "body_flux": fluxes["body_flux"],
         "epsilon_um": p.epsilon, "n_membrane_nodes": len(X), "n_wall_points": model.channel.n_wall,
@@ -401,6 +402,7 @@ def run_lagrangian(p: BrethertonParams, *, frames: bool = False, progress=None) 
     out_frames: list[Frame] = []
     near_wall = [0, 0]
     last: list[np.ndarray] = []
+    areas = AreaRange(np.arange(len(X0)), np.reshape(X0, (-1, 2)))
 
     def record(t: float, y: np.ndarray) -> None:
         X = np.array(np.reshape(y, (-1, 2)))
@@ -429,6 +431,7 @@ def run_lagrangian(p: BrethertonParams, *, frames: bool = False, progress=None) 
         distance, _ = model.wall_distance(X)
         walls.check_inside(t, X, distance > 0.0, nodes=np.arange(len(X)), distance=distance,
                            likely_cause=walls.DEFAULT_CAUSE)
+        areas(X)  # every accepted step, not only the samples
 
     start = time.perf_counter()
     stats = integrate_adaptive(model, X0, np.linspace(0.0, p.t_end, p.n_outputs), scheme="bdf", rtol=p.rtol,
@@ -436,7 +439,7 @@ def run_lagrangian(p: BrethertonParams, *, frames: bool = False, progress=None) 
                                check=check)
     wall_s = time.perf_counter() - start
     series = {k: np.array(v) for k, v in rows.items()}
-    extra = steady_summary(p, model, series, last[0])
+    extra = steady_summary(p, model, series, last[0], drift=areas.drift)
     extra.update(repulsion_share=near_wall[0] / near_wall[1], integration_wall_s=wall_s)
     half_length = 0.5 * p.channel_length
     walls_drawn = np.array([[[-half_length, -b], [half_length, -b]], [[half_length, b], [-half_length, b]]])

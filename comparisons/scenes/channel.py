@@ -264,6 +264,10 @@ class CellChannelParams(ChannelParams):
     newton_elimination: bool = param(True, doc="bdf factorises its Newton matrix by eliminating the "
                                                "references (lagrangian.block_lu.BlockSchurLU); false: "
                                                "scipy's dense LU of the whole state, 896d8ca's")
+    step_extremes: bool = param(True, doc="take leak_speed_max and correction_speed_peak over every accepted "
+                                "step (a full evaluation of the flow each: about a third more on the default "
+                                "transit); false: over the output samples only, as extremes_over says (min_gap "
+                                "is over every step either way)")
     jacobian: str = param("full", choices=("full", "forces"),
                           doc="the bdf Jacobian: full, the forces' derivative through the mobility and the flow's "
                               "own change as the points move; forces, the first alone (the flow frozen where it "
@@ -418,6 +422,54 @@ def collapsed_reference(relaxation, X: np.ndarray, reference: np.ndarray) -> str
             f"travels (lagrangian.relaxation; element and ucm do not)")
 
 
+class StepExtremes:
+    """The membrane's extremes over every accepted step of a run, not only its output samples.
+
+    The samples come every ``output_interval``, which may be longer than the
+    transit itself (two samples: t = 0 and the transit), so an extreme read off
+    them says more than it shows.  The scene counts the initial state and each
+    accepted step (the integrator's ``check``), as
+    :class:`lagrangian.spreading.AreaRange` is, so none depends on the output
+    times.  The gap costs nothing (:meth:`add_gap`); the leak and the closure's
+    speed cost a full evaluation of the flow at the step
+    (:meth:`lagrangian.cell.CellModel.leak`, :meth:`add_flow`), which
+    ``step_extremes = false`` moves to the output samples (:meth:`add_values`).
+
+    Attributes
+    ----------
+    min_gap : float
+        The smallest membrane-node-to-wall distance (µm).
+    leak_speed_max : float
+        The largest ``Σ_j |q_j|`` over the perimeter (µm/s, :func:`lagrangian.spreading.local_leak`).
+    correction_speed_peak : float
+        The ``+correction`` closure's normal speed of largest magnitude, with its sign (µm/s; 0 for the
+        other membranes).
+    """
+
+    def __init__(self) -> None:
+        self.min_gap, self.leak_speed_max, self.correction_speed_peak = math.inf, 0.0, 0.0
+
+    def add_gap(self, model: CellModel, X: np.ndarray) -> None:
+        """Count the membrane's smallest gap at the node positions ``X``."""
+        self.min_gap = min(self.min_gap, float(model.wall_distance(X[model.loop])[0].min()))
+
+    def add_values(self, leak_speed: float, correction_speed: float) -> None:
+        """Count a leak speed (µm/s) and a closure speed (µm/s) already evaluated."""
+        self.leak_speed_max = max(self.leak_speed_max, float(leak_speed))
+        if abs(correction_speed) > abs(self.correction_speed_peak):
+            self.correction_speed_peak = float(correction_speed)
+
+    def add_flow(self, model: CellModel, t: float, X: np.ndarray, s: np.ndarray) -> None:
+        """Evaluate the flow at the state ``(X, s)`` at time ``t`` (s) and count its leak and closure speed."""
+        flux, evaluation = model.leak(t, X, s)
+        self.add_values(leak_speed(flux, X[model.loop]), evaluation.correction_speed)
+
+
+def leak_speed(flux: np.ndarray, boundary: np.ndarray) -> float:
+    """``Σ_j |q_j|`` over the perimeter of ``boundary`` (µm/s): the trajectory's and the result's leak speed."""
+    return float(np.abs(flux).sum() / membrane.segment_lengths(boundary).sum())
+
+
 @dataclass
 class Transit:
     """What :func:`transit` gives: the trajectory (dict of lists, one entry per output), the
@@ -426,7 +478,8 @@ class Transit:
     the largest ``|A/A0 - 1|`` of the area inside the membrane over every accepted step, the
     membrane's deepest penetration into the walls over every accepted step
     (:meth:`lagrangian.cell.CellModel.penetration`: minus the smallest gap while it stays
-    outside), and the rear's x-velocity at the last accepted state (µm/min)."""
+    outside), the rear's x-velocity at the last accepted state (µm/min) and the other extremes
+    over every accepted step (:class:`StepExtremes`)."""
 
     setup: CellSetup
     trajectory: dict
@@ -438,6 +491,7 @@ class Transit:
     area_drift: float
     penetration_max: float
     rear_speed_final: float
+    extremes: StepExtremes
 
 
 class StateSamples:
@@ -499,6 +553,10 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
     samples = StateSamples(snapshots) if snapshots else None
     deepest = [-math.inf]
     last: list[tuple[float, np.ndarray]] = [(0.0, setup.y0)]
+    extremes = StepExtremes()
+    extremes.add_gap(model, X_start)
+    if p.step_extremes:
+        extremes.add_flow(model, 0.0, X_start, relaxation.unpack(setup.y0)[1])
 
     def add_frames(t: float, X: np.ndarray, s: np.ndarray, evaluation) -> None:
         network, boundary = cell_frames(t / SECONDS_PER_MINUTE, X, X_start, s, model, law, evaluation)
@@ -511,10 +569,12 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
         W, J = law.energy_density(A), jacobians(A)
         gap, _ = model.wall_distance(X[loop])
         flux, evaluation = model.leak(t, X, s)
-        perimeter = float(membrane.segment_lengths(X[loop]).sum())
+        leak = leak_speed(flux, X[loop])
+        if not p.step_extremes:
+            extremes.add_values(leak, evaluation.correction_speed)
         row = (t / SECONDS_PER_MINUTE, X[loop, 0].min(), X[loop, 0].max(), gap.min(), W.max(), J.min(),
                aspect_ratios(X, triangles).max(), relaxation.reference_areas(s).min(), areas.area(X),
-               np.abs(flux).sum() / perimeter, evaluation.pressure, evaluation.correction_speed)
+               leak, evaluation.pressure, evaluation.correction_speed)
         for key, value in zip(keys, row):
             trajectory[key].append(float(value))
         if frames:
@@ -542,6 +602,9 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
         model.check(t, y)
         X, s = relaxation.unpack(y)
         areas(X)
+        extremes.add_gap(model, X)
+        if p.step_extremes:
+            extremes.add_flow(model, t, X, s)
         deepest[0] = max(deepest[0], model.penetration(X))
         last[0] = (t, y.copy())
         if samples is not None:
@@ -576,7 +639,7 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
     rear_speed = float(relaxation.unpack(model(t_last, y_last))[0][rear, 0]) * SECONDS_PER_MINUTE
     return Transit(setup, trajectory, in_time_order(out_frames), in_time_order(membrane_frames),
                    stats, wall, samples.picked() if samples else [], areas.drift,
-                   max(deepest[0], model.penetration(relaxation.unpack(setup.y0)[0])), rear_speed)
+                   max(deepest[0], model.penetration(relaxation.unpack(setup.y0)[0])), rear_speed, extremes)
 
 
 def in_time_order(frames: list[Frame]) -> list[Frame]:
@@ -619,7 +682,9 @@ def _contract(p: CellChannelParams, run: Transit) -> dict:
         "integrator": p.integrator, "simulated_min": t[-1], "integration_wall_s": wall,
         "rear_x_final": rear[-1], "front_x_final": trajectory["front_x"][-1],
         "rear_speed_final": run.rear_speed_final, "wall_penetration_max": run.penetration_max,
-        "area_drift": run.area_drift, "leak_speed_max": max(trajectory["leak_speed"]),
+        "area_drift": run.area_drift, "leak_speed_max": run.extremes.leak_speed_max,
+        "min_gap": run.extremes.min_gap, "correction_speed_peak": run.extremes.correction_speed_peak,
+        "extremes_over": "steps" if p.step_extremes else "samples",
         "membrane_points": getattr(run.setup.model.membrane, "q", 1),
     }
 

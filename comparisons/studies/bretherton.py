@@ -26,9 +26,21 @@ the film the flux across the body's section defines, ``2b(U - Ū)/U``,
 extrapolated as the gap is, over the gap (the two converge from opposite
 sides of the discretisation: the gap at first order where the flux's film is
 already close, at the larger Ca, and the other way round at the smallest).
-The exponent over the lowest decade is held to 2/3 within 0.05 (the
-correction bends ``h/(b - h)`` by about ``(Q - 1) X``, a few per cent
-there).
+
+The law's exponent and prefactor are judged by weighted least squares of
+``log h`` against ``log X/(1 + Q X)``, ``X = P (3Ca)^n``, each film weighted by
+its extrapolation's error (:func:`fit_law`), so that no value of ``Q`` is
+assumed: ``n`` with ``P`` and ``Q`` free, then ``P`` and ``Q`` with ``n`` held
+at 2/3.  The prefactor tells the interface conditions apart: ``2^(2/3) 0.643
+= 1.021`` for an interface that moves with the body (the membrane's, which
+carries the films' drag), ``0.643`` for a stress-free one (Bretherton's
+bubble).  A verdict holds when the law's value is within two standard
+errors of the fit.  The films that can tell the conditions apart are those
+whose two bands (each the law between ``Q = 1`` and ``Q = 2.5``, widened by
+the film's error) do not overlap: at the larger Ca they do, so only the
+lower films decide.  The law is taken at the front meniscus's tension, read
+from the run, and also at the resting tension γ (``Ca = μU/γ``, fixed
+before the run): both fits are reported.
 """
 
 from __future__ import annotations
@@ -44,7 +56,8 @@ from comparisons.cache import memo
 from comparisons.convergence import extrapolate, richardson
 from comparisons.params import resolve
 from comparisons.reporting import markdown_table, publish, section
-from comparisons.scenes.bretherton import (AUSSILLOUS_QUERE, BRETHERTON, BrethertonParams, correction_coefficient,
+from comparisons.scenes.bretherton import (AUSSILLOUS_QUERE, BRETHERTON, IMMOBILE_FACTOR, BrethertonParams,
+                                           correction_coefficient,
                                            film_law, run_lagrangian)
 from comparisons.studies.converged import LADDER, OUTPUT_INTERVAL, contact, gap_summary
 
@@ -72,18 +85,73 @@ def film(p: BrethertonParams) -> dict:
     return dict(run_lagrangian(p, frames=False).extra)
 
 
-def exponent(ca: np.ndarray, h_over_b: np.ndarray) -> tuple[float, float]:
-    """Least-squares ``h/(b - h) = P (3Ca)^n`` in log-log: ``(n, P)``.
+#: The prefactors of ``X = P (3Ca)^(2/3)`` for the two interface conditions (module doc).
+MOVING_PREFACTOR, STRESS_FREE_PREFACTOR = IMMOBILE_FACTOR * BRETHERTON, BRETHERTON
+#: How many standard errors from the fit a law's value may lie for the verdict to hold.
+STANDARD_ERRORS = 2.0
 
-    ``h/(b - h)`` is the law's own variable with its meniscus correction
-    (:func:`~comparisons.scenes.bretherton.film_law` with ``Q = 1``), so
-    ``n = 2/3`` and ``P = 2^(2/3) 0.643`` hold at every Ca of that law, not
-    only as Ca -> 0.
+
+@dataclass(frozen=True)
+class LawFit:
+    """:func:`fit_law`'s parameters of ``h/b = X/(1 + Q X)``, ``X = P (3Ca)^n``, with their standard errors
+    (0 for a parameter held fixed) and the reduced χ² (``nan`` with no degree of freedom left)."""
+
+    prefactor: float
+    prefactor_error: float
+    exponent: float
+    exponent_error: float
+    coefficient: float
+    coefficient_error: float
+    chi2: float
+
+    def agrees(self, prefactor: float) -> bool:
+        """Whether ``prefactor`` lies within :data:`STANDARD_ERRORS` of the fitted one."""
+        return abs(self.prefactor - prefactor) <= STANDARD_ERRORS * self.prefactor_error
+
+    def distance(self, prefactor: float) -> float:
+        """``|P - prefactor|`` in standard errors."""
+        return abs(self.prefactor - prefactor) / self.prefactor_error
+
+
+def fit_law(ca: np.ndarray, h_over_b: np.ndarray, error: np.ndarray, *, exponent: float | None = None,
+            prefactor: float | None = None) -> LawFit:
+    """Weighted least squares of ``log(h/b)`` against ``log(X/(1 + Q X))``, ``X = P (3Ca)^n`` (module doc).
+
+    Each film weighs by its relative error ``error/h``; ``exponent`` or ``prefactor`` given are held,
+    the others fitted (``Q`` always).  The standard errors are the Gauss-Newton covariance's, scaled by
+    the reduced χ² when it exceeds 1 (the errors are the extrapolations' own sizes, estimates).
     """
-    x = np.log(3.0 * np.asarray(ca))
-    y = np.log(np.asarray(h_over_b) / (1.0 - np.asarray(h_over_b)))
-    n, log_p = np.polyfit(x, y, 1)
-    return float(n), float(math.exp(log_p))
+    from scipy.optimize import least_squares
+
+    ca, h, sigma = (np.asarray(v, dtype=float) for v in (ca, h_over_b, error))
+    free = [name for name, held in (("P", prefactor), ("n", exponent)) if held is None] + ["Q"]
+
+    def unpack(q):
+        values = dict(zip(free, q))
+        return values.get("P", prefactor), values.get("n", exponent), values["Q"]
+
+    def residuals(q):
+        P, n, Q = unpack(q)
+        X = P * (3.0 * ca) ** n
+        return (np.log(X / (1.0 + Q * X)) - np.log(h)) / (sigma / h)
+
+    start = {"P": MOVING_PREFACTOR, "n": 2.0 / 3.0, "Q": 1.0}
+    fit = least_squares(residuals, [start[name] for name in free])
+    dof = len(h) - len(free)
+    chi2 = float(np.sum(fit.fun ** 2) / dof) if dof > 0 else math.nan
+    covariance = np.linalg.pinv(fit.jac.T @ fit.jac) * (max(chi2, 1.0) if np.isfinite(chi2) else 1.0)
+    errors = dict(zip(free, np.sqrt(np.diag(covariance))))
+    P, n, Q = unpack(fit.x)
+    return LawFit(float(P), float(errors.get("P", 0.0)), float(n), float(errors.get("n", 0.0)), float(Q),
+                  float(errors["Q"]), chi2)
+
+
+def separated(ca: float, error: float) -> bool:
+    """Whether a film at ``ca`` with this error can tell the interface conditions apart: the two laws'
+    bands (``Q`` from 1 to 2.5, widened by ``error``) do not overlap (module doc)."""
+    moving_low = float(film_law(ca, coefficient=AUSSILLOUS_QUERE))
+    X = STRESS_FREE_PREFACTOR * (3.0 * ca) ** (2.0 / 3.0)
+    return moving_low - error > X / (1.0 + X) + error
 
 
 @dataclass(frozen=True)
@@ -227,27 +295,55 @@ def _film_figure(films: list[Film], unresolved: dict, channel: dict):
     return fig
 
 
+#: The fewest films :func:`fit_law` is asked to fit with ``n``, ``P`` and ``Q`` free (two degrees of freedom
+#: left); the quick report's two are too few, and its text says so.
+MIN_FILMS = 5
+
+
+def _law_text(label: str, ca: np.ndarray, films: list[Film]) -> str:
+    """The fits of one choice of Ca (the front's or the resting tension's) and the prefactor's verdict."""
+    if len(films) < MIN_FILMS:
+        return f"At {label}: {len(films)} films are too few to fit the law's n, P and Q (at least {MIN_FILMS})."
+    h, error = np.array([f.h for f in films]), np.array([f.error for f in films])
+    free = fit_law(ca, h, error)
+    held = fit_law(ca, h, error, exponent=2.0 / 3.0)
+    moving, stress_free = held.agrees(MOVING_PREFACTOR), held.agrees(STRESS_FREE_PREFACTOR)
+    return (f"At {label}: with n, P and Q free, n = {free.exponent:.3f} ± {free.exponent_error:.3f} (2/3 "
+            f"{'within' if abs(free.exponent - 2 / 3) <= STANDARD_ERRORS * free.exponent_error else 'beyond'} "
+            f"{STANDARD_ERRORS:g} standard errors); with n = 2/3, P = {held.prefactor:.3f} ± {held.prefactor_error:.3f} "
+            f"and Q = {held.coefficient:.2f} ± {held.coefficient_error:.2f} (reduced χ² {held.chi2:.2f}): the moving "
+            f"interface's {MOVING_PREFACTOR:.3f} is {held.distance(MOVING_PREFACTOR):.1f} standard errors away "
+            f"({'holds' if moving else 'does not hold'}), the stress-free one's {STRESS_FREE_PREFACTOR:.3f} is "
+            f"{held.distance(STRESS_FREE_PREFACTOR):.1f} ({'holds' if stress_free else 'does not hold'}).")
+
+
 def _verdict(films: list[Film]) -> str:
-    """The fitted law over the lowest decade and over all, and how many films sit in their band."""
+    """The law's fits at both tensions, which interface condition the films select, and how many sit in
+    their band (module doc)."""
     ca = np.array([f.front_ca for f in films])
     h = np.array([f.h for f in films])
-    lowest = ca <= 10.0 * ca.min() * (1 + 1e-12)
-    if np.count_nonzero(lowest) < 2:  # quick mode's two points span more than a decade
-        lowest[:2] = True
-    n_low, p_low = exponent(ca[lowest], h[lowest])
-    n_all, p_all = exponent(ca, h)
     coefficients = correction_coefficient(ca, h)
     inside = sum(f.band[0] <= f.h <= f.band[1] for f in films)
     balanced = sum(abs(f.mass_balance - 1.0) <= f.tolerance for f in films)
     decades = math.log10(ca.max() / ca.min())
-    text = (f"Ca_f runs from {ca.min():.3g} to {ca.max():.3g} ({decades:.2f} decades). Over the lowest decade "
-            f"({np.count_nonzero(lowest)} points) the fit of the extrapolated films, h/(b-h) = P (3Ca)^n, gives "
-            f"n = {n_low:.3f} and P = {p_low:.3f} (the law: 2/3 and {2 ** (2 / 3) * BRETHERTON:.3f}; within 0.05 of "
-            f"2/3: {'yes' if abs(n_low - 2 / 3) <= 0.05 else 'no'}); over all, n = {n_all:.3f} and P = {p_all:.3f}. "
-            f"The first correction's coefficient that puts the law through each film is {coefficients.min():.2f} to "
-            f"{coefficients.max():.2f}. {inside} of {len(films)} films lie in the law's band, and {balanced} of "
-            f"{len(films)} hold the mass balance within the same tolerance.")
-    return text
+    deciding = [f for f in films if separated(f.front_ca, f.error)]
+    in_moving = sum(f.band[0] <= f.h <= f.band[1] for f in deciding)
+    if len(films) >= MIN_FILMS:
+        held = fit_law(ca, h, [f.error for f in films], exponent=2.0 / 3.0)
+        moving, stress_free = held.agrees(MOVING_PREFACTOR), held.agrees(STRESS_FREE_PREFACTOR)
+        selected = ("an interface that moves with the body" if moving and not stress_free else
+                    "a stress-free interface" if stress_free and not moving else "neither condition alone")
+    else:
+        selected = "no condition (too few films to fit)"
+    return (f"Ca_f runs from {ca.min():.3g} to {ca.max():.3g} ({decades:.2f} decades). "
+            + _law_text("Ca_f = μU/T_front", ca, films) + " "
+            + _law_text("Ca = μU/γ (the tension fixed before the run)", np.array([f.drive for f in films]), films)
+            + f" {len(deciding)} of {len(films)} films can tell the two conditions apart (their bands do not "
+            f"overlap: Ca_f up to {max((f.front_ca for f in deciding), default=math.nan):.3g}), and {in_moving} of "
+            f"them lie in the moving interface's band: the films select {selected}. The first correction's "
+            f"coefficient that puts the law through each film is {coefficients.min():.2f} to {coefficients.max():.2f}. "
+            f"{inside} of {len(films)} films lie in the law's band, and {balanced} of {len(films)} hold the mass "
+            "balance within the same tolerance.")
 
 
 @section("bretherton", "The film between the membrane and the walls (Bretherton's law)", order=39)
@@ -306,8 +402,11 @@ def build(out: Path, quick: bool) -> str:
 
 
 #: The cell in the stepped channel, with Table 1's network and with a negligible one (moduli in Pa):
-#: whether the network's elasticity, not the film's resolution, sets the cell's gap.
-NEGLIGIBLE_MODULUS = 1e-3
+#: whether the network's elasticity, not the film's resolution, sets the cell's gap.  A ten-thousandth of
+#: Table 1's shear modulus; at 1e-3 Pa its triangles, with nothing to keep them upright, fold where the flow
+#: leaves the exit corner (J <= 0 at t = 1.11 s with the channel's default integrator, whatever the contact;
+#: scipy's BDF step with the forces' Jacobian passed, 0.018978 min, against 0.018970 min here at 1e-2 Pa).
+NEGLIGIBLE_MODULUS = 1e-2
 #: Its longest simulated time (min): it passes in a few hundredths; a soft cell that lodged would otherwise
 #: run the scene's hour.
 NEGLIGIBLE_T_END = 1.0

@@ -40,8 +40,11 @@ CASES = (math.inf, 17.0, 5.0, 2.0)
 #: less for λ_T = 2 min; 5 and 17 min are shown between them without numbers.
 PAPER_TRANSIT_MIN = {math.inf: "≈ 30", 17.0: "between", 5.0: "between", 2.0: "≈ 3 (a tenth)"}
 
-FULL = CellChannelParams(output_interval=0.005)
-QUICK = CellChannelParams(mesh_size=3.0, wall_spacing=1.6, t_end=0.004, output_interval=0.002)
+#: The report's runs read their trajectories, their transits and their area drift, not the leak's or the
+#: closure's extremes over every step, which cost a flow evaluation per step (``step_extremes``; the closed
+#: membrane's section, which reports the leak, turns them on): the same steps, the same numbers.
+FULL = CellChannelParams(output_interval=0.005, step_extremes=False)
+QUICK = CellChannelParams(mesh_size=3.0, wall_spacing=1.6, t_end=0.004, output_interval=0.002, step_extremes=False)
 #: Quick mode (inside the test suite) runs the two extremes only.
 QUICK_CASES = (math.inf, 2.0)
 #: Entrance corner radii (µm) of the study that shows which open detail decides the transit.

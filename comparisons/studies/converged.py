@@ -3,25 +3,29 @@
 On the paper's mesh (22 membrane nodes 2.08 µm apart) Table 1's network
 presses the loaded membrane to within a few δ_w of the wall, and the transit
 follows the discretisation (the film section, :mod:`comparisons.studies.bretherton`).
-Here the cell and the film are refined together, along :data:`LADDER`:
+Here the film is refined along :data:`LADDER`, one parameter at a time:
 
 =====  =========  ==========================
 level  mesh_size  wall_spacing = cell's ε
 =====  =========  ==========================
-1      1.6 µm     0.4 µm
-2      1.2 µm     0.2 µm
+1      0.8 µm     0.4 µm
+2      0.8 µm     0.2 µm
 3      0.8 µm     0.1 µm
 =====  =========  ==========================
 
 The wall points and the blob of every force (``cell_epsilon_ratio`` 1: the
 cell's ε is the walls') halve at each level, so the film is resolved by
-more points at each.  The network's mesh refines more slowly because the
-transit stops depending on it once the membrane's nodes are about 1 µm
-apart: the film section measured it within 0.6 % over meshes 1.2, 0.8 and
-0.6 µm at ε = 0.2 µm, against 2-6 % per halving of ε; and BDF's dense
-Newton matrix costs the cube of the nodes.  The order is fitted in the wall
-spacing from the last two changes and the transit extrapolated to zero
-spacing (:func:`comparisons.convergence.extrapolate`).
+more points at each, and the network's mesh stays at the finest the
+Newton matrix affords (its dense LU costs the cube of the nodes).  A ladder
+that refined the mesh with ε (1.6, 1.2, 0.8 µm, as before) was two
+refinements at once: at ε = 0.4 µm the mesh 1.6 → 1.2 µm alone moved the
+transit by 3.7 %, more than the ladder's finest step, and the fitted order
+(1.2 to 1.9) was the sum of the two effects.  Each level is also run on the
+coarser :data:`MESH_CHECK` mesh (the printed reading's two models), so the
+table shows the mesh's own step at each ε.  The order is fitted in the wall
+spacing from the last two changes, capped, and the transit extrapolated to
+zero spacing beside its first-order limit (:data:`EXPECTED_ORDER`,
+:func:`comparisons.convergence.extrapolate`).
 
 What runs
 ---------
@@ -64,19 +68,22 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.convergence import Extrapolation, extrapolate
-from comparisons.reporting import claim, number, percent, publish, section
+from comparisons.convergence import MAX_ORDER, Extrapolation, extrapolate
+from comparisons.reporting import claim, markdown_table, number, percent, publish, section
 from comparisons.scenes.channel import CellChannelParams
 from comparisons.studies.channel import FULL, QUICK, _label, run_all, transit_time
-from comparisons.studies.readings import (AS_PRINTED, PAPER_POROELASTIC_MIN, PAPER_RATIO, READINGS, best_reading,
+from comparisons.studies.readings import (AS_PRINTED, PAPER_POROELASTIC_MIN, PAPER_RATIO, READINGS, ranked_readings,
                                           reading_params, run_readings)
 from comparisons.studies.readings import command as reading_command
 
 #: ``(mesh_size, wall_spacing)`` in µm, coarsest first (module doc).
-LADDER = ((1.6, 0.4), (1.2, 0.2), (0.8, 0.1))
+LADDER = ((0.8, 0.4), (0.8, 0.2), (0.8, 0.1))
 #: The quick report's (inside the test suite): the quick settings' coarse mesh at three wall spacings,
 #: over its short window (no transit: the table and the claims' code paths only).
 QUICK_LADDER = ((3.0, 1.6), (3.0, 0.8), (3.0, 0.4))
+#: The coarser mesh (µm) each level also runs on, for the mesh's own step at that ε (module doc): the former
+#: ladder's middle mesh, 1.5 times the spacing.  The quick report's: its coarse mesh's.
+MESH_CHECK, QUICK_MESH_CHECK = 1.2, 3.5
 #: The ladder's samples of the trajectory (min, in Pa·s; a reading stretches it with μ): about 14 while the cell
 #: is wholly inside the narrow section at 40 µm/s, for the gap's median and the speed's fit.  Each sample costs
 #: an evaluation of the flow (the leak), so the scene's coarser interval is kept for the runs without a gap.
@@ -91,6 +98,11 @@ MODELS = (math.inf, 2.0)
 #: Table 1's passes at every level.
 SOFTENING = 100.0
 SOFT = "soft"
+#: The order the transit should converge at in ε: the film's, which converges at first order (the film
+#: section's convergence table: the nodes stand a fixed fraction of ε off the surfaces the flow sees).  Three
+#: levels fit their order exactly, so the limit at this order is given beside the fitted one and their spread
+#: goes into the error (:func:`comparisons.convergence.extrapolate`).
+EXPECTED_ORDER = 1.0
 #: What the issue asks of the finest refinement: a transit that moves by less than this, an area
 #: inside the membrane that drifts by at most this.
 FINEST_CHANGE, AREA_DRIFT = 0.05, 0.005
@@ -116,10 +128,40 @@ def _model_label(model: float | str) -> str:
     return f"poroelastic, moduli / {SOFTENING:g}" if model == SOFT else _label(model)
 
 
+def mesh_check_params(model: float, quick: bool) -> list[CellChannelParams]:
+    """The printed reading's ``model`` at every level of the ladder on the coarser :data:`MESH_CHECK` mesh."""
+    mesh = QUICK_MESH_CHECK if quick else MESH_CHECK
+    return [replace(p, mesh_size=mesh) for p in ladder_params(AS_PRINTED_CLOSED, model, quick)]
+
+
 def transit_points(quick: bool) -> list[tuple[CellChannelParams, bool]]:
-    """The ladder known before any result (the printed reading's; the best one's waits for the readings'
-    survey), for the report's pool (:mod:`comparisons.report`)."""
-    return [(p, False) for model in MODELS + (SOFT,) for p in ladder_params(AS_PRINTED_CLOSED, model, quick)]
+    """The ladder known before any result (the printed reading's, and its mesh check; the best one's waits
+    for the readings' survey), for the report's pool (:mod:`comparisons.report`)."""
+    ladders = [p for model in MODELS + (SOFT,) for p in ladder_params(AS_PRINTED_CLOSED, model, quick)]
+    return [(p, False) for p in ladders + [p for model in MODELS for p in mesh_check_params(model, quick)]]
+
+
+def mesh_steps(fine: Extrapolation, coarse_values: list[float]) -> list[float]:
+    """``|T(ε, the ladder's mesh) / T(ε, MESH_CHECK) - 1|`` at each level: the mesh's own step there."""
+    return [abs(f / c - 1.0) for f, c in zip(fine.values, coarse_values)]
+
+
+def _mesh_table(ladders: dict, checks: dict[float, list[float]], levels: tuple, quick: bool) -> str:
+    """The mesh's own step at each level beside the ε step there (module doc)."""
+    mesh = QUICK_MESH_CHECK if quick else MESH_CHECK
+    rows = []
+    for model, coarse in checks.items():
+        e = ladders[(AS_PRINTED_CLOSED, model)][0]
+        steps = mesh_steps(e, coarse)
+        for i, ((fine_mesh, wall), value, c, step) in enumerate(zip(levels, e.values, coarse, steps)):
+            eps_step = percent(abs(e.values[i] / e.values[i - 1] - 1.0)) if i else "—"
+            rows.append([_model_label(model), f"{wall:g}", number(c, 4), number(value, 4), percent(step), eps_step])
+    caption = (f"The mesh's own convergence at each level ({AS_PRINTED_CLOSED}): the transit on the {mesh:g} µm mesh "
+               f"and on the ladder's {levels[-1][0]:g} µm at the same ε, and the step between them beside the ladder's "
+               f"step in ε that reached that level (`... --set mesh_size={mesh:g} --set wall_spacing=W`).")
+    return caption + "\n\n" + markdown_table(
+        ["model", "walls = ε (µm)", f"transit, mesh {mesh:g} µm (min)", f"mesh {levels[-1][0]:g} µm (min)",
+         "mesh step", "ε step to this level"], rows)
 
 
 def gap_summary(run: dict) -> dict:
@@ -146,7 +188,7 @@ def converge(runs: list[dict]) -> tuple[Extrapolation, list[dict]]:
     first) in the wall spacing, and each run's :func:`gap_summary` (``None`` for a failed run)."""
     summaries = [None if "failure" in run else gap_summary(run) for run in runs]
     spacing = [run["params"].wall_spacing for run in runs]
-    return extrapolate(spacing, [transit_time(run) for run in runs]), summaries
+    return extrapolate(spacing, [transit_time(run) for run in runs], expected_order=EXPECTED_ORDER), summaries
 
 
 def ratio(slow: Extrapolation, fast: Extrapolation) -> tuple[float, float]:
@@ -187,11 +229,12 @@ def _rows(name: str, ladders: dict, levels: tuple, columns: dict) -> list[list]:
                               ("area_drift", s.get("area_drift", math.nan))):
                 columns[key].append(item)
         rows.append([name, _model_label(lam), "→ 0", "→ 0", f"{number(e.limit, 4)} ± {number(e.error, 1)}",
-                     f"order {number(e.order, 3)}", f"finest step {percent(e.finest_change)}", "", ""])
+                     f"order {number(e.order, 3)}; at order {EXPECTED_ORDER:g}: {number(e.expected_limit, 4)}",
+                     f"finest step {percent(e.finest_change)}", "", ""])
     return rows
 
 
-def _figure(ladders: dict, levels: tuple):
+def _figure(ladders: dict, levels: tuple, checks: dict[float, list[float]] | None = None, check_mesh: float = 0.0):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4.2))
@@ -200,8 +243,11 @@ def _figure(ladders: dict, levels: tuple):
             continue
         line, = ax.plot(e.h, np.asarray(e.values) / e.limit, "o-", label=f"{name}, {_model_label(lam)}")
         ax.errorbar([0.0], [1.0], yerr=[[e.error / e.limit]], color=line.get_color(), capsize=3)
-    meshes = ", ".join(f"{mesh:g}" for mesh, _ in levels)
-    ax.set_xlabel(f"wall spacing = cell's ε (µm); the mesh {meshes} µm with it")
+        if name == AS_PRINTED_CLOSED and checks and lam in checks:
+            ax.plot(e.h, np.asarray(checks[lam]) / e.limit, "o--", mfc="none", color=line.get_color(), lw=0.8,
+                    label=f"the same on the {check_mesh:g} µm mesh")
+    meshes = ", ".join(dict.fromkeys(f"{mesh:g}" for mesh, _ in levels))
+    ax.set_xlabel(f"wall spacing = cell's ε (µm); mesh {meshes} µm")
     ax.set_ylabel("transit / its extrapolation (at 0)")
     ax.set_xlim(left=-0.02)
     if ax.get_legend_handles_labels()[0]:  # the quick report's windows end before any transit
@@ -259,14 +305,55 @@ def _cause(by_reading: dict[str, dict[float, Extrapolation]], soft: Extrapolatio
     return text.rstrip()
 
 
+def runner_up(ranked: list[str]) -> str | None:
+    """The readings section's second reading on the closed membrane, the first after the best that is
+    not the best itself (:func:`closed` may make two names one), or ``None``."""
+    closed_names = list(dict.fromkeys(closed(name) for name in ranked))
+    return closed_names[1] if len(closed_names) > 1 else None
+
+
+def _standing(poroelastic_min: float, ratio_value: float) -> tuple[int, float]:
+    """A reading's rank key at one level: Section 4.4's figures met (:func:`verdict`), then the ratio."""
+    met = ("does not hold", "holds in part", "holds").index(verdict(poroelastic_min, ratio_value))
+    return met, ratio_value if np.isfinite(ratio_value) else -math.inf
+
+
+def _best_against_runner_up(best: str, runner: str | None, finest: dict[str, dict[float, float]],
+                            quick: bool = False) -> str:
+    """Whether the best reading (chosen on the paper's mesh) stays ahead of the runner-up at the ladder's
+    finest level, by the same key as the choice (:func:`_standing`)."""
+    if runner is None:
+        return ""
+    ratios = {name: finest[name][math.inf] / finest[name][2.0] for name in (best, runner)}
+    if not all(np.isfinite(finest[name][model]) for name in (best, runner) for model in MODELS):
+        return (f"- The best reading, chosen on the paper's mesh, cannot be compared with the runner-up there, "
+                f"{runner}, at the finest level: a run has no transit (`{command(runner, 2.0, quick)}`).")
+    stays = _standing(finest[best][math.inf], ratios[best]) >= _standing(finest[runner][math.inf], ratios[runner])
+    return (f"- The best reading was chosen on the paper's mesh; at the finest level it gives poroelastic "
+            f"{number(finest[best][math.inf], 4)} min and a ratio {number(ratios[best], 4)}, the runner-up there, "
+            f"{runner}, {number(finest[runner][math.inf], 4)} min and {number(ratios[runner], 4)}: {best} "
+            f"{'stays' if stays else 'does not stay'} the best (`{command(runner, 2.0, quick)}`).")
+
+
 @section("converged", "Fig. 9 converged: the transit with the film resolved", order=47)
 def build(out: Path, quick: bool) -> str:
-    best = closed(best_reading(run_readings(quick)))
+    ranked = ranked_readings(run_readings(quick))
+    best = closed(ranked[0])
+    runner = runner_up(ranked)
     names = list(dict.fromkeys([AS_PRINTED_CLOSED, best]))
     keys = [(name, model) for name in names for model in MODELS] + [(AS_PRINTED_CLOSED, SOFT)]
     params = [ladder_params(name, model, quick) for name, model in keys]
-    runs = iter(run_all([p for ladder in params for p in ladder], quick))
+    # The runner-up at the finest level only, unless it is on a ladder already.
+    extra = [] if runner is None or runner in names else [ladder_params(runner, model, quick)[-1] for model in MODELS]
+    checks = [mesh_check_params(model, quick) for model in MODELS]
+    results = run_all([p for ladder in params for p in ladder] + extra + [p for c in checks for p in c], quick)
+    runs = iter(results)
     ladders = {key: converge([next(runs) for _ in ladder]) for key, ladder in zip(keys, params)}
+    finest = {name: {model: ladders[(name, model)][0].values[-1] for model in MODELS} for name in names}
+    extra_runs = [next(runs) for _ in extra]
+    if extra:
+        finest[runner] = {model: transit_time(run) for model, run in zip(MODELS, extra_runs)}
+    mesh_checks = {model: [transit_time(next(runs)) for _ in c] for model, c in zip(MODELS, checks)}
     columns = {k: [] for k in ("reading", "model", "mesh_size_um", "wall_spacing_um", "transit_min",
                                "gap_median_um", "gap_min_um", "area_drift")}
     rows, findings = [], []
@@ -278,16 +365,21 @@ def build(out: Path, quick: bool) -> str:
         findings.append(_decide(name, by_model, quick))
     findings.append(_cause({name: {model: ladders[(name, model)][0] for model in MODELS} for name in names},
                            soft[0]))
+    if runner is not None:
+        findings.append(_best_against_runner_up(best, runner, finest, quick))
     caption = (
         "The transit of the poroelastic and the λ_T = 2 min cell with the cell and the film refined together "
-        "(module doc): at each level the wall spacing and the cell's ε halve and the network's mesh refines; "
-        "then the limit at zero spacing, with the order fitted to the last two changes and the extrapolation's "
-        "own size. Beside each transit, the membrane's gap to the walls while the cell is wholly inside the "
+        "(module doc): at each level the wall spacing and the cell's ε halve on one mesh; "
+        "then the limit at zero spacing, with the order fitted to the last two changes (capped at "
+        f"{MAX_ORDER:g}) and an error that covers the limit at the film's order {EXPECTED_ORDER:g} with its own "
+        "correction (three levels fit their order exactly, so the spread between the two limits is the only test "
+        "of the sequence's range). Beside each transit, the membrane's gap to the walls while the cell is wholly inside the "
         "narrow section (its median, and its smallest over δ_w: Eq. 60 acts below 1) and the area drift. "
         f"Readings: {AS_PRINTED_CLOSED} (the paper as printed, on the closed membrane) and the readings section's "
         f"best, {best}. The finest λ_T = 2 min row runs with `{command(AS_PRINTED_CLOSED, 2.0, quick)}`, the others "
         "with their reading's, model's and level's values (the output interval stretches with μ).")
-    text = publish(out, "converged", _figure(ladders, levels), columns, caption,
+    figure = _figure(ladders, levels, mesh_checks, QUICK_MESH_CHECK if quick else MESH_CHECK)
+    text = publish(out, "converged", figure, columns, caption,
                    ["reading", "model", "mesh (µm)", "walls = ε (µm)", "transit (min)", "gap median (µm)",
                     "smallest gap / δ_w", "area drift", "wall (s)"], rows)
-    return text + "\n\n" + "\n".join(findings)
+    return text + "\n\n" + _mesh_table(ladders, mesh_checks, levels, quick) + "\n\n" + "\n".join(findings)

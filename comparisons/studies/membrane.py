@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.reporting import claim, publish, section
+from comparisons.reporting import UNMEASURED, claim, publish, section
 from comparisons.scenes.cell_relaxation import membrane_only_rate
 from comparisons.studies.cell_relaxation import BASE as RELAXATION_BASE
 from comparisons.studies.cell_relaxation import MEMBRANE_ONLY, QUICK_TIMES, _history_error, _settings
@@ -42,6 +42,13 @@ RELAXATION_TIME = 2.0
 #: default) the printed membrane, which swells by 15 % in the transit's first second, lodges at the
 #: entrance and creeps for minutes of the report's time (docs/channel-entrance.md).
 CONTACT = "paper"
+#: ... and the integrator they were designed and compared under: scipy's BDF step with the forces' Jacobian
+#: (the channel's defaults before the barrier).  The defaults' CVODE Newton test and full Jacobian were
+#: built for the barrier; under Eq. 60, whose force is bounded, they let a node of three of the six
+#: strategies (nodes, nodes+traction, segments+traction) through the wall at 0.6-4.7 s, where this pair
+#: passes all six (the cold report of 4ef1aad against 9b6ab43).
+INTEGRATOR, JACOBIAN = "bdf-scipy", "forces"
+SETTINGS = f"--set contact={CONTACT} --set integrator={INTEGRATOR} --set jacobian={JACOBIAN}"
 #: The printed membrane's blob size in the cell-relaxation scene before the closed one: the spacing.
 PRINTED_RELAXATION_EPSILON = 1.0
 
@@ -53,8 +60,19 @@ def _candidates(quick: bool) -> tuple[str, ...]:
 def transit_points(quick: bool) -> list:
     """The section's transits, ``(params, frames)``, for the report's pool."""
     base = QUICK if quick else FULL
-    return [(replace(base, relaxation_time=RELAXATION_TIME, membrane=name, contact=CONTACT), False)
+    return [(replace(base, relaxation_time=RELAXATION_TIME, membrane=name, contact=CONTACT, integrator=INTEGRATOR,
+                     jacobian=JACOBIAN, step_extremes=True), False)  # the leak over every step
             for name in _candidates(quick)]
+
+
+def membrane_only_command(name: str = "NAME", mode: int | str = "2|3", **values) -> str:
+    """The command that gives a row's membrane-only rate error: every setting the report's run uses
+    (:data:`~comparisons.studies.cell_relaxation.MEMBRANE_ONLY`, its fit's window ``t_end`` and
+    ``n_outputs`` included, since the fitted rate moves with the window by about half a point)."""
+    settings = {"membrane": name, **MEMBRANE_ONLY, **values, "mode": mode}
+    return "pvcell run cell-relaxation " + " ".join(
+        f"--set {key}={value:g}" if isinstance(value, float) else f"--set {key}={value}"
+        for key, value in settings.items())
 
 
 def _rates(name: str, **values) -> list[float]:
@@ -115,13 +133,14 @@ def build(out: Path, quick: bool) -> str:
     base = QUICK if quick else FULL
     caption = (
         f"Each membrane strategy (lagrangian.spreading) on the λ_T = {RELAXATION_TIME:g} min transit "
-        f"(`pvcell run channel --set relaxation_time={RELAXATION_TIME:g} --set contact={CONTACT} --set membrane=NAME`: "
-        "Eq. 60, the contact the strategies were designed under; cell ε = "
-        f"{base.cell_epsilon:g} µm) and in the cell-relaxation scene at its 66 nodes (`pvcell run "
-        "cell-relaxation --set membrane=NAME`, membrane only: `--set shear_modulus=0 --set bulk_modulus=0 "
-        f"--set membrane_stiffness=0 --set mode=2|3`; the exact rate {exact2:g}/s for n = 2). The area drift is "
+        f"(`pvcell run channel --set relaxation_time={RELAXATION_TIME:g} {SETTINGS} --set membrane=NAME`: "
+        "Eq. 60 and the integrator the strategies were designed under; cell ε = "
+        f"{base.cell_epsilon:g} µm) and in the cell-relaxation scene at its 66 nodes, membrane only "
+        f"(`{membrane_only_command()}`: the rate fitted to the amplitude's {MEMBRANE_ONLY['n_outputs']} samples "
+        f"over t ≤ {MEMBRANE_ONLY['t_end']:g} s; the exact rate {exact2:g}/s for n = 2; the whole cell: "
+        "`pvcell run cell-relaxation --set membrane=NAME`). The area drift is "
         "the largest |A/A0 - 1| over every accepted step; the leak speed is the fluid's flux through the "
-        "membrane relative to its own motion, Σ|q_j| over the perimeter, at its largest over the samples; "
+        "membrane relative to its own motion, Σ|q_j| over the perimeter, at its largest over every accepted step; "
         "the history error is the whole Table 1 cell's max |a - a_FEM|/a0. The paper's membrane as printed "
         "leaks through the gaps between its blobs (the membrane-only cell loses area while its mode decays, "
         "so its fitted rate measures a shrinking cell); with ε equal to its spacing (the cell-relaxation scene's "
@@ -135,11 +154,14 @@ def build(out: Path, quick: bool) -> str:
                     "rate error n = 2", "rate error n = 3", "area drift, membrane only", "history error"], rows)
     if not quick:
         printed, closed = runs["nodes"], runs[FULL.membrane]
+        command = f"pvcell run channel --set relaxation_time={RELAXATION_TIME:g} {SETTINGS} --set membrane=nodes"
+        statement = "the membrane is impermeable: the area inside it is constant"
         if "extra" in printed and "extra" in closed:
-            claim("Section 4.1", "the membrane is impermeable: the area inside it is constant", "constant",
+            claim("Section 4.1", statement, "constant",
                   f"area drift {printed['extra']['area_drift']:.1%} as printed (membrane=nodes), "
-                  f"{closed['extra']['area_drift']:.2%} with the closed membrane",
-                  f"pvcell run channel --set relaxation_time={RELAXATION_TIME:g} --set contact={CONTACT} "
-                  "--set membrane=nodes",
-                  "does not hold")
+                  f"{closed['extra']['area_drift']:.2%} with the closed membrane", command, "does not hold")
+        else:
+            failed = printed if "failure" in printed else closed
+            claim("Section 4.1", statement, "constant", "the run failed: " + failed["failure"].split(";")[0],
+                  command, UNMEASURED)
     return text

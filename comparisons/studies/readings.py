@@ -198,13 +198,19 @@ def verdict(models: dict[float, dict]) -> dict[str, bool]:
     }
 
 
-def best_reading(table: dict[str, dict[float, dict]]) -> str:
-    """The reading that meets the most of :func:`verdict`'s three, then the largest ratio inf/2."""
+def ranked_readings(table: dict[str, dict[float, dict]]) -> list[str]:
+    """The readings, best first: the most of :func:`verdict`'s three met, then the largest ratio inf/2
+    (ties keep the table's order)."""
     def score(name):
         models = table[name]
         ratio = models[math.inf]["transit_min"] / models[2.0]["transit_min"]
         return sum(verdict(models).values()), ratio if np.isfinite(ratio) else -math.inf
-    return max(table, key=score)
+    return sorted(table, key=score, reverse=True)
+
+
+def best_reading(table: dict[str, dict[float, dict]]) -> str:
+    """The first of :func:`ranked_readings`."""
+    return ranked_readings(table)[0]
 
 
 def explain(name: str, models: dict[float, dict], delta_w: float) -> str:

@@ -4,22 +4,45 @@ import numpy as np
 import pytest
 
 from comparisons.scenes.bretherton import AUSSILLOUS_QUERE, BRETHERTON, IMMOBILE_FACTOR, film_law
-from comparisons.studies.bretherton import Film, exponent
+from comparisons.studies.bretherton import (MOVING_PREFACTOR, STRESS_FREE_PREFACTOR, Film, fit_law,
+                                            separated)
 
 
-def test_the_fit_recovers_the_law_s_exponent_and_prefactor_at_every_ca():
-    ca = np.geomspace(1e-3, 0.2, 6)
-    n, prefactor = exponent(ca, film_law(ca))
-    # h/(b - h) is the law's own variable, so the fit is exact to round-off even where the
-    # meniscus correction bends h/b (X = 0.5 at Ca = 0.2).
-    assert n == pytest.approx(2 / 3, abs=1e-12)
-    assert prefactor == pytest.approx(IMMOBILE_FACTOR * BRETHERTON, rel=1e-12)
+def _law(ca, prefactor, coefficient, n=2 / 3):
+    X = prefactor * (3.0 * ca) ** n
+    return X / (1.0 + coefficient * X)
 
 
-def test_the_fit_sees_a_film_that_does_not_thin_with_ca():
-    ca = np.geomspace(1e-3, 1e-2, 4)
-    n, _ = exponent(ca, np.full(4, 0.05))  # a gap held at a fixed size, as by a contact law
-    assert abs(n) < 1e-12
+@pytest.mark.parametrize("coefficient", [1.0, 1.7, AUSSILLOUS_QUERE])
+def test_the_fit_recovers_the_law_s_exponent_prefactor_and_coefficient_without_assuming_q(coefficient):
+    ca = np.geomspace(2e-3, 0.1, 7)
+    h = film_law(ca, coefficient=coefficient)
+    error = 0.03 * h
+    free = fit_law(ca, h, error)
+    # An exact law: every parameter to the solver's tolerance, whatever Q (the former fit on
+    # h/(b - h) assumed Q = 1 and gave n = 0.60 for Q = 2.5).
+    assert free.exponent == pytest.approx(2 / 3, abs=1e-6)
+    assert free.prefactor == pytest.approx(IMMOBILE_FACTOR * BRETHERTON, rel=1e-6)
+    assert free.coefficient == pytest.approx(coefficient, abs=1e-5)
+    held = fit_law(ca, h, error, exponent=2 / 3)
+    assert held.exponent == 2 / 3 and held.exponent_error == 0.0
+    assert held.agrees(MOVING_PREFACTOR) and not held.agrees(STRESS_FREE_PREFACTOR)
+
+
+def test_films_of_a_stress_free_interface_select_it_and_reject_the_moving_one():
+    ca = np.geomspace(2e-3, 0.1, 7)
+    h = _law(ca, STRESS_FREE_PREFACTOR, 1.5) * (1 + 0.01 * np.sin(np.arange(7)))  # 1 % scatter
+    held = fit_law(ca, h, 0.03 * h, exponent=2 / 3)
+    assert held.agrees(STRESS_FREE_PREFACTOR) and not held.agrees(MOVING_PREFACTOR)
+    assert held.distance(MOVING_PREFACTOR) > 5
+
+
+def test_only_the_lower_films_can_tell_the_interface_conditions_apart():
+    # At small Ca the two laws differ by the factor 2^(2/3) = 1.59, more than the band's width; at
+    # Ca_f = 0.1 the moving band's lower edge (Q = 2.5) is below the stress-free law (Q = 1).
+    assert separated(2e-3, 0.0) and separated(2e-3, 0.03 * float(film_law(2e-3)))
+    assert not separated(0.1, 0.0)
+    assert not separated(2e-3, 0.5 * float(film_law(2e-3)))  # an error as large as the gap between them
 
 
 def _film(front_ca, h, error=0.0):

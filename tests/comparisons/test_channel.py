@@ -241,7 +241,37 @@ def test_a_squeezed_cell_keeps_its_area_only_with_the_closed_membrane(membrane, 
     low, high = drift
     assert low < result.extra["area_drift"] < high, result.extra["area_drift"]
     area = np.asarray(result.series["area"])
-    assert np.max(np.abs(area / area[0] - 1.0)) <= result.extra["area_drift"] + 1e-15  # every step, not only the samples
+    assert np.max(np.abs(area / area[0] - 1.0)) <= result.extra["area_drift"] + 1e-15
+    # Over every step, not only the samples: other output times give the same drift to the bit
+    # (counted at the samples only, it would move with them).
+    other = run_lagrangian(CellChannelParams(**{**COARSE, "output_interval": COARSE_OTHER_INTERVAL}, membrane=membrane))
+    assert len(other.series["area"]) != len(area)
+    assert other.extra["area_drift"] == result.extra["area_drift"]
+
+
+#: Another output interval for the coarse run (min): samples at other times than COARSE's.
+COARSE_OTHER_INTERVAL = 0.0013
+
+
+def test_the_result_s_extremes_are_taken_over_every_step_whatever_the_output_interval():
+    # The issue's command, `pvcell run channel --set relaxation_time=2`, at its default output
+    # interval (two samples: t = 0 and the transit) and at 0.005 min: the steps are the same (the
+    # samples come from the dense output), so every extreme over them is the same to the bit.
+    runs = [run_lagrangian(CellChannelParams(relaxation_time=2.0, output_interval=interval)).extra
+            for interval in (0.25, 0.005)]
+    assert len(runs[0]["trajectory"]["t_min"]) == 2 and len(runs[1]["trajectory"]["t_min"]) > 5
+    for key in ("leak_speed_max", "min_gap", "correction_speed_peak", "area_drift", "wall_penetration_max"):
+        assert runs[0][key] == runs[1][key], key
+    assert runs[0]["extremes_over"] == "steps"
+    # Two samples miss the contact: the sampled gap is the start's, the steps' is inside δ_w.
+    assert runs[0]["min_gap"] < 0.05 < min(runs[0]["trajectory"]["min_gap"])
+    # With step_extremes off the leak is the samples' (the issue's 0.60 µm/s against the steps' 2.98).
+    sampled = run_lagrangian(CellChannelParams(relaxation_time=2.0, step_extremes=False)).extra
+    # The two modes evaluate the flow at other states between the steps: their trajectories agree
+    # to round-off (measured 4e-13 relative in the gap), not to the bit.
+    assert sampled["extremes_over"] == "samples"
+    assert sampled["min_gap"] == pytest.approx(runs[0]["min_gap"], rel=1e-9)
+    assert sampled["leak_speed_max"] == max(sampled["trajectory"]["leak_speed"]) < 0.5 * runs[0]["leak_speed_max"]
 
 
 # 10x Table 1's load: ΔP = 1900 Pa, with the moduli x100 so that the network holds the cell at the

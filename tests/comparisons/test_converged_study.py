@@ -22,14 +22,24 @@ def _run(wall, transit, gaps=(0.45, 0.4, 0.5), drift=3e-4):
                                    "integration_wall_s": 1.0}}
 
 
-def test_the_ladder_refines_the_walls_the_blob_and_the_mesh_together():
+def test_the_ladder_refines_the_walls_and_the_blob_alone_and_checks_the_mesh_at_each_level():
     for quick in (True, False):
         ladder = converged.ladder_params(converged.AS_PRINTED_CLOSED, math.inf, quick)
         walls = [p.wall_spacing for p in ladder]
         assert len(ladder) >= 3 and all(a == 2.0 * b for a, b in zip(walls, walls[1:]))  # one ratio: extrapolate's
         assert all(p.cell_epsilon == pytest.approx(p.wall_spacing) for p in ladder)  # the blob is the walls'
-        assert all(a.mesh_size >= b.mesh_size for a, b in zip(ladder, ladder[1:]))
+        assert len({p.mesh_size for p in ladder}) == 1  # one parameter: the mesh is held
         assert all(p.membrane == FULL.membrane for p in ladder)  # the closed membrane at every level
+        checks = converged.mesh_check_params(math.inf, quick)
+        assert [replace(c, mesh_size=ladder[0].mesh_size) for c in checks] == ladder
+        assert all(c.mesh_size > ladder[0].mesh_size for c in checks)
+
+
+def test_the_mesh_steps_are_the_relative_changes_at_each_level():
+    from comparisons.convergence import Extrapolation
+
+    fine = Extrapolation((0.4, 0.2, 0.1), (1.0, 0.9, 0.85), 1.0, 0.8, 0.05, 0.06)
+    assert converged.mesh_steps(fine, [1.1, 0.9, 0.85 / 1.01]) == pytest.approx([1 / 11, 0.0, 0.01], abs=1e-12)
 
 
 def test_the_printed_reading_converges_on_the_closed_membrane():
@@ -93,3 +103,20 @@ def test_the_cause_bounds_the_ratio_by_the_soft_network_and_gives_each_reading_s
                                              (math.nan, "no sample inside the narrow section")])
 def test_the_repulsion_is_said_to_act_only_below_its_range(closest, words):
     assert converged.contact(closest).startswith(words)
+
+
+def test_the_runner_up_is_the_next_reading_on_the_closed_membrane():
+    # The printed reading and its closed form are one ladder: the runner-up is the next other reading.
+    ranked = [readings.AS_PRINTED, converged.AS_PRINTED_CLOSED, "Pa·min, paper, ucm"]
+    assert converged.runner_up(ranked) == "Pa·min, paper, ucm"
+    assert converged.runner_up([readings.AS_PRINTED, converged.AS_PRINTED_CLOSED]) is None
+
+
+@pytest.mark.parametrize("runner_ratio, stays", [(1.2, True), (1.6, False)])
+def test_the_best_reading_is_judged_against_the_runner_up_at_the_finest_level(runner_ratio, stays):
+    best, second = [name for name in readings.READINGS if name != readings.AS_PRINTED][:2]
+    finest = {best: {math.inf: 0.03, 2.0: 0.02}, second: {math.inf: 0.03, 2.0: 0.03 / runner_ratio}}
+    text = converged._best_against_runner_up(best, second, finest)
+    # Neither meets Section 4.4's figures (30 min, ratio 5): the ratio decides, 1.5 against the runner-up's.
+    assert (f"{best} stays the best" in text) == stays and ("does not stay" in text) == (not stays)
+    assert converged.command(second, 2.0) in text

@@ -20,7 +20,7 @@ import meshio
 import numpy as np
 import pytest
 
-CLI = [sys.executable, "-m", "comparisons.cli"]
+CLI = [sys.executable, "-m", "comparisons"]
 CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
 
 
@@ -124,6 +124,26 @@ def test_an_interrupt_swallowed_by_a_c_callback_is_raised_again_and_not_printed(
     interrupts.check()  # nothing kept once out of handling()
 
 
+#: When, after the launch itself, the launch test sends SIGINT (s): while the interpreter imports
+#: numpy, scipy, scikit-fem and the scenes (the first second), and as the report starts.  Before
+#: comparisons.launch installed the handler ahead of those imports, 0.5 and 1.0 s ended in
+#: Python's KeyboardInterrupt traceback, raised from inside an import, with exit -2.
+LAUNCH = (0.05, 0.2, 0.5, 1.0, 2.0)
+
+
+@pytest.mark.parametrize("delay", LAUNCH)
+def test_a_report_interrupted_from_its_first_instant_exits_130_with_the_message_last(delay, tmp_path):
+    process, err = _start(["report", "--quick", "--cache", "none", "--out", "R"], tmp_path)
+    time.sleep(delay)
+    assert process.poll() is None, "the report ended before the delay"
+    _finish(process, signal.SIGINT, err)
+    # The message is the last thing on stderr: no progress bar's refresh after it.
+    text = err.read_text()
+    last = [line for line in text.replace("\r", "\n").split("\n") if line.strip()][-1]
+    assert last.startswith("pvcell: interrupted (SIGINT)"), text
+    assert not (tmp_path / "R").exists() and _siblings(tmp_path) == []
+
+
 #: When, after the report's temporary folder appears, the early-interrupt test sends SIGINT (s):
 #: spread over the first section's first run and its first pictures, where VTK loads its
 #: rendering modules (comparisons.pictures.off_screen).  Before those loads were held back from
@@ -178,9 +198,15 @@ def quick_report_seconds(tmp_path_factory) -> float:
     return seconds
 
 
-@pytest.mark.skipif(not WHOLE_RUN_ENABLED,
-                    reason="twenty cold quick reports cut short, about 20 min: set PVCELL_INTERRUPT_WHOLE_RUN=1")
-@pytest.mark.parametrize("fraction", WHOLE_RUN)
+#: The fractions ``make test`` runs (one in each quarter of the report); PVCELL_INTERRUPT_WHOLE_RUN=1 runs all twenty.
+WHOLE_RUN_IN_SUITE = WHOLE_RUN[2::5]
+
+
+@pytest.mark.parametrize("fraction", [pytest.param(f, marks=() if f in WHOLE_RUN_IN_SUITE or WHOLE_RUN_ENABLED else
+                                                   pytest.mark.skip(reason="one of the twenty: set "
+                                                                           "PVCELL_INTERRUPT_WHOLE_RUN=1"))
+                                      for f in WHOLE_RUN])
+@pytest.mark.xdist_group("whole-run")  # one worker: quick_report_seconds's two reports once (make test: --dist loadgroup)
 def test_a_report_interrupted_anywhere_in_its_run_exits_130_and_keeps_the_older_report(
         fraction, quick_report_seconds, tmp_path):
     # 0.9: a margin for the run-to-run spread of the report's length, so the last try lands inside it.

@@ -192,6 +192,21 @@ def test_the_readme_s_calculator_expression_gives_the_way_back_to_the_reference(
     # Warp By Vector adds the result to the points: it must land on the reference exactly
     # (one subtraction and one addition of doubles: round-off of the coordinates' size).
     np.testing.assert_allclose(points + way_back, reference, rtol=0, atol=1e-12 * np.abs(points).max())
+    # The reference the file carries is the one its own deformation gradients map from: per
+    # triangle, each current edge is A times its reference edge (Eq. 10).  A writer that put any
+    # other positions into reference_position (the initial ones, say) fails here, not above.
+    triangles = vtk_to_numpy(grid.GetCells().GetConnectivityArray()).reshape(-1, 3)
+    A = vtk_to_numpy(grid.GetCellData().GetArray("deformation_gradient")).reshape(-1, 3, 3)[:, :2, :2]
+    for a, b in ((1, 0), (2, 0)):
+        current = points[triangles[:, a], :2] - points[triangles[:, b], :2]
+        from_reference = np.einsum("kij,kj->ki", A, reference[triangles[:, a], :2] - reference[triangles[:, b], :2])
+        # A is formed from the same doubles (E S⁻¹): round-off of an edge's size, about 1e-15 µm.
+        np.testing.assert_allclose(from_reference, current, rtol=0, atol=1e-12 * np.abs(current).max())
+    # At t = 0 the network is stress-free, at its reference.
+    _, first = _series(folder / f"{scene}.pvd")[0]
+    start = _read(first)
+    np.testing.assert_array_equal(vtk_to_numpy(start.GetPointData().GetArray("reference_position")),
+                                  vtk_to_numpy(start.GetPoints().GetData()))
 
 
 def test_a_default_transit_plays_as_a_movie_of_at_least_thirty_frames(tmp_path):
