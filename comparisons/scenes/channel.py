@@ -449,9 +449,9 @@ class StepExtremes:
     def __init__(self) -> None:
         self.min_gap, self.leak_speed_max, self.correction_speed_peak = math.inf, 0.0, 0.0
 
-    def add_gap(self, model: CellModel, X: np.ndarray) -> None:
-        """Count the membrane's smallest gap at the node positions ``X``."""
-        self.min_gap = min(self.min_gap, float(model.wall_distance(X[model.loop])[0].min()))
+    def add_gap(self, gap: float) -> None:
+        """Count the membrane's smallest node-to-wall gap at one state (µm)."""
+        self.min_gap = min(self.min_gap, gap)
 
     def add_values(self, leak_speed: float, correction_speed: float) -> None:
         """Count a leak speed (µm/s) and a closure speed (µm/s) already evaluated."""
@@ -554,7 +554,7 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
     deepest = [-math.inf]
     last: list[tuple[float, np.ndarray]] = [(0.0, setup.y0)]
     extremes = StepExtremes()
-    extremes.add_gap(model, X_start)
+    extremes.add_gap(float(model.wall_distance(X_start[loop])[0].min()))
     if p.step_extremes:
         extremes.add_flow(model, 0.0, X_start, relaxation.unpack(setup.y0)[1])
 
@@ -602,13 +602,14 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
         model.check(t, y)
         X, s = relaxation.unpack(y)
         areas(X)
-        extremes.add_gap(model, X)
+        gap = float(model.wall_distance(X[loop])[0].min())
+        extremes.add_gap(gap)
         if p.step_extremes:
             extremes.add_flow(model, t, X, s)
         deepest[0] = max(deepest[0], model.penetration(X))
         last[0] = (t, y.copy())
         if samples is not None:
-            samples.add(t, X, s, float(model.wall_distance(X[loop])[0].min()))
+            samples.add(t, X, s, gap)
 
     start = time.perf_counter()
     try:

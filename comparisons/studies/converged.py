@@ -153,7 +153,7 @@ def _mesh_table(ladders: dict, checks: dict[float, list[float]], levels: tuple, 
     for model, coarse in checks.items():
         e = ladders[(AS_PRINTED_CLOSED, model)][0]
         steps = mesh_steps(e, coarse)
-        for i, ((fine_mesh, wall), value, c, step) in enumerate(zip(levels, e.values, coarse, steps)):
+        for i, ((_, wall), value, c, step) in enumerate(zip(levels, e.values, coarse, steps)):
             eps_step = percent(abs(e.values[i] / e.values[i - 1] - 1.0)) if i else "—"
             rows.append([_model_label(model), f"{wall:g}", number(c, 4), number(value, 4), percent(step), eps_step])
     caption = (f"The mesh's own convergence at each level ({AS_PRINTED_CLOSED}): the transit on the {mesh:g} µm mesh "
@@ -368,8 +368,8 @@ def build(out: Path, quick: bool) -> str:
     if runner is not None:
         findings.append(_best_against_runner_up(best, runner, finest, quick))
     caption = (
-        "The transit of the poroelastic and the λ_T = 2 min cell with the cell and the film refined together "
-        "(module doc): at each level the wall spacing and the cell's ε halve on one mesh; "
+        "The transit of the poroelastic and the λ_T = 2 min cell with the film refined alone (module doc): at "
+        "each level the wall spacing and the cell's ε halve on one mesh; "
         "then the limit at zero spacing, with the order fitted to the last two changes (capped at "
         f"{MAX_ORDER:g}) and an error that covers the limit at the film's order {EXPECTED_ORDER:g} with its own "
         "correction (three levels fit their order exactly, so the spread between the two limits is the only test "
