@@ -702,7 +702,10 @@ def _claims(runs: list[dict], references: list[dict] = (), groups: list[tuple[st
 
 def _studies(quick: bool) -> dict[str, list[CellChannelParams]]:
     base = QUICK if quick else FULL
-    cases = [replace(base, relaxation_time=lam) for lam in (QUICK_CASES if quick else CASES)]
+    # The Fig. 9 cases keep the scene's per-step extremes, so that the claim's command (the scene's
+    # defaults) gives their transits to the last bit: a flow evaluation at every accepted step moves the
+    # trajectory by round-off (step_extremes in comparisons.scenes.channel).
+    cases = [replace(base, relaxation_time=lam, step_extremes=True) for lam in (QUICK_CASES if quick else CASES)]
     return {"sensitivity": _sensitivity_points(quick, base), "cases": cases,
             "corners": _corner_points(quick, base), "cost": _cost_points(quick, base),
             "contact": _contact_points(quick, base)}

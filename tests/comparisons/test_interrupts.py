@@ -186,9 +186,11 @@ WHOLE_RUN_ENABLED = bool(os.environ.get("PVCELL_INTERRUPT_WHOLE_RUN"))
 
 @pytest.fixture(scope="module")
 def quick_report_seconds(tmp_path_factory) -> float:
-    """How long a cold quick report runs after its temporary folder appears: the second of two
-    runs, the first having filled numba's on-disk cache as every later try finds it."""
-    for _ in range(2):
+    """How long a cold quick report runs after its temporary folder appears.  One run: if it is the
+    first to compile numba's kernels it runs longer than the tries that follow, which then land
+    earlier in their reports, never past their end (the 0.9 margin below); set
+    PVCELL_INTERRUPT_WHOLE_RUN=1 for the second of two runs, the one every later try is like."""
+    for _ in range(2 if WHOLE_RUN_ENABLED else 1):
         root = tmp_path_factory.mktemp("whole-run")
         process, _ = _start(["report", "--quick", "--cache", "none", "--out", "R"], root)
         _wait_for(lambda: any(p.name.endswith(".partial") for p in root.iterdir()), process)
