@@ -360,9 +360,9 @@ def cross_section_fluxes(model: ComovingMembrane, X: np.ndarray, n: int = 48) ->
 
 
 def steady_summary(p: BrethertonParams, model: ComovingMembrane, series: dict[str, np.ndarray],
-                   X: np.ndarray, drift: float | None = None) -> dict:
-    """The contract's fields (module doc) from the run's ``series`` and its last state ``X``; ``drift``, the
-    area's largest ``|A/A0 - 1|`` over every accepted step, else the samples' is taken."""
+                   X: np.ndarray, drift: float) -> dict:
+    """The contract's fields (module doc) from the run's ``series``, its last state ``X`` and ``drift``, the
+    area's largest ``|A/A0 - 1|`` over every accepted step."""
     b = p.half_width
     U, h = series["speed"][-1], series["film_thickness"][-1]
     tension = membrane.tensions(X, model.reference_lengths, p.gamma, p.membrane_stiffness)
@@ -374,7 +374,6 @@ def steady_summary(p: BrethertonParams, model: ComovingMembrane, series: dict[st
     U_bar = fluxes["ahead_flux"] / (2.0 * b)
     U_section = fluxes["body_flux"] / (2.0 * b)
     couette = 0.5 * U * h  # one film's flux when it is flat and the interface moves at U (module doc)
-    area = series["area"]
     return {
         "capillary_number": p.mu * U / p.gamma, "half_width": b, "film_thickness": h,
         "neck_thickness": float(series["neck_thickness"][-1]),
@@ -386,7 +385,7 @@ def steady_summary(p: BrethertonParams, model: ComovingMembrane, series: dict[st
         "front_capillary_number": p.mu * U / front_tension,
         "front_film_law": b * float(film_law(p.mu * U / front_tension)),
         "film_steadiness": abs(h / series["film_thickness"][-2] - 1.0),
-        "area_drift": float(np.max(np.abs(area / area[0] - 1.0))) if drift is None else drift,
+        "area_drift": drift,
         "film_flux_ratio": 0.5 * (fluxes["film_flux_top"] + fluxes["film_flux_bottom"]) / couette,
         "through_flux": fluxes["through_flux"], "ahead_flux": fluxes["ahead_flux"], "body_flux": fluxes["body_flux"],
         "epsilon_um": p.epsilon, "n_membrane_nodes": len(X), "n_wall_points": model.channel.n_wall,

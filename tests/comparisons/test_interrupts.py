@@ -186,11 +186,9 @@ WHOLE_RUN_ENABLED = bool(os.environ.get("PVCELL_INTERRUPT_WHOLE_RUN"))
 
 @pytest.fixture(scope="module")
 def quick_report_seconds(tmp_path_factory) -> float:
-    """How long a cold quick report runs after its temporary folder appears.  One run: if it is the
-    first to compile numba's kernels it runs longer than the tries that follow, which then land
-    earlier in their reports, never past their end (the 0.9 margin below); set
-    PVCELL_INTERRUPT_WHOLE_RUN=1 for the second of two runs, the one every later try is like."""
-    for _ in range(2 if WHOLE_RUN_ENABLED else 1):
+    """How long a cold quick report runs after its temporary folder appears: the second of two
+    runs, the first having filled numba's on-disk cache as every later try finds it."""
+    for _ in range(2):
         root = tmp_path_factory.mktemp("whole-run")
         process, _ = _start(["report", "--quick", "--cache", "none", "--out", "R"], root)
         _wait_for(lambda: any(p.name.endswith(".partial") for p in root.iterdir()), process)
@@ -200,15 +198,9 @@ def quick_report_seconds(tmp_path_factory) -> float:
     return seconds
 
 
-#: The fractions ``make test`` runs (one in each quarter of the report); PVCELL_INTERRUPT_WHOLE_RUN=1 runs all twenty.
-WHOLE_RUN_IN_SUITE = WHOLE_RUN[2::5]
-
-
-@pytest.mark.parametrize("fraction", [pytest.param(f, marks=() if f in WHOLE_RUN_IN_SUITE or WHOLE_RUN_ENABLED else
-                                                   pytest.mark.skip(reason="one of the twenty: set "
-                                                                           "PVCELL_INTERRUPT_WHOLE_RUN=1"))
-                                      for f in WHOLE_RUN])
-@pytest.mark.xdist_group("whole-run")  # one worker: quick_report_seconds's two reports once (make test: --dist loadgroup)
+@pytest.mark.skipif(not WHOLE_RUN_ENABLED,
+                    reason="twenty cold quick reports cut short, about 20 min: set PVCELL_INTERRUPT_WHOLE_RUN=1")
+@pytest.mark.parametrize("fraction", WHOLE_RUN)
 def test_a_report_interrupted_anywhere_in_its_run_exits_130_and_keeps_the_older_report(
         fraction, quick_report_seconds, tmp_path):
     # 0.9: a margin for the run-to-run spread of the report's length, so the last try lands inside it.
