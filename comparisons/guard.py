@@ -276,7 +276,14 @@ def _cell_relaxation(p, method: str, frames: bool) -> list[Cost]:
     costs = [Cost(n_out, "output times", "max_outputs", ("n_outputs",))]
     if method == "lagrangian":
         nodes = _disk_nodes(p.radius, p.mesh_size)
+        # A segments membrane puts about spacing / (membrane_spacing_ratio ε) = 1 / (membrane_spacing_ratio
+        # epsilon_ratio) sources on each of its ~2πR/h segments (lagrangian.spreading.points_per_segment).
+        sources = _safe(lambda: 2.0 * math.pi * p.radius / p.mesh_size
+                        * (1.0 / (p.membrane_spacing_ratio * p.epsilon_ratio) if p.membrane.startswith("segments")
+                           else 1.0))
         costs += [Cost(nodes, "cell mesh nodes", "max_nodes", ("mesh_size", "radius")),
+                  Cost(sources, "membrane sources", "max_nodes", ("epsilon_ratio", "membrane_spacing_ratio",
+                                                                  "mesh_size", "radius")),
                   # The free-space mobility is dense over the nodes (lagrangian.free_space).
                   Cost(_safe(lambda: DENSE_PEAK_FACTOR * 8.0 * (2.0 * nodes) ** 2 + _stored(n_out, nodes, frames)),
                        "bytes for the dense mobility and the outputs", "max_memory_fraction",
