@@ -90,8 +90,16 @@ def _parser() -> argparse.ArgumentParser:
     where.add_argument("--jobs", type=int, help="local worker processes (default: the machine's cores)")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on the Dask cluster at this address (tcp://host:port) instead")
+    sweep.add_argument("--bisect", metavar="KEY=LOWER,UPPER",
+                       help="instead of a grid: the largest KEY at which the cell does not pass by t_end, by "
+                            "bisection from a lower end that does not pass to an upper end that does "
+                            "(channel; comparisons.bisection)")
+    sweep.add_argument("--tolerance", type=float, default=0.01,
+                       help="with --bisect: stop when the bracket is narrower than this share of its upper "
+                            "end (default 0.01)")
     sweep.add_argument("--out", required=True, help="sweep folder (points/, sweep.csv, convergence.csv)")
     sweep.add_argument("--fresh", action="store_true", help="recompute every point, finished or failed")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
     return parser
 
 
@@ -146,13 +154,18 @@ def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     t_end = getattr(params, "t_end", None)
-    # A steady scene (no t_end) has nothing to count: show the elapsed time only.
-    layout = "{l_bar}{bar}| t={n:.4g}/{total:.4g} [{elapsed}<{remaining}]" if t_end else "{desc}: {elapsed}"
-    with tqdm(total=t_end, desc=f"{scene.name}/{method}", unit="t", delay=2.0, disable=args.quiet,
+    # The bar counts the run's share done: the simulated time's, or a scene's own measure (the
+    # channel's: the rear's way to the transit line, which it reaches long before t_end), so that
+    # tqdm's estimate of the time left is right from the start.  A steady scene (no t_end) has
+    # nothing to count: the elapsed time only.
+    layout = "{l_bar}{bar}| {postfix} [{elapsed}<{remaining}]" if t_end else "{desc}: {elapsed}"
+    with tqdm(total=1.0 if t_end else None, desc=f"{scene.name}/{method}", delay=2.0, disable=args.quiet,
               bar_format=layout) as bar:
 
-        def progress(t: float) -> None:
-            bar.update(t - bar.n)
+        def progress(t: float, share: float | None = None) -> None:
+            done = min(1.0, max(bar.n, t / t_end if share is None else share))
+            bar.set_postfix_str(f"t={t:.4g}/{t_end:.4g}", refresh=False)
+            bar.update(done - bar.n)
 
         start = time.perf_counter()
         try:
@@ -191,12 +204,70 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The scenes whose result says whether the cell passed (``status``), which ``--bisect`` reads.
+BISECTABLE = ("channel",)
+
+
+def _bisect(args: argparse.Namespace, fixed: dict[str, str], limits) -> int:
+    """``pvcell sweep SCENE --bisect KEY=LOWER,UPPER``: the threshold's bracket (:mod:`comparisons.bisection`)."""
+    from comparisons import bisection, sweep
+
+    if args.grids:
+        raise InputError("--bisect and --grid are exclusive: a bisection chooses its own values")
+    if args.scene not in BISECTABLE:
+        raise InputError(f"--bisect needs a scene whose result says whether the cell passed: "
+                         f"{', '.join(BISECTABLE)}, not '{args.scene}'")
+    name, sep, ends = args.bisect.partition("=")
+    bounds = ends.split(",")
+    try:
+        lower, upper = (float(v) for v in bounds)
+    except ValueError:
+        raise InputError(f"--bisect expects KEY=LOWER,UPPER with two numbers, got {args.bisect!r}") from None
+    name = name.strip()
+    if not sep or not name or not lower < upper:
+        raise InputError(f"--bisect expects KEY=LOWER,UPPER with LOWER below UPPER, got {args.bisect!r}")
+    if name in fixed:
+        raise InputError(f"parameter '{name}' is both bisected and in --set")
+    if not 0.0 < args.tolerance < 1.0:
+        raise InputError(f"--tolerance must be between 0 and 1, got {args.tolerance}")
+    limits = guard.limits_from(limits)
+
+    def check(scene, method):
+        return guard.hook(scene, method, limits, frames=False)
+
+    # Both ends resolved and guarded before anything runs (the values between them are the same kind).
+    sweep.plan_sweep(args.scene, args.method, {name: [repr(lower), repr(upper)]}, fixed, check=check)
+    out, client, workers, make_executor = _executor(args)
+    try:
+        bracket, _ = bisection.bisect_sweep(args.scene, args.method, name, lower, upper, fixed, out,
+                                            make_executor, rel_tol=args.tolerance, per_round=workers,
+                                            fresh=args.fresh, check=check, quiet=args.quiet)
+    except bisection.BracketError as error:
+        sys.stderr.write(f"pvcell: {error} (the runs are in {out / 'bisection.csv'})\n")
+        return 1
+    except bisection.RunFailed as error:
+        sys.stderr.write(f"pvcell: the bisection stopped: {error} (the runs are in {out / 'bisection.csv'})\n")
+        return 1
+    except KeyboardInterrupt as interrupt:
+        return _points_kept(out, interrupt)
+    finally:
+        if client is not None:
+            client.close()
+    flag = "" if bracket.monotone else "; not monotone: a run above the upper end did not pass"
+    print(f"{name}: does not pass at {bracket.lower:g}, passes at {bracket.upper:g}: threshold "
+          f"{bracket.value:.5g} ± {bracket.half_width:.2g} ({len(bracket.tried)} runs, {bracket.rounds} rounds"
+          f"{flag}); wrote {out / 'bisection.csv'}")
+    return 0
+
+
 def _sweep(args: argparse.Namespace) -> int:
     from comparisons import sweep
 
     # Everything is checked (every grid point resolved and guarded, the folder, the cluster) before any run.
     (fixed,), limits = guard.split_limits(parse_assignments(args.assignments))
     args.overrides = fixed
+    if args.bisect is not None:
+        return _bisect(args, fixed, limits)
     grids = sweep.parse_grids(args.grids, fixed)
     for name in grids:
         if name in guard.LIMITS:
@@ -204,22 +275,37 @@ def _sweep(args: argparse.Namespace) -> int:
     limits = guard.limits_from(limits)
     plan = sweep.plan_sweep(args.scene, args.method, grids, fixed,
                             check=lambda scene, method: guard.hook(scene, method, limits, frames=False))
+    out, client, _, make_executor = _executor(args)
+    try:
+        return sweep.sweep(plan, out, make_executor, fresh=args.fresh, debug=args.debug, quiet=args.quiet)
+    except KeyboardInterrupt as interrupt:
+        return _points_kept(out, interrupt)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _executor(args: argparse.Namespace):
+    """A sweep's folder (checked writable), its Dask client or None, its workers and its executor
+    factory: ``--jobs`` local processes, or the cluster at ``--scheduler``."""
+    from comparisons import sweep
+
     jobs = sweep.default_jobs() if args.jobs is None else args.jobs
     if jobs < 1:
         raise InputError(f"--jobs must be at least 1, got {jobs}")
     out = Path(args.out)
     _check_writable(out)
     client = sweep.connect(args.scheduler) if args.scheduler else None
+    workers = (len(client.scheduler_info().get("workers", {})) or 1) if client is not None else jobs
     make_executor = (lambda n: client.get_executor()) if client is not None else sweep.local_executor(jobs)
-    try:
-        return sweep.sweep(plan, out, make_executor, fresh=args.fresh, debug=args.debug)
-    except KeyboardInterrupt as interrupt:
-        sys.stderr.write(f"pvcell: interrupted ({_signal_name(interrupt)}); the finished points are in "
-                         f"{out / 'points'}, and the same command resumes from them\n")
-        return interrupts.exit_code(interrupt)
-    finally:
-        if client is not None:
-            client.close()
+    return out, client, workers, make_executor
+
+
+def _points_kept(out: Path, interrupt: KeyboardInterrupt) -> int:
+    """A sweep's one-line message on an interrupt, and its exit code."""
+    sys.stderr.write(f"pvcell: interrupted ({_signal_name(interrupt)}); the finished points are in "
+                     f"{out / 'points'}, and the same command resumes from them\n")
+    return interrupts.exit_code(interrupt)
 
 
 def _check_readme(readme: Path) -> None:

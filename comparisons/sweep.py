@@ -484,7 +484,7 @@ def format_convergence(header: Sequence[str], rows: Sequence[Mapping[str, Any]])
 
 
 def sweep(plan: Plan, out: Path, make_executor: Callable[[int], concurrent.futures.Executor],
-          *, fresh: bool = False, debug: bool = False) -> int:
+          *, fresh: bool = False, debug: bool = False, quiet: bool = False) -> int:
     """Run the points of ``plan`` not done yet (:func:`is_done`; all with ``fresh``), then write the tables.
 
     Parameters
@@ -501,6 +501,8 @@ def sweep(plan: Plan, out: Path, make_executor: Callable[[int], concurrent.futur
         Recompute every point, finished or failed.
     debug : bool
         Print the traceback of every point that ends in an error.
+    quiet : bool
+        No progress bar (otherwise on stderr when it is a terminal).
 
     Returns
     -------
@@ -523,7 +525,8 @@ def sweep(plan: Plan, out: Path, make_executor: Callable[[int], concurrent.futur
     (out / "points").mkdir(parents=True, exist_ok=True)
     if todo:
         executor = make_executor(len(todo))
-        with tqdm(total=len(todo), unit="point", desc=f"{plan.scene}/{plan.method}", disable=None) as bar:
+        with tqdm(total=len(todo), unit="point", desc=f"{plan.scene}/{plan.method}",
+                  disable=True if quiet else None) as bar:
 
             def on_done(point: Point, record: dict) -> None:
                 if record["status"] == "error" and debug and record.get("traceback"):

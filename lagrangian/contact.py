@@ -147,6 +147,27 @@ def barrier(d: np.ndarray, d_hat: float) -> tuple[np.ndarray, np.ndarray, np.nda
     return b, b1, b2
 
 
+def equilibrium_gap(load: float, k_repulsive: float, delta_w: float) -> float:
+    """The gap at which the barrier holds a membrane pressed on a flat wall by ``load`` (Pa).
+
+    Per unit length the barrier pushes with :math:`\\kappa |b'(d)|`, which falls monotonically from
+    infinity at ``d = 0`` to 0 at ``d = δ_w``; the gap is its root against ``load`` (Brent's method).
+    Near ``δ_w``, :math:`|b'| \\approx 3(\\hat d - d)^2/\\hat d`, so a light load leaves a gap close
+    to ``δ_w`` (the film by which :mod:`comparisons.menisci` offsets the walls); a heavy one
+    :math:`\\kappa \\hat d^2/p`.
+    """
+    from scipy.optimize import brentq
+
+    if not load > 0.0:
+        raise ValueError(f"the load must be positive, got {load}")
+    kappa = BARRIER_STIFFNESS_RATIO * k_repulsive
+
+    def excess(d: float) -> float:
+        return -kappa * float(barrier(np.array([d]), delta_w)[1][0]) - load
+
+    return float(brentq(excess, delta_w * 1e-12, delta_w, xtol=1e-15 * delta_w, rtol=1e-14))
+
+
 def barrier_forces(points: np.ndarray, weights: np.ndarray, kappa: float, d_hat: float, wall: WallContact,
                    stiffness: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """The barrier's force on the fluid at each point and its stiffness ``-∂f/∂p`` (module doc).

@@ -204,7 +204,8 @@ from lagrangian.contact import CONTACT_DOC, CONTACTS, SegmentPoints, make_contac
 from lagrangian.elasticity import CompressibleNeoHookean, ForceKernel, StandardNeoHookean, jacobians
 from lagrangian.rates import NetworkRates
 from lagrangian.relaxation import RELAXATION_DOC, RELAXATIONS
-from lagrangian.spreading import MEMBRANE_DOC, MEMBRANES, AreaRange, make_membrane, points_per_segment
+from lagrangian.spreading import (MEMBRANE_DOC, MEMBRANES, AreaRange, make_membrane, points_per_segment,
+                                  polygon_area)
 
 INTEGRATORS = ("bdf", "bdf-scipy", "rkf45", "dopri54", "ros34pw2")
 SECONDS_PER_MINUTE = 60.0
@@ -386,6 +387,51 @@ def build(p: CellChannelParams) -> CellSetup:
     return CellSetup(model, rates.relaxation.initial_state(points), mesh.triangles, law)
 
 
+def membrane_only_threshold(p: CellChannelParams, gap: float = 0.0):
+    """The exact blocking pressure of this cell's membrane alone (:mod:`comparisons.menisci`).
+
+    The body is the mesh's membrane polygon as :func:`build` makes it: its area (which the closed
+    membrane keeps) and its perimeter (the segments' rest lengths, so Eq. 59's stretch is
+    ``L / L_0``), with Eq. 59's ``γ`` and ``k`` and the entrance's half-width and corner radius;
+    ``gap`` offsets the walls by a film.  The polygon, not the disk of radius ``R_0``: on the
+    paper's mesh (22 membrane nodes) its area is 1.4 % smaller, which moves the threshold by 5 %,
+    since :math:`\\Delta P_c` is a small difference of the two menisci's Laplace pressures.
+
+    Returns
+    -------
+    comparisons.menisci.Shape
+        The shape at the threshold; its ``pressure`` is :math:`\\Delta P_c` (Pa).
+    """
+    from comparisons import menisci
+
+    mesh = meshing.disk(p.radius, p.mesh_size)
+    polygon = mesh.points[boundary_loop(mesh.points, mesh.boundary)]
+    area = abs(polygon_area(polygon))  # the area the closed membrane keeps (AreaRange's)
+    rest_length = float(np.sum(membrane.segment_lengths(polygon)))
+    g = p.geometry
+    entrance = menisci.Entrance(half_width=0.5 * g.narrow_width, corner_radius=g.corner_radius,
+                                half_height=g.half_height, gap=gap)
+    return menisci.blocking_pressure(entrance, area, rest_length, p.gamma, p.membrane_stiffness)
+
+
+def barrier_film(p: CellChannelParams, iterations: int = 3) -> float:
+    """The film the barrier leaves under the membrane-only body at its threshold (µm).
+
+    The membrane lies on the narrow section's walls pressed by the front's Laplace pressure
+    :math:`T/R_f = T/b`; the barrier holds that load at :func:`lagrangian.contact.equilibrium_gap`.
+    The gap narrows ``b``, which raises the load a little: a few fixed-point passes settle it
+    (each moves it by about ``gap/b`` of the last, under 1 %).  The corners are pressed harder (by
+    ``T/r`` more) and sit closer, so this is the larger of the body's films.
+    """
+    from lagrangian.contact import equilibrium_gap
+
+    gap = 0.0
+    for _ in range(iterations):
+        shape = membrane_only_threshold(p, gap)
+        gap = equilibrium_gap(shape.tension / shape.front_radius, p.k_repulsive, p.delta_w)
+    return gap
+
+
 def aspect_ratios(X: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Aspect ratio of each triangle, ``L_max · perimeter / (4√3 · area)``: 1 when equilateral,
     growing without bound as the triangle flattens."""
@@ -492,6 +538,7 @@ class Transit:
     penetration_max: float
     rear_speed_final: float
     extremes: StepExtremes
+    menisci: object = None  # comparisons.menisci.Menisci of a lodged cell's last state, or None
 
 
 class StateSamples:
@@ -579,15 +626,23 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
             trajectory[key].append(float(value))
         if frames:
             add_frames(t, X, s, evaluation)
+        report(t, X)
+
+    rear_start = float(X_start[loop, 0].min())
+
+    def report(t: float, X: np.ndarray) -> None:
+        """The run's share done, for ``progress``: the larger of the rear's way to the transit line
+        and the simulated time's share of ``t_end`` (a lodged cell's)."""
         if progress is not None:
-            progress(t / SECONDS_PER_MINUTE)
+            way = (float(X[loop, 0].min()) - rear_start) / (p.transit_x - rear_start)
+            t_min = t / SECONDS_PER_MINUTE
+            progress(t_min, max(way, t_min / p.t_end))
 
     def rear_past_the_line(t: float, y: np.ndarray) -> float:
         return float(relaxation.unpack(y)[0][loop, 0].min() - p.transit_x)
 
     crossings = None
     if frames and p.frame_distance > 0.0:
-        rear_start = float(X_start[loop, 0].min())
 
         def travelled(t: float, y: np.ndarray) -> float:
             return (float(relaxation.unpack(y)[0][loop, 0].min()) - rear_start) / p.frame_distance
@@ -610,6 +665,7 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
         last[0] = (t, y.copy())
         if samples is not None:
             samples.add(t, X, s, gap)
+        report(t, X)
 
     start = time.perf_counter()
     try:
@@ -638,9 +694,22 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
     t_last, y_last = last[0]
     rear = loop[int(np.argmin(relaxation.unpack(y_last)[0][loop, 0]))]
     rear_speed = float(relaxation.unpack(model(t_last, y_last))[0][rear, 0]) * SECONDS_PER_MINUTE
+    held = _held_menisci(p, model, *relaxation.unpack(y_last)) if stats.t_event is None else None
     return Transit(setup, trajectory, in_time_order(out_frames), in_time_order(membrane_frames),
                    stats, wall, samples.picked() if samples else [], areas.drift,
-                   max(deepest[0], model.penetration(relaxation.unpack(setup.y0)[0])), rear_speed, extremes)
+                   max(deepest[0], model.penetration(relaxation.unpack(setup.y0)[0])), rear_speed, extremes,
+                   held)
+
+
+def _held_menisci(p: CellChannelParams, model: CellModel, X: np.ndarray, s: np.ndarray):
+    """The Laplace balance of a cell that did not pass, at its last accepted state
+    (:func:`comparisons.menisci.fitted_menisci`: the front beyond the corner's arc, the rear before
+    the step's face)."""
+    from comparisons.menisci import fitted_menisci
+
+    tensions, wall_force = model.membrane_fields(X, s)
+    touching = np.hypot(wall_force[:, 0], wall_force[:, 1]) > 0.0
+    return fitted_menisci(X[model.loop], tensions, touching, front_from=p.corner_radius, rear_to=0.0)
 
 
 def in_time_order(frames: list[Frame]) -> list[Frame]:
@@ -687,7 +756,15 @@ def _contract(p: CellChannelParams, run: Transit) -> dict:
         "min_gap": run.extremes.min_gap, "correction_speed_peak": run.extremes.correction_speed_peak,
         "extremes_over": "steps" if p.step_extremes else "samples",
         "membrane_points": getattr(run.setup.model.membrane, "q", 1),
+        **_menisci_fields(run.menisci),
     }
+
+
+def _menisci_fields(held) -> dict:
+    """The result's ``menisci_*`` fields (``docs/result-contract.md``): None for a cell that passed."""
+    names = ("front_radius", "rear_radius", "front_tension", "rear_tension", "pressure",
+             "single_tension_pressure")
+    return {f"menisci_{name}": None if held is None else float(getattr(held, name)) for name in names}
 
 
 def _walls(p: CellChannelParams) -> dict[str, np.ndarray]:

@@ -311,6 +311,9 @@ def test_a_lodged_run_exits_0_and_says_it_did_not_pass(tmp_path):
     assert result["wall_penetration_max"] < 0.0
     # The cell has stopped: its rear moves far slower than its free speed (about 2 mm/min at 1900 Pa).
     assert abs(result["rear_speed_final"]) < 1.0
+    # Its menisci, fitted at the last state, carry a part of the drive; its network the rest.
+    assert 0.0 < result["menisci_pressure"] < 1900.0
+    assert result["menisci_front_radius"] < result["menisci_rear_radius"]
 
 
 def test_the_full_jacobian_is_the_right_hand_side_s_derivative():
@@ -355,3 +358,34 @@ def test_a_stop_with_a_node_at_the_wall_names_the_contact_and_the_place():
     X[model.loop] += np.array([0.0, top - 1e-6 - X[model.loop[j], 1]])
     cause = model.contact_cause(X)
     assert cause is not None and cause.startswith(f"contact: gap 1e-06 µm at membrane node {j} ")
+
+
+def test_the_progress_counts_the_rear_s_way_to_the_line_at_every_step():
+    calls = []
+    p = CellChannelParams(**{**COARSE, "t_end": 1.0, "output_interval": 0.5})
+    run = transit(p, progress=lambda t, share: calls.append((t, share)))
+    times, shares = np.array(calls).T
+    # Reported at every accepted step (the output samples alone are t = 0 and the transit).
+    assert len(calls) >= run.stats.n_accepted
+    # The rear's way, not the time's: at the transit under a tenth of t_end has gone by, and the
+    # share is the rear's, within the step's last move past the line.
+    transit_min = times.max()
+    assert transit_min < 0.1 * p.t_end
+    assert shares.max() == pytest.approx(1.0, abs=0.05)
+    assert shares[0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_membrane_only_threshold_is_that_of_the_mesh_s_regular_polygon():
+    from comparisons import menisci
+    from comparisons.scenes.channel import membrane_only_threshold
+
+    # gmsh puts the disk's boundary nodes evenly on the circle: the paper's mesh's membrane is the
+    # regular 22-gon of circumradius R0, whose area and perimeter are closed forms.
+    n, radius = 22, 8.0
+    area = 0.5 * n * radius ** 2 * math.sin(2 * math.pi / n)
+    perimeter = 2 * n * radius * math.sin(math.pi / n)
+    expected = menisci.blocking_pressure(menisci.Entrance(), area, perimeter, 400.0, 1600.0).pressure
+    # 1e-9: the mesh's nodes are on the circle to round-off (their radii agree to 1e-14).
+    assert membrane_only_threshold(CellChannelParams()).pressure == pytest.approx(expected, rel=1e-9)
+    # The film raises it: the narrow section narrower, the corner rounder.
+    assert membrane_only_threshold(CellChannelParams(), gap=0.02).pressure > expected

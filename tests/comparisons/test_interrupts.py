@@ -207,6 +207,44 @@ def test_a_report_interrupted_anywhere_in_its_run_exits_130_and_keeps_the_older_
     _interrupt_a_cold_quick_report(0.9 * fraction * quick_report_seconds, tmp_path)
 
 
+#: Where in a cold quick report the in-suite whole-run test sends SIGINT: at the start of the
+#: section 1/8, 3/8, 5/8 and 7/8 of the way through the report's sections in order, recognised by
+#: that section's progress bar appearing on stderr (:meth:`comparisons.progress.ReportProgress.begin`).
+#: An event of the report's own, not a time: the timed fractions above need two timing runs first,
+#: and a loaded machine stretched a report from 60 s to 190 s, so a fraction of one run's length
+#: can land after another's end.  Four starts cost about two quick reports, not four.
+SECTION_POINTS = (0.125, 0.375, 0.625, 0.875)
+
+
+def _section_at(fraction: float) -> str:
+    """The progress bar's label of the section ``fraction`` of the way through the report."""
+    import comparisons.studies  # noqa: F401  (registers the sections)
+    from comparisons.reporting import SECTIONS
+
+    ordered = sorted(SECTIONS.values(), key=lambda s: s.order)
+    return ordered[int(fraction * len(ordered))].title.split(" (")[0]
+
+
+@pytest.mark.parametrize("fraction", SECTION_POINTS)
+def test_a_report_interrupted_as_a_later_section_starts_exits_130_and_keeps_the_older_report(
+        fraction, tmp_path):
+    label = _section_at(fraction)
+    (tmp_path / "R").mkdir()
+    (tmp_path / "R" / "README.md").write_text("old report\n")
+    process, err = _start(["report", "--quick", "--cache", "none", "--out", "R"], tmp_path)
+
+    def started() -> bool:
+        lines = err.read_text().replace("\r", "\n").split("\n")
+        return any(line.startswith(f"{label}: ") for line in lines)
+
+    # 900 s: a cold quick report takes about a minute alone and three on a loaded machine.
+    _wait_for(started, process, timeout=900.0)
+    _finish(process, signal.SIGINT, err)
+    assert (tmp_path / "R" / "README.md").read_text() == "old report\n"
+    assert sorted(p.name for p in (tmp_path / "R").iterdir()) == ["README.md"]
+    assert _siblings(tmp_path) == []
+
+
 def test_a_report_interrupted_inside_a_section_keeps_the_older_report(tmp_path):
     (tmp_path / "R").mkdir()
     (tmp_path / "R" / "README.md").write_text("old report\n")

@@ -131,3 +131,21 @@ def test_the_nodes_smallest_gap_is_the_membrane_s_clearance_with_a_unit_normal_a
     moved = B.copy()
     moved[i] += 0.005 * normals[i]
     assert gaps[i] < contact.node_gaps(moved)[0][i] <= gaps[i] + 0.005 + 1e-12
+
+
+@pytest.mark.parametrize("load", [10.0, 65.0, 950.0, 9500.0])
+def test_the_equilibrium_gap_is_where_the_barrier_s_push_equals_the_load(load):
+    from lagrangian.contact import BARRIER_STIFFNESS_RATIO, barrier, equilibrium_gap
+
+    k_rep, d_hat = 19000.0, 0.05
+    gap = equilibrium_gap(load, k_rep, d_hat)
+    assert 0.0 < gap < d_hat
+    push = -BARRIER_STIFFNESS_RATIO * k_rep * barrier(np.array([gap]), d_hat)[1][0]
+    # 1e-9: Brent's tolerance on the gap (1e-15 δ_w) times the push's slope, with margin.
+    assert push == pytest.approx(load, rel=1e-9)
+    # A heavier load, a thinner film; and the module's asymptote κ d̂²/p for a very heavy one.
+    assert equilibrium_gap(2 * load, k_rep, d_hat) < gap
+    heavy = 1e6
+    # 2 %: the next term of |b'| is 2 d̂ ln(d̂/d) against d̂²/d, 0.6 % of it at d/d̂ = 4e-4.
+    assert equilibrium_gap(heavy, k_rep, d_hat) == pytest.approx(
+        BARRIER_STIFFNESS_RATIO * k_rep * d_hat ** 2 / heavy, rel=0.02)
