@@ -158,13 +158,21 @@ def _run(args: argparse.Namespace) -> int:
     # channel's: the rear's way to the transit line, which it reaches long before t_end), so that
     # tqdm's estimate of the time left is right from the start.  A steady scene (no t_end) has
     # nothing to count: the elapsed time only.
-    layout = "{l_bar}{bar}| {postfix} [{elapsed}<{remaining}]" if t_end else "{desc}: {elapsed}"
-    with tqdm(total=1.0 if t_end else None, desc=f"{scene.name}/{method}", delay=2.0, disable=args.quiet,
-              bar_format=layout) as bar:
+    # The clock starts at the first report, when the scene starts to integrate: the set-up before
+    # it (meshing, the walls' factorisation) does no share of the work and would inflate the rate.
+    name = f"{scene.name}/{method}"
+    layout = "{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]" if t_end else "{desc}: {elapsed}"
+    with tqdm(total=1.0 if t_end else None, desc=name, delay=2.0, disable=args.quiet, bar_format=layout) as bar:
+        started = []
 
         def progress(t: float, share: float | None = None) -> None:
+            if not t_end:
+                return
+            if not started:
+                started.append(True)
+                bar.unpause()  # the clock from the last print (none yet: the bar's start), so set-up is not counted
             done = min(1.0, max(bar.n, t / t_end if share is None else share))
-            bar.set_postfix_str(f"t={t:.4g}/{t_end:.4g}", refresh=False)
+            bar.set_description_str(f"{name} t={t:.4g}/{t_end:.4g}", refresh=False)
             bar.update(done - bar.n)
 
         start = time.perf_counter()
