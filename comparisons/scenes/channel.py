@@ -185,6 +185,7 @@ there measures the difference of the problems as much as of the solvers.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -404,14 +405,20 @@ def membrane_only_threshold(p: CellChannelParams, gap: float = 0.0):
     """
     from comparisons import menisci
 
-    mesh = meshing.disk(p.radius, p.mesh_size)
-    polygon = mesh.points[boundary_loop(mesh.points, mesh.boundary)]
-    area = abs(polygon_area(polygon))  # the area the closed membrane keeps (AreaRange's)
-    rest_length = float(np.sum(membrane.segment_lengths(polygon)))
+    area, rest_length = _membrane_polygon(p.radius, p.mesh_size)
     g = p.geometry
     entrance = menisci.Entrance(half_width=0.5 * g.narrow_width, corner_radius=g.corner_radius,
                                 half_height=g.half_height, gap=gap)
     return menisci.blocking_pressure(entrance, area, rest_length, p.gamma, p.membrane_stiffness)
+
+
+@functools.lru_cache(maxsize=8)
+def _membrane_polygon(radius: float, mesh_size: float) -> tuple[float, float]:
+    """The area the closed membrane keeps (:class:`AreaRange`'s) and the rest length of the mesh's
+    membrane polygon, meshed once per resolution (:func:`barrier_film` asks several times)."""
+    mesh = meshing.disk(radius, mesh_size)
+    polygon = mesh.points[boundary_loop(mesh.points, mesh.boundary)]
+    return abs(polygon_area(polygon)), float(np.sum(membrane.segment_lengths(polygon)))
 
 
 def barrier_film(p: CellChannelParams, iterations: int = 3) -> float:
