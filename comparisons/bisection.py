@@ -141,6 +141,11 @@ COLUMNS = ("passed", "status", "message", "transit_time_min", "rear_x_final", "r
            "wall_penetration_max", "area_drift", "wall_time_s", "id")
 
 
+def run_passed(record: dict) -> bool:
+    """Whether a sweep point's run passed (its result's ``status``)."""
+    return record.get("extra", {}).get(PASSED_FIELD) == PASSED_VALUE
+
+
 class RunFailed(RuntimeError):
     """A run of the bisection ended in a numerical failure or an error: it neither passed nor lodged."""
 
@@ -194,11 +199,10 @@ def bisect_sweep(scene: str, method: str | None, key: str, lower: float, upper: 
                 status = "missing" if record is None else record["status"]
                 raise RunFailed(f"{key}={value:g} {status}: {'' if record is None else record['message']}")
             records[value] = record
-            flags.append(record.get("extra", {}).get(PASSED_FIELD) == PASSED_VALUE)
+            flags.append(run_passed(record))
         write_table(out, key, records)  # after every round: the table so far survives an interrupt
-        tried = [(v, r.get("extra", {}).get(PASSED_FIELD) == PASSED_VALUE) for v, r in records.items()]
         try:
-            now = bracket_of(tried)
+            now = bracket_of([(v, run_passed(r)) for v, r in records.items()])
             bar.set_description_str(f"{scene} {key} in [{now.lower:g}, {now.upper:g}]")
         except BracketError:
             pass  # the ends do not bracket: refine says so
@@ -226,7 +230,7 @@ def write_table(out, key: str, records: dict[float, dict]) -> None:
     for value in sorted(records):
         record = records[value]
         extra = record.get("extra", {})
-        row = {"passed": extra.get(PASSED_FIELD) == PASSED_VALUE, **extra,
+        row = {"passed": run_passed(record), **extra,
                **{k: record.get(k) for k in ("message", "wall_time_s", "id")}}
         writer.writerow([repr(value), *("" if row.get(c) is None else row.get(c) for c in COLUMNS)])
     atomic_write_bytes(Path(out) / "bisection.csv", buffer.getvalue().encode())
