@@ -22,10 +22,11 @@ from dataclasses import replace
 from pathlib import Path
 
 from comparisons.output import atomic_folder, version
+from comparisons.webpage import write_page
 # The building blocks moved below the studies (no import circle); kept importable from here.
 from comparisons.reporting import (CLAIMS, SECTIONS, VERDICTS, Claim, Section, claim,  # noqa: F401
-                                   figure_block, markdown_table, publish, save_figure, save_table, section,
-                                   summary_table)
+                                   figure_block, fold_section, markdown_table, publish, save_figure, save_table,
+                                   section, section_verdict, summary_table)
 
 
 @contextmanager
@@ -88,14 +89,17 @@ def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, f
     start_all = time.perf_counter()
     try:
         with _transits(quick), atomic_folder(out) as staging:
-            sections = []
+            sections, found = [], []
             for sec in sorted(SECTIONS.values(), key=lambda s: s.order):
                 start, first = time.perf_counter(), len(CLAIMS)
                 bars.begin(sec.name, sec.title)
-                body = sec.build(staging, quick)
+                text = sec.build(staging, quick)
                 bars.end()
                 CLAIMS[first:] = [replace(c, section=sec.title.split(" (")[0]) for c in CLAIMS[first:]]
-                sections.append(f"## {sec.title}\n\n{body}\n_Section computed in {time.perf_counter() - start:.1f} s._\n")
+                folded, finding, figure = fold_section(text, CLAIMS[first:])
+                found.append((sec, finding, figure, section_verdict(CLAIMS[first:])))
+                sections.append(f"## {sec.title}\n\n{folded}\n_Section computed in "
+                                f"{time.perf_counter() - start:.1f} s._\n")
             reuse = (f"{store.hits} of {store.hits + store.misses} results reused from `{cache}`"
                      if cache else "no cache")
             held = sum(c.verdict == "holds" for c in CLAIMS)
@@ -113,11 +117,33 @@ def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, f
                 "gives the same numbers every time and whatever its output interval (the cell's claim is "
                 "checked so by the tests).\n",
                 summary_table(CLAIMS),
+                *front_page(found),
                 *sections,
             ]
             (staging / "README.md").write_text("\n".join(parts))
+            write_page(staging / "README.md")
     finally:
         results.use(previous)
-    bars.close(f"pvcell report: wrote {out / 'README.md'} in {time.perf_counter() - start_all:.0f} s; "
+    bars.close(f"pvcell report: wrote {out / 'README.md'} and index.html in {time.perf_counter() - start_all:.0f} s; "
                f"{held} of {len(CLAIMS)} claims hold")
     return out / "README.md"
+
+
+def front_page(found: list[tuple[Section, str, str | None, str]]) -> list[str]:
+    """The report's front page after its claims table: what each section found, with its figure,
+    then the contents with each section's verdict (``found``: each section with its finding, its
+    first figure and its verdict, :func:`~comparisons.reporting.fold_section`)."""
+    from mdit_py_plugins.anchors.index import slugify
+
+    findings = ["## What the report found\n",
+                "Each section's finding and its first figure; the section below has the method, the full "
+                "tables and the commands.\n"]
+    for sec, finding, figure, _ in found:
+        if not finding:
+            continue
+        findings.append(f"**[{sec.title}](#{slugify(sec.title)}).** {finding}\n")
+        if figure:
+            findings.append(f"![{figure}]({figure})\n")
+    contents = ["## Contents\n"] + [f"- [{sec.title}](#{slugify(sec.title)}): {verdict}"
+                                     for sec, _, _, verdict in found]
+    return findings + ["\n".join(contents) + "\n"]

@@ -28,7 +28,20 @@ class Section:
     name: str
     title: str
     order: int
-    build: Callable[[Path, bool], str]
+    build: Callable[[Path, bool], "str | SectionText"]
+
+
+@dataclass(frozen=True)
+class SectionText:
+    """What a section's ``build`` may return instead of its Markdown alone: the body and its finding.
+
+    ``finding`` is what the section found, in at most two sentences, from its own numbers; the
+    report opens the section with it (:func:`fold_section`).  A section that gives none opens
+    with the verdicts of the claims it measured.
+    """
+
+    body: str
+    finding: str = ""
 
 
 SECTIONS: dict[str, Section] = {}
@@ -125,6 +138,70 @@ def summary_table(claims: list[Claim]) -> str:
             for c in sorted(claims, key=_paper_order)]
     return markdown_table(["paper", "claim", "paper's figure", "measured", "reproduce with", "verdict",
                            "section"], rows)
+
+
+#: What a section's folded part is called (:func:`fold_section`).
+DETAILS_SUMMARY = "The method, the full tables, the commands and the caveats"
+#: The longest paragraph a reader sees before opening a section's details (words).
+OPEN_WORDS = 120
+_IMAGE = re.compile(r"^!\[[^\]]*\]\(([^)]+)\)\s*$", flags=re.MULTILINE)
+
+
+def claims_finding(claims: list[Claim]) -> str:
+    """The verdicts of ``claims`` in one sentence: "Fig. 3a, the particle method's A12 follows the
+    exact Eq. 46: **holds**; ...", or "" when there are none."""
+    if not claims:
+        return ""
+    held = sum(c.verdict == "holds" for c in claims)
+    parts = "; ".join(f"{c.item}, {c.statement}: **{c.verdict}**" for c in sorted(claims, key=_paper_order))
+    return f"{held} of {len(claims)} of the paper's claims measured here hold. {parts[0].upper()}{parts[1:]}."
+
+
+def section_verdict(claims: list[Claim]) -> str:
+    """A section's verdict for the contents list: how many of its claims hold, or that it has none."""
+    if not claims:
+        return "a study without a claim of the paper"
+    held = sum(c.verdict == "holds" for c in claims)
+    return f"{held} of {len(claims)} claims hold"
+
+
+def fold_section(text: "str | SectionText", claims: list[Claim]) -> tuple[str, str, str | None]:
+    """A section's Markdown for a reader in a hurry: ``(markdown, finding, figure)``.
+
+    The section opens with its finding (the one it gives, else :func:`claims_finding`) and its
+    first figure; everything else (the method, the full tables, the captions, the commands and the
+    caveats) follows in a ``<details>`` block that GitHub and browsers render closed, so that
+    nothing is lost and nothing long is in the way.  ``figure`` is the first image's file (``None``
+    if the section has none), shown open and taken out of the folded body.
+    """
+    body, finding = (text.body, text.finding) if isinstance(text, SectionText) else (text, "")
+    finding = finding.strip() or claims_finding(claims)
+    match = _IMAGE.search(body)
+    figure = match.group(1) if match else None
+    if match:
+        body = body[:match.start()] + body[match.end():]
+    opened = [f"**Finding.** {finding}" if finding else "", f"![{figure}]({figure})" if figure else ""]
+    folded = (f"<details>\n<summary>{DETAILS_SUMMARY}</summary>\n\n{body.strip()}\n\n</details>\n")
+    return "\n\n".join(part for part in opened if part) + "\n\n" + folded, finding, figure
+
+
+def open_paragraphs(markdown: str) -> list[str]:
+    """The paragraphs of ``markdown`` outside its ``<details>`` blocks and its tables, a list's items
+    one by one (for the length rule, :data:`OPEN_WORDS`)."""
+    outside = re.sub(r"<details>.*?</details>", "", markdown, flags=re.DOTALL)
+    blocks = [p.strip() for p in re.split(r"\n\s*\n", outside) if p.strip() and not p.lstrip().startswith("|")]
+    # A list's items are read one by one: each is a paragraph of its own.
+    return [item.strip() for block in blocks
+            for item in (re.split(r"\n(?=- )", block) if block.startswith("- ") else [block])]
+
+
+def open_tables(markdown: str) -> list[list[str]]:
+    """The header cells of every table of ``markdown`` outside its ``<details>`` blocks."""
+    outside = re.sub(r"<details>.*?</details>", "", markdown, flags=re.DOTALL)
+    lines = outside.splitlines()
+    return [[c.strip() for c in re.split(r"(?<!\\)\|", line.strip()[1:-1])]
+            for line, below in zip(lines, lines[1:] + [""])
+            if line.startswith("|") and re.match(r"^\|(\s*:?-+:?\s*\|)+\s*$", below)]
 
 
 def section(name: str, title: str, order: int) -> Callable:

@@ -55,7 +55,7 @@ import numpy as np
 from comparisons.cache import memo
 from comparisons.convergence import extrapolate, richardson
 from comparisons.params import resolve
-from comparisons.reporting import markdown_table, publish, section
+from comparisons.reporting import SectionText, markdown_table, publish, section
 from comparisons.scenes.bretherton import (AUSSILLOUS_QUERE, BRETHERTON, IMMOBILE_FACTOR, BrethertonParams,
                                            correction_coefficient,
                                            film_law, run_lagrangian)
@@ -328,13 +328,7 @@ def _verdict(films: list[Film]) -> str:
     decades = math.log10(ca.max() / ca.min())
     deciding = [f for f in films if separated(f.front_ca, f.error)]
     in_moving = sum(f.band[0] <= f.h <= f.band[1] for f in deciding)
-    if len(films) >= MIN_FILMS:
-        held = fit_law(ca, h, [f.error for f in films], exponent=2.0 / 3.0)
-        moving, stress_free = held.agrees(MOVING_PREFACTOR), held.agrees(STRESS_FREE_PREFACTOR)
-        selected = ("an interface that moves with the body" if moving and not stress_free else
-                    "a stress-free interface" if stress_free and not moving else "neither condition alone")
-    else:
-        selected = "no condition (too few films to fit)"
+    selected = _selected(films)
     return (f"Ca_f runs from {ca.min():.3g} to {ca.max():.3g} ({decades:.2f} decades). "
             + _law_text("Ca_f = μU/T_front", ca, films) + " "
             + _law_text("Ca = μU/γ (the tension fixed before the run)", np.array([f.drive for f in films]), films)
@@ -346,8 +340,19 @@ def _verdict(films: list[Film]) -> str:
             "balance within the same tolerance.")
 
 
+def _selected(films: list[Film]) -> str:
+    """Which interface condition the films' fit of the 2/3 law agrees with (module doc)."""
+    if len(films) < MIN_FILMS:
+        return "no condition (too few films to fit)"
+    held = fit_law(np.array([f.front_ca for f in films]), np.array([f.h for f in films]), [f.error for f in films],
+                   exponent=2.0 / 3.0)
+    moving, stress_free = held.agrees(MOVING_PREFACTOR), held.agrees(STRESS_FREE_PREFACTOR)
+    return ("an interface that moves with the body" if moving and not stress_free else
+            "a stress-free interface" if stress_free and not moving else "neither condition alone")
+
+
 @section("bretherton", "The film between the membrane and the walls (Bretherton's law)", order=39)
-def build(out: Path, quick: bool) -> str:
+def build(out: Path, quick: bool) -> SectionText:
     convergence, order = _convergence(quick)
     levels = QUICK_LEVELS if quick else FULL_LEVELS
     films = [extrapolated(d, levels, order) for d in (QUICK_DRIVES if quick else FULL_DRIVES)]
@@ -398,7 +403,11 @@ def build(out: Path, quick: bool) -> str:
         "between the nodes.")
     fig = _film_figure(films, unresolved, channel)
     text = publish(out, "bretherton_film", fig, columns, caption, header, rows)
-    return text + "\n\n" + convergence + "\n\n" + _cell_gap_table(quick)
+    inside = sum(f.band[0] <= f.h <= f.band[1] for f in films)
+    finding = (f"The membrane's film against the walls follows Bretherton's law: {inside} of {len(films)} films, "
+               f"extrapolated to ε = 0, lie in the law's band at the front meniscus's tension, and their fit "
+               f"selects {_selected(films)}.")
+    return SectionText(text + "\n\n" + convergence + "\n\n" + _cell_gap_table(quick), finding)
 
 
 #: The cell in the stepped channel, with Table 1's network and with a negligible one (moduli in Pa):

@@ -24,7 +24,7 @@ import numpy as np
 
 from comparisons.cache import memo
 from comparisons.convergence import fit_order
-from comparisons.reporting import publish, section
+from comparisons.reporting import SectionText, publish, section
 from comparisons.scenes.cell_relaxation import (CellRelaxationParams, exact_amplitude, membrane_only_rate,
                                                 run_fem as _run_fem, run_lagrangian as _run_lagrangian)
 
@@ -150,7 +150,7 @@ def _plot(ax, t, curves, title):
 
 
 @section("cell-relaxation", "The cell relaxing in unbounded fluid (Sections 2 and 4.1)", order=45)
-def build(out: Path, quick: bool) -> str:
+def build(out: Path, quick: bool) -> SectionText:
     """The section: outer disk, membrane-only limit, whole cell with and without relaxation."""
     import matplotlib.pyplot as plt
 
@@ -193,10 +193,12 @@ def build(out: Path, quick: bool) -> str:
         ["nodes", "membrane spacing (µm)", "rate (1/s)", "rate error (rel.)", "max |a - own operator|/a0",
          "area drift"], rows))
 
+    orders = []
     for label, lam in (("λ_T = inf (poroelastic)", float("inf")),
                        (f"λ_T = {RELAXATION_TIME:g} min = {RELAXATION_TIME * 60e3:g} ms", RELAXATION_TIME)):
         self_conv = fem_self_convergence(quick, lam)
         conv = particle_convergence(quick, lam)
+        orders.append(conv["order"])
         t = conv["fem"].series["t"]
         fig, ax = plt.subplots(figsize=(6, 4))
         curves = [("FEM reference", conv["fem"].series["amplitude"], "k-"),
@@ -223,7 +225,10 @@ def build(out: Path, quick: bool) -> str:
             f"{conv['error'][-1] / self_conv['reference_error']:.0f} times the FEM reference's estimated "
             f"error (and {conv['error'][0] / self_conv['reference_error']:.0f} times at the paper's 66 nodes).",
             ["nodes", "membrane spacing (µm)", "fitted rate (1/s)", "max |a - a_FEM|/a0", "area drift"], rows))
-    return "\n".join(parts)
+    finding = (f"In unbounded fluid the particle method converges in its membrane spacing: the membrane-only rate "
+               f"to the exact nγ/(4μR) at order {mem['order']:.2f}, and the whole cell's amplitude to the FEM's at "
+               f"order {orders[0]:.2f} (poroelastic) and {orders[1]:.2f} (λ_T = {RELAXATION_TIME:g} min).")
+    return SectionText("\n".join(parts), finding)
 
 
 def _table(header, rows) -> str:

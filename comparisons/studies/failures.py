@@ -32,7 +32,7 @@ import numpy as np
 
 from comparisons.cache import memo
 from comparisons.output import write_failure
-from comparisons.reporting import markdown_table, publish, save_table, section
+from comparisons.reporting import SectionText, markdown_table, publish, save_table, section
 from comparisons.scenes.channel import CellChannelParams
 from comparisons.scenes.expansion import ExpansionParams, run_fem as _run_expansion_fem, \
     run_lagrangian as _run_expansion
@@ -222,7 +222,7 @@ def _readings(out: Path, quick: bool) -> tuple[list[list], list[list]]:
 
 
 @section("failures", "Where each method fails", order=50)
-def build(out: Path, quick: bool) -> str:
+def build(out: Path, quick: bool) -> SectionText:
     step_rows, step_messages = _step_limits(quick)
     inversion_text, inversion_messages = _inversion(out, quick)
     leak_rows = _leaks(quick)
@@ -235,7 +235,10 @@ def build(out: Path, quick: bool) -> str:
     message_table = save_table(out, "failures_messages", {"run": [m[0] for m in messages],
                                                           "message": [m[1] for m in messages]})
     quoted = "\n".join(f"- **{run}**:\n\n  ```\n  {text}\n  ```\n" for run, text in messages)
-    return "\n".join([
+    finding = (f"{len(limits)} limits of the two methods, each found by running past it (time step, mesh, leak, "
+               f"the cell's contact and the readings), and the {len(messages)} messages a user sees when a run "
+               "stops on one.")
+    return SectionText(finding=finding, body="\n".join([
         "Each limit was found by running past it. A numerical failure stops the run with exit code 1 and "
         "saves its last accepted state (`DIR.failed/`); the messages below are those runs' own.\n",
         "### Limits\n",
@@ -245,4 +248,4 @@ def build(out: Path, quick: bool) -> str:
         "### What the user sees\n",
         f"(table: [{message_table}]({message_table}))\n",
         quoted,
-    ])
+    ]))

@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from comparisons.reporting import number, percent, publish, section
+from comparisons.reporting import SectionText, number, percent, publish, section
 from comparisons.scenes.channel import CellChannelParams
 from comparisons.studies.channel import (CASES, FULL, QUICK, W_POSITION, _label, run_all, strain_energy_at_position,
                                          transit_time)
@@ -239,7 +239,7 @@ def explain(name: str, models: dict[float, dict], delta_w: float) -> str:
 
 
 @section("readings", "Fig. 9 decided: the paper's possible readings of its cell model", order=46)
-def build(out: Path, quick: bool) -> str:
+def build(out: Path, quick: bool) -> SectionText:
     import matplotlib.pyplot as plt
 
     table = run_readings(quick)
@@ -302,7 +302,15 @@ def build(out: Path, quick: bool) -> str:
     reasons = "\n".join(f"- {explain(name, models, (QUICK if quick else FULL).delta_w)}"
                         for name, models in table.items())
     failures = failed_runs(table)
-    return "\n".join([
+    ratios = {name: models[math.inf]["transit_min"] / models[2.0]["transit_min"] for name, models in table.items()}
+    largest = max(ratios, key=lambda name: ratios[name] if math.isfinite(ratios[name]) else -math.inf)
+    passing = [name for name, models in table.items()
+               if all(verdict(models)[k] for k in ("ordering", "ratio", "poroelastic"))]
+    largest_text = (f"the largest ratio poroelastic / λ_T = 2 min is {number(ratios[largest])} ({largest})"
+                    if math.isfinite(ratios[largest]) else "no reading has both transits, so no ratio")
+    finding = (f"{len(passing)} of {len(table)} readings of the paper's cell model give all three of Fig. 9's "
+               f"claims on the paper's mesh; {largest_text}, against the paper's about 10.")
+    return SectionText(finding=finding, body="\n".join([
         text,
         "\n### Why each reading gives what it gives\n",
         "From each reading's own transit, length, gap and strain-energy measurements (the table above):\n",
@@ -310,4 +318,4 @@ def build(out: Path, quick: bool) -> str:
         "\n" + (f"{len(failures)} run(s) of the readings stopped on a numerical failure; the failures "
                  "section quotes each message and saves its last state." if failures else
                  "No run of the readings failed."),
-    ])
+    ]))

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from comparisons import pictures
-from comparisons.reporting import markdown_table, save_table, section
+from comparisons.reporting import SectionText, markdown_table, save_table, section
 from comparisons.studies.channel import transit_gif_name
 from comparisons.studies.expansion import BASE, PROFILE_FEM, PROFILE_LAGRANGIAN, QUICK_PROFILE_FEM, \
     QUICK_PROFILE_LAGRANGIAN, run_fem, run_lagrangian
@@ -37,7 +37,7 @@ def _frame_at(frames, t: float):
 
 
 @section("teaching", "Continuum against discrete viscoelasticity (for teaching)", order=5)
-def build(out: Path, quick: bool) -> str:
+def build(out: Path, quick: bool) -> SectionText:
     p = replace(BASE, output_dt=OUTPUT_DT)
     particle = run_lagrangian(replace(p, **(QUICK_PROFILE_LAGRANGIAN if quick else PROFILE_LAGRANGIAN)),
                               frames=True)
@@ -64,7 +64,12 @@ def build(out: Path, quick: bool) -> str:
         parts.append(f"![{name}]({name})\n")
     table = save_table(out, "teaching_expansion", {k: [r[i] for r in rows] for i, k in enumerate(
         ["t", "panel", "U_r_min", "U_r_max", "n_points"])})
-    return "\n".join([
+    last = {title: (lo, hi) for t, title, lo, hi, _ in rows if t == TIMES[-1]}
+    series, particles = last["Appendix-A series (continuum, exact)"], last["particle method: reference relaxation"]
+    finding = (f"The continuum's exact expansion and the paper's particle method, drawn side by side, show the "
+               f"same velocity field: at t = {TIMES[-1]:g} the particles' U_r/U0 spans {particles[0]:.3f} to "
+               f"{particles[1]:.3f} against the exact series' {series[0]:.3f} to {series[1]:.3f}.")
+    return SectionText(finding=finding, body="\n".join([
         "The disk's boundary is pushed outward at speed U0 (Eq. 55), and the network's velocity U_r / U0 is "
         "drawn at the same two times three ways: the continuum's exact solution (the Appendix-A series, "
         "Eq. A.17), its finite-element approximation, and the paper's particle method, whose nodes carry a "
@@ -80,4 +85,4 @@ def build(out: Path, quick: bool) -> str:
         "\nThe same idea for a cell: the transit animations of the channel section, "
         f"[λ_T = 2 min]({transit_gif_name(2.0)}) and [poroelastic]({transit_gif_name(math.inf)}), "
         "are the particle method only: no continuum model of the moving cell is solved (see `pvcell scenes`).\n",
-    ])
+    ]))

@@ -72,7 +72,9 @@ def test_quick_section_writes_the_readings_table(tmp_path):
     lines = (tmp_path / "readings.csv").read_text().splitlines()
     assert len(lines) >= 1 + 2 * len(readings.QUICK_READINGS)
     for name in readings.QUICK_READINGS:
-        assert name in text
+        assert name in text.body
+    # The finding counts the readings it judged.
+    assert f"of {len(readings.QUICK_READINGS)} readings of the paper's cell model" in text.finding
 
 
 def test_a_failed_reading_goes_to_the_failures_section_with_its_last_state(tmp_path, monkeypatch):

@@ -70,6 +70,54 @@ def test_every_linked_figure_and_table_exists_and_is_not_empty(report):
             assert len(list(csv.reader(handle))) > 1, table.name
 
 
+def test_every_section_opens_with_a_short_finding_and_folds_the_rest(report):
+    text = (report / "README.md").read_text()
+    for sec in SECTIONS.values():
+        body = text.split(f"\n## {sec.title}\n", 1)[1].split("\n## ", 1)[0]
+        opened = body.split("<details>", 1)[0]
+        assert "<details>" in body and "</details>" in body, sec.name
+        # Shear, expansion and the relaxations measure claims in quick mode; the claimless studies
+        # give their own finding.
+        if sec.name in ("shear", "expansion", "relaxation", "teaching", "bretherton", "readings", "failures",
+                        "cell-relaxation"):
+            assert opened.lstrip().startswith("**Finding.**"), sec.name
+
+
+def test_nothing_open_is_longer_than_a_reader_takes_in(report):
+    from comparisons.reporting import OPEN_WORDS, open_paragraphs, open_tables
+
+    text = (report / "README.md").read_text()
+    paragraphs = open_paragraphs(text)
+    assert len(paragraphs) > len(SECTIONS)  # the rule below is checked on something
+    for paragraph in paragraphs:
+        # The claims table's rows are table lines, not paragraphs; every prose paragraph is short.
+        assert len(paragraph.split()) <= OPEN_WORDS, paragraph[:200]
+    tables = open_tables(text)
+    assert tables and all(len(header) <= 8 for header in tables), [len(h) for h in tables]
+
+
+def test_the_page_beside_the_report_has_every_image_and_link_target(report):
+    from comparisons.webpage import missing_targets
+
+    page = report / "index.html"
+    missing, checked = missing_targets(page)
+    html = page.read_text()
+    # Every figure of the README is an <img> of the page, and every section an anchor the contents reach.
+    figures = set(re.findall(r"!\[[^\]]*\]\(([^)]+)\)", (report / "README.md").read_text()))
+    assert figures and all(f'src="{f}"' in html for f in figures)
+    assert checked > len(figures) + len(SECTIONS) and missing == []
+    assert html.count("<details>") >= len(SECTIONS)
+
+
+def test_a_page_missing_a_figure_or_an_anchor_is_found_out(tmp_path):
+    from comparisons.webpage import missing_targets, write_page
+
+    (tmp_path / "there.png").write_bytes(b"png")
+    (tmp_path / "README.md").write_text("## Here\n\n![a](there.png) ![b](gone.png) [c](#here) [d](#nowhere)\n")
+    missing, checked = missing_targets(write_page(tmp_path / "README.md"))
+    assert checked == 4 and missing == ["gone.png", "#nowhere"]
+
+
 def test_the_report_names_no_issue_number(report):
     # An issue number means nothing to a reader of the report.
     for page in report.glob("*.md"):
