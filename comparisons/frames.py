@@ -16,9 +16,9 @@ from lagrangian.elasticity import ConstitutiveLaw, deformation_gradient, inverse
 from lagrangian.relaxation import Relaxation
 
 #: The arrays of :func:`particle_frame` with the node-level relaxation (the others have no
-#: ``reference_position``), of :func:`cell_frames`' network and of :func:`membrane_frame`.
+#: ``reference_position``; every one has ``reference_shape``), of :func:`cell_frames`' network and of :func:`membrane_frame`.
 PARTICLE_FIELDS = ("displacement", "velocity", "elastic_force_density", "drag_velocity", "reference_position",
-                   "deformation_gradient", "cauchy_stress", "J", "strain_energy_density", "reference_area",
+                   "reference_shape", "deformation_gradient", "cauchy_stress", "J", "strain_energy_density", "reference_area",
                    "reference_metric")
 CELL_FIELDS = PARTICLE_FIELDS + ("force",)
 MEMBRANE_FIELDS = ("velocity", "wall_force", "tension")
@@ -36,6 +36,92 @@ def reference_metric(A: np.ndarray) -> np.ndarray:
     return inverse(A @ np.swapaxes(A, -1, -2))
 
 
+def rest_edges(A: np.ndarray, X: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Each triangle's current edges with its stretch removed, ``V⁻¹ D`` (``A = V R``, ``V = (A Aᵀ)^½``;
+    ``D`` the edges ``x_1 - x_0``, ``x_2 - x_0`` as columns): the triangle at rest in its reference
+    metric, turned as it is now.  Shape ``(n_triangles, 2, 2)``."""
+    D = np.stack([X[triangles[:, 1]] - X[triangles[:, 0]], X[triangles[:, 2]] - X[triangles[:, 0]]], axis=-1)
+    values, vectors = np.linalg.eigh(A @ np.swapaxes(A, -1, -2))
+    inverse_stretch = vectors @ (vectors / np.sqrt(values)[:, None, :]).swapaxes(-1, -2)
+    return inverse_stretch @ D
+
+
+def _edge_operator(triangles: np.ndarray, n_nodes: int):
+    """``G`` with ``(G P)[2t + e]`` edge ``e`` (``x_1 - x_0``, ``x_2 - x_0``) of triangle ``t``."""
+    import scipy.sparse as sp
+
+    n_tri = len(triangles)
+    rows = np.repeat(np.arange(2 * n_tri), 2)
+    cols = np.column_stack([triangles[:, 1], triangles[:, 0], triangles[:, 2], triangles[:, 0]]).ravel()
+    return sp.csr_matrix((np.tile([1.0, -1.0], 2 * n_tri), (rows, cols)), shape=(2 * n_tri, n_nodes))
+
+
+def fitted_positions(edges: np.ndarray, triangles: np.ndarray, n_nodes: int, *, turn: bool = False,
+                     tolerance: float = 1e-10, max_iterations: int = 200) -> np.ndarray:
+    """The node positions whose triangles' edges best fit ``edges`` (least squares), centred at 0.
+
+    ``edges[t]`` holds triangle ``t``'s edges ``x_1 - x_0`` and ``x_2 - x_0`` as columns; the fit is
+    exact when they fit together (a compatible reference), and otherwise the closest mesh to
+    them.  The translation the edges leave free is set by the centroid.  With ``turn`` each
+    triangle's edges may also turn (a reference known up to a rotation, ``ucm``'s): the fit
+    alternates the least-squares positions with each triangle's best rotation onto them, the
+    local-global iteration of as-rigid-as-possible shape fitting (Sorkine & Alexa, SGP 2007),
+    from the orientation ``edges`` has, until no node moves more than ``tolerance`` times the
+    mesh's size (it converges linearly: on the paper's cell with each triangle turned at random
+    by up to half a radian, 30 iterations leave the edges 2e-5 from their lengths) or
+    ``max_iterations`` have run.
+    """
+    from scipy.sparse.linalg import factorized
+
+    G = _edge_operator(triangles, n_nodes)
+    # The normal equations GᵀG P = Gᵀ e with node 0 held at the origin (GᵀG is a graph Laplacian:
+    # singular by the translation), factorised once for every iteration.
+    solve = factorized((G.T @ G)[1:, 1:].tocsc())
+    target = np.array(edges, dtype=float)
+
+    def positions(E: np.ndarray) -> np.ndarray:
+        rhs = G.T @ np.swapaxes(E, -1, -2).reshape(-1, 2)  # row 2t + e: edge e of triangle t
+        P = np.zeros((n_nodes, 2))
+        P[1:] = np.column_stack([solve(rhs[1:, k]) for k in range(2)])
+        return P
+
+    P = positions(target)
+    size = np.ptp(P, axis=0).max()
+    for _ in range(max_iterations if turn else 0):
+        fitted = np.swapaxes((G @ P).reshape(-1, 2, 2), -1, -2)
+        M = fitted @ np.swapaxes(edges, -1, -2)  # the rotation R maximising tr(Rᵀ M) is M's polar factor
+        angle = np.arctan2(M[:, 1, 0] - M[:, 0, 1], M[:, 0, 0] + M[:, 1, 1])
+        c, s = np.cos(angle), np.sin(angle)
+        R = np.stack([np.stack([c, -s], axis=-1), np.stack([s, c], axis=-1)], axis=-2)
+        target = R @ edges
+        P, before = positions(target), P
+        if np.abs(P - before).max() <= tolerance * size:
+            break
+    return P - P.mean(axis=0)
+
+
+def reference_shape(X: np.ndarray, reference: np.ndarray, relaxation: Relaxation) -> np.ndarray:
+    """The network's reference configuration drawn over the current one, as node positions.
+
+    With the node-level relaxation it is the reference positions ``s`` moved so that their centroid
+    is the current one's (in the channel the reference hardly relaxes during a transit, and ``s``
+    itself stays back at the inlet).  The per-triangle references need not fit together into node
+    positions: ``element``'s edge matrices ``S_T`` (Eq. 22, in the fixed frame) are fitted together
+    by least squares (:func:`fitted_positions`); ``ucm``'s metric carries no orientation, so each
+    triangle is taken at rest, turned as it is now (:func:`rest_edges`), and fitted with its turn
+    free.  Each is then moved onto the current centroid.  ``reference_shape - coords`` is the way
+    from the cell to its reference shape, for every relaxation (the README's ParaView step 3).
+    """
+    centroid = X.mean(axis=0)
+    if not relaxation.per_triangle:
+        return reference - reference.mean(axis=0) + centroid
+    triangles = relaxation.triangles
+    if relaxation.name == "element":
+        return fitted_positions(reference, triangles, len(X)) + centroid
+    A = relaxation.deformation_gradient(X, reference)
+    return fitted_positions(rest_edges(A, X, triangles), triangles, len(X), turn=True) + centroid
+
+
 def particle_frame(
     t: float, X: np.ndarray, X0: np.ndarray, reference: np.ndarray, U: np.ndarray,
     relaxation: Relaxation, law: ConstitutiveLaw, xi: float, force: np.ndarray | None = None,
@@ -43,7 +129,8 @@ def particle_frame(
     """The frame of a particle state: positions ``X`` (initial ``X0``), ``reference``, velocity ``U``.
 
     Point data: displacement, velocity, elastic force density (Eq. 13), the
-    drag velocity ``F_elastic/ξ`` and, for the node-level relaxation, the
+    drag velocity ``F_elastic/ξ``, the reference shape over the current one
+    (:func:`reference_shape`) and, for the node-level relaxation, the
     reference position; cell data: deformation gradient (Eq. 10), Cauchy
     stress, ``J``, the law's strain energy density, the reference area
     ``dA0(T)`` and the reference metric (:func:`reference_metric`), which
@@ -58,6 +145,7 @@ def particle_frame(
                   "drag_velocity": force / xi}
     if not relaxation.per_triangle:
         point_data["reference_position"] = reference
+    point_data["reference_shape"] = reference_shape(X, reference, relaxation)
     return Frame(
         t=t, points=X, cells=relaxation.triangles, point_data=point_data,
         cell_data={

@@ -174,39 +174,60 @@ def _calculate(grid, expression: str) -> np.ndarray:
     return vtk_to_numpy(result)
 
 
-#: The scenes the README's ParaView steps name, with the runs that make their output.
-README_SCENES = {"shear": RUNS["shear", "lagrangian"], "channel": RUNS["channel", "lagrangian"]}
+#: The runs the README's ParaView steps name: the scene, its relaxation and the settings of its run.
+README_RUNS = {
+    "shear": ("shear", "node", RUNS["shear", "lagrangian"]),
+    "channel": ("channel", "node", RUNS["channel", "lagrangian"]),
+    "channel-element": ("channel", "element", RUNS["channel", "lagrangian"] + ["relaxation=element"]),
+    "channel-ucm": ("channel", "ucm", RUNS["channel", "lagrangian"] + ["relaxation=ucm"]),
+}
 
 
-@pytest.mark.parametrize("scene", list(README_SCENES))
-def test_the_readme_s_calculator_expression_gives_the_way_back_to_the_reference(scene, tmp_path):
+@pytest.mark.parametrize("run", list(README_RUNS))
+def test_the_readme_s_calculator_expression_draws_the_reference_shape_over_the_network(run, tmp_path):
+    scene, relaxation, settings = README_RUNS[run]
     expression = _readme_expression()
     assert f"vtk/{scene}.pvd" in (ROOT / "README.md").read_text()
-    folder = _run(scene, "lagrangian", README_SCENES[scene], tmp_path / "r")
+    folder = _run(scene, "lagrangian", settings, tmp_path / "r")
     _, last = _series(folder / f"{scene}.pvd")[-1]
     grid = _read(last)
     way_back = _calculate(grid, expression)
     points = vtk_to_numpy(grid.GetPoints().GetData())
-    reference = vtk_to_numpy(grid.GetPointData().GetArray("reference_position"))
-    assert np.abs(reference - points).max() > 0  # the network has moved off its reference
-    # Warp By Vector adds the result to the points: it must land on the reference exactly
-    # (one subtraction and one addition of doubles: round-off of the coordinates' size).
-    np.testing.assert_allclose(points + way_back, reference, rtol=0, atol=1e-12 * np.abs(points).max())
-    # The reference the file carries is the one its own deformation gradients map from: per
-    # triangle, each current edge is A times its reference edge (Eq. 10).  A writer that put any
-    # other positions into reference_position (the initial ones, say) fails here, not above.
+    shape = vtk_to_numpy(grid.GetPointData().GetArray("reference_shape"))
+    # Warp By Vector adds the result to the points: it must land on the reference shape exactly
+    # (one subtraction and one addition of doubles: round-off of the coordinates' size) ...
+    np.testing.assert_allclose(points + way_back, shape, rtol=0, atol=1e-12 * np.abs(points).max())
+    # ... which is drawn over the network, not where the network started (the channel's inlet).
+    np.testing.assert_allclose(shape.mean(axis=0), points.mean(axis=0), rtol=0, atol=1e-12 * np.abs(points).max())
     triangles = vtk_to_numpy(grid.GetCells().GetConnectivityArray()).reshape(-1, 3)
     A = vtk_to_numpy(grid.GetCellData().GetArray("deformation_gradient")).reshape(-1, 3, 3)[:, :2, :2]
-    for a, b in ((1, 0), (2, 0)):
-        current = points[triangles[:, a], :2] - points[triangles[:, b], :2]
-        from_reference = np.einsum("kij,kj->ki", A, reference[triangles[:, a], :2] - reference[triangles[:, b], :2])
-        # A is formed from the same doubles (E S⁻¹): round-off of an edge's size, about 1e-15 µm.
-        np.testing.assert_allclose(from_reference, current, rtol=0, atol=1e-12 * np.abs(current).max())
-    # At t = 0 the network is stress-free, at its reference.
+    if relaxation == "node":
+        reference = vtk_to_numpy(grid.GetPointData().GetArray("reference_position"))
+        assert np.abs(reference - points).max() > 0  # the network has moved off its reference
+        # The shape is the reference the file's own deformation gradients map from: per triangle,
+        # each current edge is A times its reference edge (Eq. 10).  A writer that put any other
+        # positions there (the initial ones, say) fails here, not above.
+        for a, b in ((1, 0), (2, 0)):
+            current = points[triangles[:, a], :2] - points[triangles[:, b], :2]
+            from_reference = np.einsum("kij,kj->ki", A, shape[triangles[:, a], :2] - shape[triangles[:, b], :2])
+            # A is formed from the same doubles (E S⁻¹): round-off of an edge's size, about 1e-15 µm.
+            np.testing.assert_allclose(from_reference, current, rtol=0, atol=1e-12 * np.abs(current).max())
+    else:
+        # Per triangle there are no reference positions: each triangle at rest in its reference metric,
+        # fitted together.  Over 0.24 s the references have hardly relaxed, so they still fit together and
+        # each fitted edge has the length the metric gives the current one (to the relaxed share of the
+        # strain, t/λ_T = 0.24 s / 2 min = 2e-3, of the edges' size).
+        metric = vtk_to_numpy(grid.GetCellData().GetArray("reference_metric")).reshape(-1, 3, 3)[:, :2, :2]
+        for a, b in ((1, 0), (2, 0)):
+            current = points[triangles[:, a], :2] - points[triangles[:, b], :2]
+            at_rest = np.sqrt(np.einsum("ki,kij,kj->k", current, metric, current))
+            fitted = np.linalg.norm(shape[triangles[:, a], :2] - shape[triangles[:, b], :2], axis=1)
+            np.testing.assert_allclose(fitted, at_rest, rtol=2e-3)
+    # At t = 0 the network is stress-free: the reference shape is the network itself.
     _, first = _series(folder / f"{scene}.pvd")[0]
     start = _read(first)
-    np.testing.assert_array_equal(vtk_to_numpy(start.GetPointData().GetArray("reference_position")),
-                                  vtk_to_numpy(start.GetPoints().GetData()))
+    np.testing.assert_allclose(vtk_to_numpy(start.GetPointData().GetArray("reference_shape")),
+                               vtk_to_numpy(start.GetPoints().GetData()), rtol=0, atol=1e-12 * np.abs(points).max())
 
 
 def test_a_default_transit_plays_as_a_movie_of_at_least_thirty_frames(tmp_path):
