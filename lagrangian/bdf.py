@@ -54,6 +54,40 @@ spreading's and the closure's derivatives: ``jacobian=full``), the
 Jacobian's relative error against the finite differences was 3.7e-5 (3.5e-2
 before), and the spectral radius at most 0.011 for ``c`` up to 1000 s.
 
+The Newton matrix's step
+------------------------
+scipy keeps the factors of ``I - cJ`` when the error test rejects a step
+and shortens it, though ``c`` (the step over the BDF coefficient) has
+changed: the next iteration then solves with the old step's matrix, and for
+the stiff modes its error map ``I - (I - c_old J)^{-1}(I - cJ)`` is about
+``1 - c/c_old``, 0.8 after a fivefold cut.  The iteration crawls, fails as
+``slow``, and scipy forms a new Jacobian that was not needed.  Here the
+factors are redone whenever ``c`` is not the one they were made for (a
+factorisation of the cell's Newton matrix costs a fraction of one
+right-hand side); the Jacobian is kept.  ``bdf-scipy`` keeps scipy's rule
+(its steps are scipy's, to the bit: the tests hold it to them).  Measured on the default λ_T = 2 min
+transit (paper mesh, one run of each, counts from :class:`AdaptiveStats`):
+102 steps, 451 right-hand sides and 29 Jacobians, against 109, 512 and 34
+with scipy's rule; on the 40 Pa creeping transit 2,625 right-hand sides
+against 2,669.
+
+Why the iteration still fails at contact
+----------------------------------------
+What is left are failures of a Newton iteration started from a predictor
+far from the corrector, not of the Jacobian.  On the 40 Pa, λ_T = 2 min
+transit, 200 of its 285 failures were ``slow`` and 85 ``diverged``, in bursts
+where a membrane node slides round the entrance's corner at a gap of about
+1e-3 µm.  There the Jacobian formed at the predictor agrees with finite
+differences through the whole right-hand side to 2e-3 (spectral radius of the
+iteration's error map 0.007), and the iteration with the exact
+finite-difference Jacobian grows all the same (corrections 73, 778, 694, 169,
+46, 11, 2.7 times the tolerance at a 0.45 s step): the predictor is 0.03 µm
+off in the node's position, twenty gaps, where the barrier's force changes
+by orders of magnitude.  Only steps short enough to predict the gap to a
+fraction of itself converge.  Letting the iteration run on (eight
+iterations, no divergence test) took 12 % fewer steps and 40 % fewer
+Jacobians but 10 % more right-hand sides, and no less time.
+
 The step filter (``admissible``) and the gap's resolution
 --------------------------------------------------------
 A caller may give the states a step may reach (the channel's cell with the
@@ -174,6 +208,7 @@ class FilteredBDF(scipy.integrate.BDF):
         # no less time (fewer Jacobians, more right-hand sides).
         self.max_iterations = _scipy_bdf.NEWTON_MAXITER
         self._rate = 1.0  # cvode's carried rate estimate
+        self._lu_c = math.nan  # the c of the factorised Newton matrix I - cJ
         super().__init__(fun, t0, y0, t_bound, jac=jac, **options)
         check_bdf_internals(self)
         if admissible is not None and not admissible(self.y):
@@ -198,7 +233,7 @@ class FilteredBDF(scipy.integrate.BDF):
 
     def _factor(self, c: float, J):
         """The factors of ``I - cJ``."""
-        self._rate = 1.0
+        self._rate, self._lu_c = 1.0, c
         if self.schur is not None:
             self.nlu += 1
             return self.schur.factor(c, J)
@@ -272,6 +307,8 @@ class FilteredBDF(scipy.integrate.BDF):
         if self.admissible is not None and not self.admissible(y_predict, self.y):
             self.newton_failures["inadmissible"] += 1
             return False, 0, y_predict, None, LU, current_jac
+        if LU is not None and c != self._lu_c and self.newton == "cvode":
+            LU = None  # factorised for another step (module doc: the Newton matrix's step)
         while True:
             if LU is None:
                 LU = self._factor(c, self.J)

@@ -89,3 +89,34 @@ def test_the_step_filter_keeps_every_state_the_right_hand_side_sees_admissible()
     with pytest.raises(NumericalFailure, match="not finite"):
         integrate_adaptive(rhs, np.array([1.0]), np.array([0.0, 10.0]), **options)
     assert min(seen) <= 0.0
+
+
+class Recorded(FilteredBDF):
+    """FilteredBDF noting, at each Newton iteration, its step's ``c`` and the ``c`` its factors were made for."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self.pairs, self.factored = [], None
+        super().__init__(*args, **kwargs)
+
+    def _factor(self, c, J):
+        self.factored = c
+        return super()._factor(c, J)
+
+    def _newton(self, t_new, y_predict, c, psi, LU, scale):
+        self.pairs.append((c, self.factored))
+        return super()._newton(t_new, y_predict, c, psi, LU, scale)
+
+
+@pytest.mark.parametrize("newton", ["scipy", "cvode"])
+def test_a_step_the_error_test_shortened_is_solved_with_its_own_newton_matrix(newton):
+    # A first step 100 times too long for rtol: the error test cuts it, and the stiff oscillator's
+    # Jacobian is exact, so nothing but the matrix's step can be stale.
+    jac = lambda t, y: np.array([[0.0, 1.0], [-100.0 * y[0] * y[1] - 1.0, 50.0 * (1.0 - y[0] ** 2)]])
+    solver = Recorded(van_der_pol, 0.0, np.array([2.0, 0.0]), 20.0, rtol=1e-4, atol=1e-7, first_step=1.0,
+                      newton=newton, jac=jac)
+    step_times(solver)
+    stale = sum(c != factored for c, factored in solver.pairs)
+    if newton == "scipy":
+        assert stale > 0  # scipy keeps the factors of the rejected step (the module doc)
+    else:
+        assert stale == 0
