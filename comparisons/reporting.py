@@ -205,7 +205,8 @@ def open_tables(markdown: str) -> list[list[str]]:
 
 
 def section(name: str, title: str, order: int) -> Callable:
-    """Register ``build(out_dir, quick) -> markdown`` as a report section."""
+    """Register ``build(out_dir, quick)`` as a report section; it returns the section's Markdown, or a
+    :class:`SectionText` with its finding beside it (:func:`fold_section`)."""
 
     def decorate(build: Callable[[Path, bool], str]) -> Callable[[Path, bool], str]:
         SECTIONS[name] = Section(name, title, order, build)
