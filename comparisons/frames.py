@@ -36,16 +36,6 @@ def reference_metric(A: np.ndarray) -> np.ndarray:
     return inverse(A @ np.swapaxes(A, -1, -2))
 
 
-def rest_edges(A: np.ndarray, X: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Each triangle's current edges with its stretch removed, ``V⁻¹ D`` (``A = V R``, ``V = (A Aᵀ)^½``;
-    ``D`` the edges ``x_1 - x_0``, ``x_2 - x_0`` as columns): the triangle at rest in its reference
-    metric, turned as it is now.  Shape ``(n_triangles, 2, 2)``."""
-    D = np.stack([X[triangles[:, 1]] - X[triangles[:, 0]], X[triangles[:, 2]] - X[triangles[:, 0]]], axis=-1)
-    values, vectors = np.linalg.eigh(A @ np.swapaxes(A, -1, -2))
-    inverse_stretch = vectors @ (vectors / np.sqrt(values)[:, None, :]).swapaxes(-1, -2)
-    return inverse_stretch @ D
-
-
 def _edge_operator(triangles: np.ndarray, n_nodes: int):
     """``G`` with ``(G P)[2t + e]`` edge ``e`` (``x_1 - x_0``, ``x_2 - x_0``) of triangle ``t``."""
     import scipy.sparse as sp
@@ -106,20 +96,18 @@ def reference_shape(X: np.ndarray, reference: np.ndarray, relaxation: Relaxation
     With the node-level relaxation it is the reference positions ``s`` moved so that their centroid
     is the current one's (in the channel the reference hardly relaxes during a transit, and ``s``
     itself stays back at the inlet).  The per-triangle references need not fit together into node
-    positions: ``element``'s edge matrices ``S_T`` (Eq. 22, in the fixed frame) are fitted together
-    by least squares (:func:`fitted_positions`); ``ucm``'s metric carries no orientation, so each
-    triangle is taken at rest, turned as it is now (:func:`rest_edges`), and fitted with its turn
-    free.  Each is then moved onto the current centroid.  ``reference_shape - coords`` is the way
-    from the cell to its reference shape, for every relaxation (the README's ParaView step 3).
+    positions: their edges (:meth:`~lagrangian.relaxation.Relaxation.reference_edges`: ``element``'s
+    ``S_T``, in the fixed frame; ``ucm``'s triangles at rest, turned as they are now, since its metric
+    carries no orientation) are fitted together by least squares (:func:`fitted_positions`, with the
+    turns free where the reference leaves them so) and moved onto the current centroid.
+    ``reference_shape - coords`` is the way from the cell to its reference shape, for every
+    relaxation (the README's ParaView step 3).
     """
     centroid = X.mean(axis=0)
     if not relaxation.per_triangle:
         return reference - reference.mean(axis=0) + centroid
-    triangles = relaxation.triangles
-    if relaxation.name == "element":
-        return fitted_positions(reference, triangles, len(X)) + centroid
-    A = relaxation.deformation_gradient(X, reference)
-    return fitted_positions(rest_edges(A, X, triangles), triangles, len(X), turn=True) + centroid
+    edges, oriented = relaxation.reference_edges(X, reference)
+    return fitted_positions(edges, relaxation.triangles, len(X), turn=not oriented) + centroid
 
 
 def particle_frame(

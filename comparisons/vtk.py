@@ -64,8 +64,9 @@ FIELDS: dict[str, Field] = {f.name: f for f in (
     Field("reference_position", "point", VECTOR, "µm", "the relaxing reference position s of each node "
           "(relaxation=node, Eq. 35); `reference_position - coords` is the way back to it"),
     Field("reference_shape", "point", VECTOR, "µm", "the reference configuration drawn over the current one, "
-          "centroid on the current centroid: s moved there (node), or each triangle at rest, turned as it is "
-          "now, fitted together by least squares (element, ucm; comparisons.frames.reference_shape); "
+          "centroid on the current centroid: s moved there (node), or the triangles' reference edges fitted "
+          "together by least squares (element: S_T; ucm: each triangle at rest, turned as it is now, its turn "
+          "free; comparisons.frames.reference_shape); "
           "`reference_shape - coords` is the way from the cell to its reference shape"),
     Field("force", "point", VECTOR, "pN/µm", "every force the node exerts on the fluid (network, membrane, "
           "wall repulsion and the closure's pressure)"),

@@ -276,6 +276,12 @@ class Relaxation:
                    reference_area=self.reference_areas(reference) if self.per_triangle else None,
                    relaxation=self.name)
 
+    def reference_edges(self, X: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Each triangle's reference edges ``e_1, e_2`` as columns, shape ``(n_triangles, 2, 2)``, and
+        whether the reference fixes their orientation (``False``: known up to a turn, and given turned
+        as the triangle is now), for drawing the reference (:func:`comparisons.frames.reference_shape`)."""
+        raise NotImplementedError
+
     def support(self) -> sp.csr_matrix:
         """Which triangles each reference unit (a node, or a triangle) enters: shape
         ``(n_units, n_triangles)``, for the sparsity of finite-difference Jacobians."""
@@ -303,6 +309,9 @@ class NodeRelaxation(Relaxation):
     def rate(self, X: np.ndarray, reference: np.ndarray, relaxation_time: float) -> np.ndarray:
         return reference_rate(X, reference, self.kernel, relaxation_time, self.average)
 
+    def reference_edges(self, X: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, bool]:
+        return edge_matrices(reference, self.triangles), True
+
     # The node state keeps the layout ``np.stack([X, s])`` of shape (2, n_nodes, 2) that
     # earlier results were computed in (the same numbers, in the same order, as ``pack``).
     def pack(self, X: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -328,6 +337,9 @@ class ElementRelaxation(Relaxation):
     def rate(self, X: np.ndarray, reference: np.ndarray, relaxation_time: float) -> np.ndarray:
         return element_rate(X, reference, self.triangles, relaxation_time)
 
+    def reference_edges(self, X: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, bool]:
+        return reference, True  # S_T, in the fixed frame (Eq. 22)
+
 
 class UpperConvectedRelaxation(Relaxation):
     """The upper-convected Maxwell model per triangle: each keeps ``H_T = (S_T^T S_T)^{-1}``."""
@@ -344,6 +356,14 @@ class UpperConvectedRelaxation(Relaxation):
 
     def rate(self, X: np.ndarray, reference: np.ndarray, relaxation_time: float) -> np.ndarray:
         return ucm_rate(X, reference, self.triangles, relaxation_time)
+
+    def reference_edges(self, X: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``H_T`` is a metric, with no orientation: the current edges with the stretch removed,
+        ``V⁻¹ D`` (``A = V R``, ``V = (A Aᵀ)^½``): the triangle at rest, turned as it is now."""
+        A = self.deformation_gradient(X, reference)
+        values, vectors = np.linalg.eigh(A @ np.swapaxes(A, -1, -2))
+        inverse_stretch = vectors @ np.swapaxes(vectors / np.sqrt(values)[:, None, :], -1, -2)
+        return inverse_stretch @ edge_matrices(X, self.triangles), False
 
 
 RELAXATIONS: dict[str, type[Relaxation]] = {

@@ -5,7 +5,7 @@ import pytest
 import scipy.sparse as sp
 
 from comparisons import meshing
-from comparisons.frames import fitted_positions, reference_shape, rest_edges
+from comparisons.frames import fitted_positions, reference_shape
 from lagrangian.elasticity import ForceKernel, edge_matrices
 from lagrangian.relaxation import RELAXATIONS
 
@@ -67,9 +67,12 @@ def test_triangles_turned_at_random_are_fitted_back_into_their_mesh_when_their_t
                   - np.linalg.norm(edges[:, :, 0], axis=1)).max() > 0.1
 
 
-def test_the_rest_edges_remove_the_stretch_and_keep_the_turn():
+def test_ucm_s_reference_edges_are_the_triangles_at_rest_turned_as_they_are_now():
     mesh = meshing.disk(8.0, 2.3)
+    relaxation = RELAXATIONS["ucm"](ForceKernel(mesh.triangles, mesh.n_nodes))
     X = mesh.points @ np.diag([2.0, 0.5]).T @ _turn(0.3).T  # a stretch, then a turn
-    A = np.broadcast_to(_turn(0.3) @ np.diag([2.0, 0.5]), (len(mesh.triangles), 2, 2))
+    edges, oriented = relaxation.reference_edges(X, relaxation.initial(mesh.points))
+    assert not oriented
     expected = _turn(0.3) @ edge_matrices(mesh.points, mesh.triangles)
-    np.testing.assert_allclose(rest_edges(A, X, mesh.triangles), expected, atol=1e-12)
+    # Round-off of an eigen-decomposition of A Aᵀ, of size 4.
+    np.testing.assert_allclose(edges, expected, atol=1e-12)
