@@ -62,13 +62,14 @@ changed: the next iteration then solves with the old step's matrix, and for
 the stiff modes its error map ``I - (I - c_old J)^{-1}(I - cJ)`` is about
 ``1 - c/c_old``, 0.8 after a fivefold cut.  The iteration crawls, fails as
 ``slow``, and scipy forms a new Jacobian that was not needed.  Here the
-factors are redone whenever ``c`` is not the one they were made for (a
+factors are redone whenever ``c`` is not the one they were made for, past
+round-off (:data:`C_CHANGE`; a
 factorisation of the cell's Newton matrix costs a fraction of one
 right-hand side); the Jacobian is kept.  ``bdf-scipy`` keeps scipy's rule
 (its steps are scipy's, to the bit: the tests hold it to them).  Measured on the default λ_T = 2 min
 transit (paper mesh, one run of each, counts from :class:`AdaptiveStats`):
-102 steps, 451 right-hand sides and 29 Jacobians, against 109, 512 and 34
-with scipy's rule; on the 40 Pa creeping transit 2,625 right-hand sides
+96 steps, 432 right-hand sides and 27 Jacobians, against 109, 512 and 34
+with scipy's rule; on the 40 Pa creeping transit 2,637 right-hand sides
 against 2,669.
 
 Why the iteration still fails at contact
@@ -152,6 +153,10 @@ NEWTON_TESTS = ("cvode", "scipy")
 
 #: CVODE's factor on the carried rate and its divergence ratio (the CVODE guide).
 CRDOWN, RDIV = 0.3, 2.0
+#: The relative change of the step's ``c`` past which the Newton matrix is factorised again: above
+#: the round-off by which ``(t + h) - t`` differs from ``h`` (an exact test refactorised at every step,
+#: in a pattern set by the bits of ``t``), far below any change of the step.
+C_CHANGE = 1e-6
 #: Halvings of a correction that would leave the admissible set, and damped corrections per step.
 BACKTRACK, MAX_DAMPED = 10, 6
 
@@ -307,7 +312,7 @@ class FilteredBDF(scipy.integrate.BDF):
         if self.admissible is not None and not self.admissible(y_predict, self.y):
             self.newton_failures["inadmissible"] += 1
             return False, 0, y_predict, None, LU, current_jac
-        if LU is not None and c != self._lu_c and self.newton == "cvode":
+        if LU is not None and abs(c - self._lu_c) > C_CHANGE * abs(self._lu_c) and self.newton == "cvode":
             LU = None  # factorised for another step (module doc: the Newton matrix's step)
         while True:
             if LU is None:

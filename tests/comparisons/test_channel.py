@@ -267,10 +267,11 @@ def test_the_result_s_extremes_are_taken_over_every_step_whatever_the_output_int
     assert runs[0]["min_gap"] < 0.05 < min(runs[0]["trajectory"]["min_gap"])
     # With step_extremes off the leak is the samples' (the issue's 0.60 µm/s against the steps' 2.98).
     sampled = run_lagrangian(CellChannelParams(relaxation_time=2.0, step_extremes=False)).extra
-    # The two modes evaluate the flow at other states between the steps: their trajectories agree
-    # to round-off (measured 4e-13 relative in the gap), not to the bit.
+    # The two modes evaluate the flow at other states between the steps: their trajectories differ by
+    # round-off, which the Newton iteration's stopping test carries into the steps (measured 5e-7
+    # relative in the gap), far below the steps' own error (rtol 1e-3), not to the bit.
     assert sampled["extremes_over"] == "samples"
-    assert sampled["min_gap"] == pytest.approx(runs[0]["min_gap"], rel=1e-9)
+    assert sampled["min_gap"] == pytest.approx(runs[0]["min_gap"], rel=1e-5)
     assert sampled["leak_speed_max"] == max(sampled["trajectory"]["leak_speed"]) < 0.5 * runs[0]["leak_speed_max"]
 
 

@@ -5,7 +5,7 @@ import pytest
 import scipy.integrate
 
 from lagrangian.adaptive import integrate_adaptive
-from lagrangian.bdf import FilteredBDF
+from lagrangian.bdf import C_CHANGE, FilteredBDF
 
 
 def van_der_pol(t, y, mu=50.0):
@@ -115,7 +115,8 @@ def test_a_step_the_error_test_shortened_is_solved_with_its_own_newton_matrix(ne
     solver = Recorded(van_der_pol, 0.0, np.array([2.0, 0.0]), 20.0, rtol=1e-4, atol=1e-7, first_step=1.0,
                       newton=newton, jac=jac)
     step_times(solver)
-    stale = sum(c != factored for c, factored in solver.pairs)
+    # Past round-off: (t + h) - t is h to a few ulps, which needs no new factors.
+    stale = sum(abs(c - factored) > C_CHANGE * abs(factored) for c, factored in solver.pairs)
     if newton == "scipy":
         assert stale > 0  # scipy keeps the factors of the rejected step (the module doc)
     else:
