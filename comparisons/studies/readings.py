@@ -203,7 +203,7 @@ def ranked_readings(table: dict[str, dict[float, dict]]) -> list[str]:
     (ties keep the table's order)."""
     def score(name):
         models = table[name]
-        ratio = models[math.inf]["transit_min"] / models[2.0]["transit_min"]
+        ratio = _ratio(models)
         return sum(verdict(models).values()), ratio if np.isfinite(ratio) else -math.inf
     return sorted(table, key=score, reverse=True)
 
@@ -249,7 +249,7 @@ def build(out: Path, quick: bool) -> SectionText:
                                          "mean_gap_um", "length_um", "W_at_position_Pa", "area_drift", "failure")}
     for name, models in table.items():
         v = verdict(models)
-        ratio = models[math.inf]["transit_min"] / models[2.0]["transit_min"]
+        ratio = _ratio(models)
         times = ", ".join(f"{_label(lam)}: " + (number(models[lam]["transit_min"]) if models[lam]["failure"] is None
                                                  else "failed at " + models[lam]["failure"].split(":")[0])
                           for lam in CASES if lam in models)
@@ -302,7 +302,7 @@ def build(out: Path, quick: bool) -> SectionText:
     reasons = "\n".join(f"- {explain(name, models, (QUICK if quick else FULL).delta_w)}"
                         for name, models in table.items())
     failures = failed_runs(table)
-    ratios = {name: models[math.inf]["transit_min"] / models[2.0]["transit_min"] for name, models in table.items()}
+    ratios = {name: _ratio(models) for name, models in table.items()}
     largest = max(ratios, key=lambda name: ratios[name] if math.isfinite(ratios[name]) else -math.inf)
     passing = [name for name, models in table.items()
                if all(verdict(models)[k] for k in ("ordering", "ratio", "poroelastic"))]
