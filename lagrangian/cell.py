@@ -464,11 +464,12 @@ class CellModel:
         if contact is not None:
             dF = dF + contact
         if self.full_jacobian:
-            dU, mobility, gathered = self._flow_jacobian(t, X, reference, dF)
+            dU, flow_of, gathered = self._flow_jacobian(t, X, reference, dF)
         else:
             mobility = self._mobility(X)
             dU = mobility @ dF  # dense times sparse: the reference columns of dF are mostly zero
-        direction = self.membrane.closure_direction(X, mobility)
+            flow_of = mobility.__matmul__
+        direction = self.membrane.closure_direction(X, flow_of)
         if direction is not None:
             # The closure's multiplier keeps g·U = 0: dU projected along the closure's direction.
             g = self.membrane.pressure_load(X).ravel()
@@ -498,22 +499,25 @@ class CellModel:
         return (nodal if E is None else E @ nodal).tocsr()
 
     def _flow_jacobian(self, t: float, X: np.ndarray, reference: np.ndarray, dF: sp.csr_matrix
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                       ) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray], np.ndarray]:
         """``∂U/∂y`` through the fluid with the flow's own change in the positions (:meth:`jacobian`):
-        ``(dU, mobility, U)``, ``U`` the gathered velocities before the closure."""
+        ``(dU, flow_of, U)``, ``flow_of(f)`` the gathered flow of forces ``f`` at the sources and ``U``
+        the gathered velocities before the closure.  The channel's parts are multiplied by ``dF``
+        and by the sources' motion ``∂S/∂X``, never formed (:class:`lagrangian.stokeslets.FlowJacobian`)."""
         n = len(X)
         sources = self.membrane.sources(X)
         at_sources = self.fluid_forces(X, reference, t)[0]
         E = self.membrane.spreading_matrix(X)
         gather = None if E is None else E.T.tocsr()
-        mobility, flow, u = self.channel.flow_jacobian(self.pressure_drop, sources, at_sources, gather)
+        parts = self.channel.flow_jacobian_parts(self.pressure_drop, sources, at_sources, gather)
         self.n_mobilities += 1
-        dU = mobility @ dF
-        dU[:, :2 * n] += np.asarray(flow @ self.membrane.source_matrix())
+        dU = parts.mobility_times(dF)
+        dU[:, :2 * n] += parts.derivative_times(self.membrane.source_matrix())
+        u = parts.velocity
         weights = self.membrane.gather_derivative(X, u)
         if weights is not None:
             dU[:, :2 * n] += weights.toarray()
-        return dU, mobility, self.membrane.gather(X, u)
+        return dU, parts.mobility_times, self.membrane.gather(X, u)
 
     @property
     def newton_blocks(self) -> tuple[int, int]:

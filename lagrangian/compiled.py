@@ -31,6 +31,29 @@ pair's two kernel coefficients; :func:`stokeslet_sum_back` reuses them for
 the second (the kernel is even in the offset).  numpy builds seven
 ``(n_points, n_nodes)`` temporaries for the same sums
 (:func:`lagrangian.stokeslets.velocity`); the tests hold the two to round-off.
+
+The logarithm
+-------------
+Each pair's isotropic coefficient needs ``ln(ρ + ε)``.  numba has no vector
+logarithm without Intel's SVML (absent here: ``numba -s``), so ``math.log``
+is a scalar call into libm inside the pair loop, which keeps LLVM from
+vectorising the loop at all.  The hot kernels (:func:`stokeslet_sum`,
+:func:`stokeslet_velocity`, :func:`stokeslet_self_sum`, :func:`stokeslet_matrix`)
+therefore work a target at a time in three passes over its sources, each a
+loop LLVM vectorises: the coefficients without the logarithm
+(:func:`_coefficient_row`), the logarithm of the row (:func:`_log_in_place`),
+then the sums.  :func:`_log_in_place` is fdlibm's ``__ieee754_log``
+(Sun Microsystems, 1993; the ``e_log.c`` of FreeBSD's and musl's libm),
+``x = 2^k (1 + f)`` with ``√2/2 ≤ 1 + f < √2`` and ``ln(1 + f) = f - s(f - R(s²))``,
+``s = f/(2 + f)``, ``R`` its degree-14 polynomial, written on the bit patterns
+with integer operations that AVX2 has, so it vectorises too; it is within
+one unit in the last place of libm's (``tests/lagrangian/test_compiled.py``)
+on the positive normal numbers the kernels give it (``ρ + ε ≥ ε > 0``).
+Measured on the cell's sum at the entrance (654 wall points, 308 force points):
+``stokeslet_sum`` 3.1 ms with libm's logarithm, 0.84 ms in passes
+(``pvcell bench --only cell-rhs-sums-libm-log --only cell-rhs-sums`` times them
+in one invocation).  The pair kernels with two blob sizes and the gradient
+kernels (Jacobians only) keep libm's logarithm.
 """
 
 from __future__ import annotations
@@ -252,6 +275,80 @@ def _stokeslet_coefficients(r2, epsilon):
     return epsilon * rpe * dyad - math.log(rpe), dyad
 
 
+#: fdlibm's coefficients of ``R`` (``e_log.c``: ``Lg1 ... Lg7``) and ``ln 2`` split in two for the exponent's term.
+_LG = (6.666666666666735130e-01, 3.999999999940941908e-01, 2.857142874366239149e-01, 2.222219843214978396e-01,
+       1.818357216161805012e-01, 1.531383769920937332e-01, 1.479819860511658591e-01)
+_LN2_HI, _LN2_LO = 6.93147180369123816490e-01, 1.90821492927058770002e-10
+#: Bit patterns of the reduction: adding ``_SQRT_HALF_SHIFT`` carries a mantissa above √2 into the exponent
+#: (fdlibm's ``0x95f64`` on the high word), ``_EXPONENT_BIAS`` turns an exponent field ``E`` into the bits of
+#: the double ``2^52 + 1 + E`` (integer-to-float conversion of 64-bit lanes is not in AVX2), ``_EXPONENT_OFFSET``
+#: is what that double is offset by (``2^52 + 1`` and the bias 1023).
+_SQRT_HALF_SHIFT = np.uint64(0x95F64 << 32)
+_MANTISSA, _ONE = np.uint64(0x000FFFFFFFFFFFFF), np.uint64(0x3FF0000000000000)
+_EXPONENT_BIAS, _FIFTY_TWO = np.uint64(0x4330000000000001), np.uint64(52)
+_EXPONENT_OFFSET = 4503599627370497.0 + 1023.0
+
+
+@njit(cache=True, inline="always", fastmath=STOKESLET_MATH, error_model="numpy")
+def _log_in_place(x, mantissa, exponent):
+    """``x[i] = ln x[i]`` for positive normal ``x``, in two vectorised passes (module doc, "The
+    logarithm"); ``mantissa`` and ``exponent`` are scratch arrays of ``x``'s length."""
+    bits, m_bits, e_bits = x.view(np.uint64), mantissa.view(np.uint64), exponent.view(np.uint64)
+    for i in range(x.shape[0]):
+        h = bits[i] + _SQRT_HALF_SHIFT
+        e_bits[i] = (h >> _FIFTY_TWO) + _EXPONENT_BIAS
+        m_bits[i] = (h & _MANTISSA) - _SQRT_HALF_SHIFT + _ONE
+    lg1, lg2, lg3, lg4, lg5, lg6, lg7 = _LG
+    for i in range(x.shape[0]):
+        f = mantissa[i] - 1.0
+        k = exponent[i] - _EXPONENT_OFFSET
+        s = f / (2.0 + f)
+        z = s * s
+        w = z * z
+        r = z * (lg1 + w * (lg3 + w * (lg5 + w * lg7))) + w * (lg2 + w * (lg4 + w * lg6))
+        half_f2 = 0.5 * f * f
+        x[i] = k * _LN2_HI - ((half_f2 - (s * (half_f2 + r) + k * _LN2_LO)) - f)
+
+
+@njit(cache=True, inline="always", fastmath=STOKESLET_MATH, error_model="numpy")
+def _coefficient_row(tx, ty, sx, sy, epsilon, iso, dyad, scratch):
+    """:func:`_stokeslet_coefficients` of the target ``(tx, ty)`` with every source ``(sx[k], sy[k])``
+    into ``iso`` and ``dyad`` (1-D, the sources' length), by passes that vectorise (module doc, "The
+    logarithm"); ``scratch`` has shape ``(3, n_sources)``."""
+    e2 = epsilon * epsilon
+    log_term = scratch[0]
+    for k in range(sx.shape[0]):
+        dx, dy = tx - sx[k], ty - sy[k]
+        rho = math.sqrt(dx * dx + dy * dy + e2)
+        rpe = rho + epsilon
+        b = (rho + 2.0 * epsilon) / (rho * rpe * rpe)
+        dyad[k] = b
+        iso[k] = epsilon * rpe * b  # ε (ρ + 2ε) / (ρ (ρ + ε)), as _stokeslet_coefficients
+        log_term[k] = rpe
+    _log_in_place(log_term, scratch[1], scratch[2])
+    for k in range(sx.shape[0]):
+        iso[k] -= log_term[k]
+
+
+@njit(cache=True, inline="always", fastmath=STOKESLET_MATH)
+def _row_flow(tx, ty, sx, sy, fx, fy, iso, dyad):
+    """``Σ_k iso_k f_k + dyad_k (f_k·x) x`` with ``x = (tx, ty) - (sx_k, sy_k)``: one target's flow
+    from a row of coefficients (:func:`_coefficient_row`), as the pair ``(ux, uy)``."""
+    ux, uy = 0.0, 0.0
+    for k in range(sx.shape[0]):
+        dx, dy = tx - sx[k], ty - sy[k]
+        along = dyad[k] * (fx[k] * dx + fy[k] * dy)
+        ux += iso[k] * fx[k] + along * dx
+        uy += iso[k] * fy[k] + along * dy
+    return ux, uy
+
+
+@njit(cache=True, inline="always")
+def _columns(points):
+    """The two coordinates of ``points`` (shape (n, 2)) as contiguous arrays, for the row passes."""
+    return np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
+
+
 @njit(cache=True, inline="always", fastmath=STOKESLET_MATH)
 def _stokeslet_slopes(r2, epsilon):
     """The derivatives of :func:`_stokeslet_coefficients` with respect to ``r2``: with
@@ -333,7 +430,7 @@ def stokeslet_gradient_sum(targets, sources, forces, epsilons, scale, out):
         out[t, 0, 0], out[t, 0, 1], out[t, 1, 0], out[t, 1, 1] = scale * g00, scale * g01, scale * g10, scale * g11
 
 
-@njit(cache=True, fastmath=STOKESLET_MATH)
+@njit(cache=True, fastmath=STOKESLET_MATH, error_model="numpy")
 def stokeslet_sum(targets, sources, forces, epsilon, iso, dyad, out):
     """``4πμ u`` at ``targets`` of regularized ``forces`` at ``sources`` (the kernel of
     :mod:`lagrangian.stokeslets`), keeping the coefficients of every pair.
@@ -349,6 +446,20 @@ def stokeslet_sum(targets, sources, forces, epsilon, iso, dyad, out):
     out : ndarray, shape (n_t, 2)
         Output: ``Σ_s iso f_s + dyad (f_s·x) x`` with ``x = target - source``.
     """
+    sx, sy = _columns(sources)
+    fx, fy = _columns(forces)
+    scratch = np.empty((3, sources.shape[0]))
+    for t in range(targets.shape[0]):
+        tx, ty = targets[t, 0], targets[t, 1]
+        a_row, b_row = iso[t], dyad[t]
+        _coefficient_row(tx, ty, sx, sy, epsilon, a_row, b_row, scratch)
+        out[t, 0], out[t, 1] = _row_flow(tx, ty, sx, sy, fx, fy, a_row, b_row)
+
+
+@njit(cache=True, fastmath=STOKESLET_MATH)
+def stokeslet_sum_libm(targets, sources, forces, epsilon, iso, dyad, out):
+    """:func:`stokeslet_sum` pair by pair with libm's logarithm, the loop before the passes (module
+    doc, "The logarithm"): the bench's baseline (``cell-rhs-sums-libm-log``) and the tests' reference."""
     for t in range(targets.shape[0]):
         ux, uy = 0.0, 0.0
         for k in range(sources.shape[0]):
@@ -376,19 +487,13 @@ def stokeslet_sum_with(targets, sources, forces, iso, dyad, out):
     out : ndarray, shape (n_t, 2)
         Output.
     """
+    sx, sy = _columns(sources)
+    fx, fy = _columns(forces)
     for t in range(targets.shape[0]):
-        ux, uy = 0.0, 0.0
-        for k in range(sources.shape[0]):
-            dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
-            a, b = iso[t, k], dyad[t, k]
-            fx, fy = forces[k, 0], forces[k, 1]
-            along = b * (fx * dx + fy * dy)
-            ux += a * fx + along * dx
-            uy += a * fy + along * dy
-        out[t, 0], out[t, 1] = ux, uy
+        out[t, 0], out[t, 1] = _row_flow(targets[t, 0], targets[t, 1], sx, sy, fx, fy, iso[t], dyad[t])
 
 
-@njit(cache=True, fastmath=STOKESLET_MATH)
+@njit(cache=True, fastmath=STOKESLET_MATH, error_model="numpy")
 def stokeslet_velocity(targets, sources, forces, epsilon, out):
     """``4πμ u`` at ``targets`` of regularized ``forces`` at ``sources``: :func:`stokeslet_sum`
     without keeping the coefficients, for a field evaluated once (the channel's full solve and
@@ -403,19 +508,17 @@ def stokeslet_velocity(targets, sources, forces, epsilon, out):
     out : ndarray, shape (n_t, 2)
         Output.
     """
+    sx, sy = _columns(sources)
+    fx, fy = _columns(forces)
+    scratch = np.empty((3, sources.shape[0]))
+    a_row, b_row = np.empty(sources.shape[0]), np.empty(sources.shape[0])
     for t in range(targets.shape[0]):
-        ux, uy = 0.0, 0.0
-        for k in range(sources.shape[0]):
-            dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
-            a, b = _stokeslet_coefficients(dx * dx + dy * dy, epsilon)
-            fx, fy = forces[k, 0], forces[k, 1]
-            along = b * (fx * dx + fy * dy)
-            ux += a * fx + along * dx
-            uy += a * fy + along * dy
-        out[t, 0], out[t, 1] = ux, uy
+        tx, ty = targets[t, 0], targets[t, 1]
+        _coefficient_row(tx, ty, sx, sy, epsilon, a_row, b_row, scratch)
+        out[t, 0], out[t, 1] = _row_flow(tx, ty, sx, sy, fx, fy, a_row, b_row)
 
 
-@njit(cache=True, fastmath=STOKESLET_MATH)
+@njit(cache=True, fastmath=STOKESLET_MATH, error_model="numpy")
 def stokeslet_self_sum(points, forces, epsilon, out):
     """``4πμ u`` at ``points`` of regularized ``forces`` at the same ``points``: :func:`stokeslet_sum`
     with ``targets = sources``, each pair's coefficients formed once for both of its points (the
@@ -433,21 +536,31 @@ def stokeslet_self_sum(points, forces, epsilon, out):
     a0, _ = _stokeslet_coefficients(0.0, epsilon)  # a point's own blob: the offset is zero
     for t in range(n):
         out[t, 0], out[t, 1] = a0 * forces[t, 0], a0 * forces[t, 1]
+    px, py = _columns(points)
+    fx, fy = _columns(forces)
+    ox, oy = np.zeros(n), np.zeros(n)
+    scratch = np.empty((3, n))
+    a_all, b_all = np.empty(n), np.empty(n)
     for t in range(n):
         ux, uy = 0.0, 0.0
-        ftx, fty = forces[t, 0], forces[t, 1]
-        for k in range(t + 1, n):
-            dx, dy = points[t, 0] - points[k, 0], points[t, 1] - points[k, 1]
-            a, b = _stokeslet_coefficients(dx * dx + dy * dy, epsilon)
-            fx, fy = forces[k, 0], forces[k, 1]
-            along = b * (fx * dx + fy * dy)
-            ux += a * fx + along * dx
-            uy += a * fy + along * dy
+        tx, ty, ftx, fty = px[t], py[t], fx[t], fy[t]
+        a_row, b_row = a_all[t + 1:], b_all[t + 1:]
+        _coefficient_row(tx, ty, px[t + 1:], py[t + 1:], epsilon, a_row, b_row, scratch[:, t + 1:])
+        for j in range(n - t - 1):
+            k = t + 1 + j
+            dx, dy = tx - px[k], ty - py[k]
+            a, b = a_row[j], b_row[j]
+            along = b * (fx[k] * dx + fy[k] * dy)
+            ux += a * fx[k] + along * dx
+            uy += a * fy[k] + along * dy
             back = b * (ftx * dx + fty * dy)
-            out[k, 0] += a * ftx + back * dx
-            out[k, 1] += a * fty + back * dy
-        out[t, 0] += ux
-        out[t, 1] += uy
+            ox[k] += a * ftx + back * dx
+            oy[k] += a * fty + back * dy
+        ox[t] += ux
+        oy[t] += uy
+    for t in range(n):
+        out[t, 0] += ox[t]
+        out[t, 1] += oy[t]
 
 
 @njit(cache=True, fastmath=STOKESLET_MATH)
@@ -475,7 +588,7 @@ def stokeslet_sum_back(targets, sources, forces_at_targets, iso, dyad, out):
             out[k, 1] += a * gy + along * dy
 
 
-@njit(cache=True, fastmath=STOKESLET_MATH)
+@njit(cache=True, fastmath=STOKESLET_MATH, error_model="numpy")
 def stokeslet_matrix(targets, sources, epsilon, scale, out):
     """``out[2t + a, 2s + b] = scale (iso δ_ab + dyad x_a x_b)``: the matrix of
     :func:`lagrangian.stokeslets.velocity_matrix` (with ``scale = 1/(4πμ)``), filled in place.
@@ -488,11 +601,15 @@ def stokeslet_matrix(targets, sources, epsilon, scale, out):
     out : ndarray, shape (2 n_t, 2 n_s)
         Output, of any float type.
     """
+    sx, sy = _columns(sources)
+    scratch = np.empty((3, sources.shape[0]))
+    a_row, b_row = np.empty(sources.shape[0]), np.empty(sources.shape[0])
     for t in range(targets.shape[0]):
+        tx, ty = targets[t, 0], targets[t, 1]
+        _coefficient_row(tx, ty, sx, sy, epsilon, a_row, b_row, scratch)
         for k in range(sources.shape[0]):
-            dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
-            a, b = _stokeslet_coefficients(dx * dx + dy * dy, epsilon)
-            a, b = a * scale, b * scale
+            dx, dy = tx - sx[k], ty - sy[k]
+            a, b = a_row[k] * scale, b_row[k] * scale
             out[2 * t, 2 * k] = a + b * dx * dx
             out[2 * t, 2 * k + 1] = b * dx * dy
             out[2 * t + 1, 2 * k] = b * dx * dy

@@ -112,6 +112,7 @@ Jacobian's projection).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -310,12 +311,13 @@ class NodeMembrane:
         speed = -float(np.sum(load * U)) / float(np.sum(load * normals))
         return U + speed * normals, speed
 
-    def closure_direction(self, X: np.ndarray, mobility: np.ndarray) -> np.ndarray | None:
+    def closure_direction(self, X: np.ndarray, flow_of: Callable[[np.ndarray], np.ndarray]) -> np.ndarray | None:
         """How the closure changes the nodes' velocities per unit multiplier, flat ``(2 n_nodes,)``:
-        the load's flow ``mobility @ spread(load)`` for ``traction``, the normals for
-        ``correction``, ``None`` without a closure (the Jacobian's projection, :mod:`lagrangian.cell`)."""
+        the load's flow ``flow_of(spread(load))`` for ``traction`` (``flow_of`` the gathered mobility's
+        product with the sources' forces), the normals for ``correction``, ``None`` without a closure
+        (the Jacobian's projection, :mod:`lagrangian.cell`)."""
         if self.closure == "traction":
-            return mobility @ self.spread(X, self.pressure_load(X)).ravel()
+            return flow_of(self.spread(X, self.pressure_load(X)).ravel())
         if self.closure == "correction":
             return self.normals(X).ravel()
         return None

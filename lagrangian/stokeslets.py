@@ -89,6 +89,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse as sp
 
 BACKENDS = ("numba", "numpy")
 #: Seed of the far-field exchange's randomized interpolative decomposition (:class:`FarFieldExchange`).
@@ -725,6 +726,13 @@ class ChannelStokeslets:
 
     def flow_jacobian(self, pressure_drop: float, force_points: np.ndarray, forces: np.ndarray, gather=None
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The mobility, the flow's derivative in the points' positions and the velocity as matrices:
+        :meth:`flow_jacobian_parts`' products with the identity (its doc has the equations)."""
+        parts = self.flow_jacobian_parts(pressure_drop, force_points, forces, gather)
+        return parts.mobility_times(None), parts.derivative_times(None), parts.velocity
+
+    def flow_jacobian_parts(self, pressure_drop: float, force_points: np.ndarray, forces: np.ndarray,
+                            gather=None) -> "FlowJacobian":
         r"""The mobility and the derivative of the flow in the points' positions, for a Jacobian.
 
         The fluid's velocity at the points ``X`` of forces ``F`` there is
@@ -749,6 +757,22 @@ class ChannelStokeslets:
         double precision.  The tests hold ``J`` to finite differences of
         :meth:`velocity_at_forces`.
 
+        Both come as products, ``gather M B`` and ``gather J B`` for the matrix
+        ``B`` the caller multiplies them by (:class:`FlowJacobian`): a Jacobian
+        wants ``M ∂F/∂y`` and ``J ∂S/∂X`` (the forces' sparse derivative, the
+        sources' motion with the nodes), and a sparse ``B`` goes into the walls'
+        right-hand sides first, so the product with the walls' ``2 n_P``-long
+        side runs over ``B``'s columns (the nodes' ``2 n_nodes``) rather than
+        the sources' ``2n``.  Measured on one Jacobian of the converged ladder's
+        finest cell (411 nodes, 1,356 sources, ε = 0.1 µm): 2.02 s against
+        2.15 s with the matrices formed; most of what is left is the product of
+        the gathered kernel with the far field's ``T`` (``W`` below, 822 ×
+        3,577 × 3,577).  Single precision for these products was tried and not
+        kept: with the mobility 1.1e-4 from the double-precision one (the
+        mobility of a point near a wall is a small difference, and its normal
+        part is what the contact's stiffness meets), the 40 Pa creeping transit
+        took 693 steps and 210 Jacobians against 583 and 157.
+
         Parameters
         ----------
         pressure_drop : float
@@ -758,11 +782,7 @@ class ChannelStokeslets:
 
         Returns
         -------
-        mobility : ndarray, shape (2m, 2n)
-        flow_derivative : ndarray, shape (2m, 2n)
-            ``gather @ J``.
-        velocity : ndarray, shape (n, 2)
-            ``u`` at the points (not gathered).
+        FlowJacobian
         """
         from lagrangian.compiled import (stokeslet_gradient_matrix, stokeslet_gradient_sum, stokeslet_matrix,
                                          stokeslet_matrix_pair)
@@ -787,7 +807,9 @@ class ChannelStokeslets:
         left = from_points[rows].T if gather is None else np.asarray(gather @ from_points[rows].T)
         if far is not None:
             adjoint = left @ far.T[:-1]
-            reduced = far.T[:-1] @ (unit @ F.ravel() + np.eye(len(rows) + 1)[-1] * pressure_drop)
+            rhs = unit @ F.ravel()
+            rhs[-1] += pressure_drop
+            reduced = far.T[:-1] @ rhs
             wall_forces = np.zeros(2 * len(points))
             wall_forces[rows] = reduced
         else:
@@ -800,7 +822,7 @@ class ChannelStokeslets:
         own = np.empty((2 * len(X), 2 * len(X)))
         stokeslet_matrix(X, X, self.force_epsilon, scale, own)
         gathered = (lambda A: A) if gather is None else (lambda A: np.asarray(gather @ A))
-        mobility = adjoint @ unit + gathered(own)
+        own_gathered = gathered(own)
         # The dipoles: moving source m changes the walls' right-hand side by D(P - X_m)[F_m] and
         # its mean-pressure row (central differences of that row: each source's entry depends on
         # its own position only, so two evaluations per direction give them all).
@@ -825,9 +847,8 @@ class ChannelStokeslets:
         local = -among
         for q in range(len(X)):
             local[2 * q:2 * q + 2, 2 * q:2 * q + 2] += field[q] + walls_field[q]
-        derivative = adjoint @ dipoles + gathered(local)
         velocity = (own @ F.ravel() + from_points.T @ wall_forces).reshape(-1, 2)
-        return mobility, derivative, velocity
+        return FlowJacobian(adjoint, unit, own_gathered, dipoles, gathered(local), velocity)
 
     def _compressed_mobility(self, far: "FarFieldExchange", X: np.ndarray, gather=None) -> np.ndarray:
         """:meth:`mobility` through ``far`` (in double precision: the product with ``T`` is
@@ -923,6 +944,51 @@ def _corridor_gap(points: np.ndarray, corridor: tuple[float, float, float, float
     x0, x1, y0, y1 = corridor
     return np.hypot(np.maximum(np.maximum(x0 - points[:, 0], points[:, 0] - x1), 0.0),
                     np.maximum(np.maximum(y0 - points[:, 1], points[:, 1] - y1), 0.0))
+
+
+#: The share of stored entries below which :class:`FlowJacobian` multiplies a sparse ``B`` into the walls'
+#: right-hand sides first.  Measured on the paper's cell: the sources' motion ``∂S/∂X`` (1.4 % stored)
+#: 4.4 ms that way against 5.8 ms through the dense product; the forces' derivative (20 % stored) 17 ms
+#: against 7 ms.
+SPARSE_FIRST = 0.05
+
+
+@dataclass
+class FlowJacobian:
+    r"""The parts of :meth:`ChannelStokeslets.flow_jacobian_parts`, multiplied on demand.
+
+    ``gather M = W U + O`` and ``gather J = W D + L``, with ``W`` the walls'
+    answer seen at the points (``K(X, P) A^{-1}`` gathered, or its product with
+    the far field's ``T``), ``U`` the system's right-hand side per unit force,
+    ``D`` the sources' dipoles, ``O`` and ``L`` the points' own parts
+    (gathered).  :meth:`mobility_times` and :meth:`derivative_times` form
+    ``W (U B)``: ``U B`` first, whose cost is ``U``'s size times ``B``'s stored
+    entries for a sparse ``B``.
+    """
+
+    walls: np.ndarray
+    unit: np.ndarray
+    own: np.ndarray
+    dipoles: np.ndarray
+    local: np.ndarray
+    velocity: np.ndarray
+
+    @staticmethod
+    def _times(walls: np.ndarray, right: np.ndarray, own: np.ndarray, B) -> np.ndarray:
+        if B is None:
+            return walls @ right + own
+        if sp.issparse(B) and B.nnz > SPARSE_FIRST * B.shape[0] * B.shape[1]:
+            # Dense enough that BLAS's product with the walls first is cheaper than scipy's sparse one.
+            return np.asarray((walls @ right) @ B) + np.asarray(own @ B)
+        return walls @ np.asarray(right @ B) + np.asarray(own @ B)
+
+    def mobility_times(self, B=None) -> np.ndarray:
+        """``gather M B`` (``gather M`` for ``B = None``); ``B`` dense, sparse or a vector."""
+        return self._times(self.walls, self.unit, self.own, B)
+
+    def derivative_times(self, B=None) -> np.ndarray:
+        """``gather J B`` (``gather J`` for ``B = None``)."""
+        return self._times(self.walls, self.dipoles, self.local, B)
 
 
 class FarFieldExchange:

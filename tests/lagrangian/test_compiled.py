@@ -1,4 +1,5 @@
-"""The compiled network-rate kernel against the vectorised numpy reference."""
+"""The compiled kernels against their references: the network rates against the vectorised numpy kernel, the
+Stokeslet sums' logarithm against libm's, the wall distances and membrane forces against brute force and numpy."""
 
 from __future__ import annotations
 
@@ -134,3 +135,52 @@ def test_compiled_membrane_and_wall_forces_equal_the_numpy_reference():
     assert np.count_nonzero(distance < 0.05) >= 6  # the repulsion is in the comparison
     # The same sums in another order: round-off relative to the largest force.
     np.testing.assert_allclose(out, reference, rtol=0, atol=1e-13 * np.abs(reference).max())
+
+
+def test_the_vectorised_logarithm_is_within_one_ulp_of_libm_s():
+    from numba import njit
+
+    from lagrangian.compiled import _log_in_place
+
+    @njit
+    def log_of(x):
+        values = x.copy()
+        _log_in_place(values, np.empty_like(x), np.empty_like(x))
+        return values
+
+    rng = np.random.default_rng(7)
+    # The kernels' arguments (ρ + ε, from ε ~ 0.1 µm to the channel's length) and far beyond, with the
+    # reduction's edges: 1, 2, √2 and its neighbours (where the mantissa moves to the next exponent), the
+    # smallest and largest normal numbers.
+    edges = [1.0, 2.0, 0.5, math.sqrt(2.0), np.nextafter(math.sqrt(2.0), 3.0), np.nextafter(math.sqrt(2.0), 0.0),
+             math.sqrt(0.5), np.finfo(float).tiny, np.finfo(float).max, 1.0 + 2.0**-52, 1.0 - 2.0**-53]
+    x = np.concatenate([np.exp(rng.uniform(-700.0, 700.0, 20_000)), rng.uniform(0.05, 200.0, 20_000), edges])
+    exact = np.log(x)
+    # libm's log is itself correctly rounded to within half an ulp: one ulp between the two is fdlibm's bound.
+    ulps = np.abs(log_of(x) - exact) / np.spacing(np.maximum(np.abs(exact), np.finfo(float).tiny))
+    assert ulps.max() <= 1.0
+    assert log_of(np.array([1.0]))[0] == 0.0
+
+
+def test_the_stokeslet_sums_in_passes_equal_the_pair_loop_with_libm_s_logarithm():
+    from lagrangian.compiled import stokeslet_self_sum, stokeslet_sum, stokeslet_sum_libm, stokeslet_velocity
+
+    rng = np.random.default_rng(3)
+    targets, sources = rng.uniform(-30.0, 30.0, (57, 2)), rng.uniform(-5.0, 5.0, (41, 2))
+    forces = rng.normal(size=(41, 2))
+    iso, dyad, out = np.empty((57, 41)), np.empty((57, 41)), np.empty((57, 2))
+    iso_ref, dyad_ref, out_ref = np.empty((57, 41)), np.empty((57, 41)), np.empty((57, 2))
+    stokeslet_sum(targets, sources, forces, 0.4, iso, dyad, out)
+    stokeslet_sum_libm(targets, sources, forces, 0.4, iso_ref, dyad_ref, out_ref)
+    # Round-off: the logarithm within an ulp, the sums reassociated (STOKESLET_MATH).
+    assert np.array_equal(dyad, dyad_ref)
+    np.testing.assert_allclose(iso, iso_ref, rtol=0, atol=1e-14 * np.abs(iso_ref).max())
+    np.testing.assert_allclose(out, out_ref, rtol=0, atol=1e-13 * np.abs(out_ref).max())
+    velocity = np.empty((57, 2))
+    stokeslet_velocity(targets, sources, forces, 0.4, velocity)
+    np.testing.assert_allclose(velocity, out_ref, rtol=0, atol=1e-13 * np.abs(out_ref).max())
+    # The self sum: every pair of distinct points, each point's own blob at zero offset.
+    own, own_ref = np.empty((41, 2)), np.empty((41, 2))
+    stokeslet_self_sum(sources, forces, 0.4, own)
+    stokeslet_sum_libm(sources, sources, forces, 0.4, np.empty((41, 41)), np.empty((41, 41)), own_ref)
+    np.testing.assert_allclose(own, own_ref, rtol=0, atol=1e-13 * np.abs(own_ref).max())

@@ -455,3 +455,29 @@ def test_flow_jacobian_is_the_derivative_of_velocity_at_forces_and_its_mobility_
     assert np.linalg.norm(derivative - fd) <= 1e-6 * np.linalg.norm(fd)
     # Moving the points changes the flow: the derivative is no round-off term.
     assert np.linalg.norm(fd) > 1e-2 * np.linalg.norm(mobility) * np.abs(F).max()
+
+
+@pytest.mark.parametrize("far_field", [False, True])
+def test_the_flow_jacobian_s_products_are_its_matrices_times_the_right_factor(straight, far_field):
+    import scipy.sparse as sp
+
+    from lagrangian.stokeslets import SPARSE_FIRST
+
+    channel = _channel_like(straight, 0.125, 0.3)
+    if far_field:
+        channel.compress_far_field((2.0, 28.0, -3.0, 3.0), 2.0, 1e-10)
+    rng = np.random.default_rng(5)
+    X = np.column_stack([rng.uniform(5.0, 25.0, 9), rng.uniform(-2.5, 2.5, 9)])
+    F = rng.normal(size=X.shape)
+    gather = sp.random(10, X.size, density=0.3, random_state=1, format="csr")
+    parts = channel.flow_jacobian_parts(40.0, X, F, gather)
+    mobility, derivative = parts.mobility_times(), parts.derivative_times()
+    # A sparse factor on each side of SPARSE_FIRST (the two orders of the product), a dense one, a vector.
+    factors = [sp.random(X.size, 6, density=d, random_state=2, format="csr") for d in (SPARSE_FIRST / 2, 0.5)]
+    for B in factors + [rng.normal(size=(X.size, 4)), rng.normal(size=X.size)]:
+        dense = B.toarray() if sp.issparse(B) else B
+        # Round-off: the same products, associated the other way.
+        np.testing.assert_allclose(parts.mobility_times(B), mobility @ dense, rtol=0,
+                                   atol=1e-12 * np.abs(mobility).max() * np.abs(dense).sum(axis=0).max())
+        np.testing.assert_allclose(parts.derivative_times(B), derivative @ dense, rtol=0,
+                                   atol=1e-12 * np.abs(derivative).max() * np.abs(dense).sum(axis=0).max())
