@@ -9,6 +9,7 @@ a speed-up is the ratio of two medians measured in the same invocation.
 
 from __future__ import annotations
 
+import copy
 import math
 import statistics
 import tempfile
@@ -64,15 +65,23 @@ class Benchmark:
 
 
 def scene_run(scene: str, method: str, overrides: dict[str, Any] | None = None, error: str = "U_r_L2_rel",
-              *, vtk: bool = False):
+              *, vtk: bool = False, shared_walls: bool = False):
     """A :attr:`Benchmark.make` that runs a whole scene (meshing and set-up included); with ``vtk``
-    it also makes the frames and writes them, as ``pvcell run`` does, to a temporary folder."""
+    it also makes the frames and writes them, as ``pvcell run`` does, to a temporary folder.
+
+    Every run factorises its channel, as ``pvcell run`` does; with ``shared_walls`` it takes the one
+    the run before it made (:func:`comparisons.scenes.channel_flow.shared_stokeslets`), as a transit
+    does in the report's pool or a sweep's worker after the first of its walls."""
 
     def make() -> Run:
+        from comparisons.scenes.channel_flow import forget_shared_stokeslets
+
         spec = SCENES[scene]
         params = resolve(spec.params, method, overrides or {}, scene=scene)
 
         def run() -> tuple[float, int]:
+            if not shared_walls:
+                forget_shared_stokeslets()
             result = spec.methods[method](params, frames=vtk)
             if vtk:
                 with tempfile.TemporaryDirectory() as folder:
@@ -131,6 +140,7 @@ def _cell(call: str, backend: str = "numba", overrides: dict[str, Any] | None = 
 
         setup = build(CellChannelParams(**(overrides or {})))
         model, y = setup.model, setup.y0
+        model.channel = copy.copy(model.channel)  # not the shared one: its backend is set here
         model.channel.backend = backend
         evaluate = model.jacobian if call == "jacobian" else model
 
@@ -152,6 +162,8 @@ def _cell_part(part: str, overrides: dict[str, Any] | None = None) -> Callable[[
     * ``"local"``: the forces on the fluid (network, membrane, wall repulsion), at a state
       that alternates between two so that no part reuses its last result;
     * ``"sums"``: the Stokeslet sums of the exchange, to the channel's points and back;
+      ``"sums-libm-log"`` the same with the pair loop and libm's logarithm
+      (:func:`lagrangian.compiled.stokeslet_sum_libm`);
     * ``"solve"``: the wall solve (the product with the far-field exchange's matrix, or the
       LU solve of the exact exchange).
 
@@ -159,7 +171,7 @@ def _cell_part(part: str, overrides: dict[str, Any] | None = None) -> Callable[[
 
     def make() -> Run:
         from comparisons.scenes.channel import CellChannelParams, build
-        from lagrangian.compiled import stokeslet_sum, stokeslet_sum_back
+        from lagrangian.compiled import stokeslet_sum, stokeslet_sum_back, stokeslet_sum_libm
 
         p = CellChannelParams(**(overrides or {}))
         model, y = (setup := build(p)).model, setup.y0
@@ -178,8 +190,9 @@ def _cell_part(part: str, overrides: dict[str, Any] | None = None) -> Callable[[
         def run() -> tuple[float, int]:
             if part == "local":
                 value = model.fluid_forces(nodes + next(states), s)[0]
-            elif part == "sums":
-                stokeslet_sum(points, X, forces, channel.force_epsilon, iso, dyad, out)
+            elif part in ("sums", "sums-libm-log"):
+                kernel = stokeslet_sum if part == "sums" else stokeslet_sum_libm
+                kernel(points, X, forces, channel.force_epsilon, iso, dyad, out)
                 stokeslet_sum_back(points, X, out, iso, dyad, back)
                 value = back
             elif far is not None:
@@ -325,6 +338,18 @@ BENCHMARKS: dict[str, Benchmark] = {
                       "the finest level of the converged section's ladder (comparisons.studies.converged); target: "
                       "10 min, and at most 40 times the paper mesh's transit timed in turns with it (10 min where "
                       "that one takes 15 s)"),
+        Benchmark("channel-transit-2min-resolved-shared-walls",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1},
+                            "transit_time_min", shared_walls=True),
+                  error="transit_time_min", replaces="channel-transit-2min-resolved",
+                  doc="the same transit on the walls the run before it factorised (their system, LU and far-field "
+                      "exchange kept: comparisons.scenes.channel_flow.shared_stokeslets), as the report's pool and a "
+                      "sweep's workers run every transit after the first of its walls"),
+        Benchmark("channel-transit-2min-shared-walls",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0}, "transit_time_min", shared_walls=True),
+                  error="transit_time_min", replaces="channel-transit-2min",
+                  doc="the paper mesh's transit on the walls the run before it factorised (as the resolved row "
+                      "above)"),
         Benchmark("channel-transit-2min-graded",
                   scene_run("channel", "lagrangian", {**_TRANSIT_896D8CA, "wall_grading": 0.25}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-2min-baseline",
@@ -370,8 +395,11 @@ BENCHMARKS: dict[str, Benchmark] = {
                   doc="one right-hand side with the exact exchange (every wall point, LU solve): 896d8ca's"),
         Benchmark("cell-rhs-local", _cell_part("local"), error="max_abs",
                   doc="part of cell-rhs: the forces on the fluid (network, membrane, wall repulsion)"),
-        Benchmark("cell-rhs-sums", _cell_part("sums"), error="max_abs",
-                  doc="part of cell-rhs: the Stokeslet sums to the near and skeleton points and back"),
+        Benchmark("cell-rhs-sums", _cell_part("sums"), error="max_abs", replaces="cell-rhs-sums-libm-log",
+                  doc="part of cell-rhs: the Stokeslet sums to the near and skeleton points and back (a "
+                      "target at a time, the logarithm in vectorised passes: lagrangian.compiled)"),
+        Benchmark("cell-rhs-sums-libm-log", _cell_part("sums-libm-log"), error="max_abs",
+                  doc="the same sums pair by pair with libm's scalar logarithm (the loop before the passes)"),
         Benchmark("cell-rhs-solve", _cell_part("solve"), error="max_abs",
                   doc="part of cell-rhs: the wall solve (product with the far-field exchange's matrix)"),
         Benchmark("cell-rhs-solve-baseline", _cell_part("solve", {"far_field_tolerance": 0.0}), error="max_abs",

@@ -197,7 +197,7 @@ from comparisons import meshing
 from comparisons.frames import CELL_FIELDS, MEMBRANE_FIELDS, cell_frames
 from comparisons.params import InputError, param
 from comparisons.registry import Frame, NumericalFailure, RunResult, Scene, register
-from comparisons.scenes.channel_flow import FEM_GRADING_DISTANCE, ChannelParams
+from comparisons.scenes.channel_flow import FEM_GRADING_DISTANCE, ChannelParams, shared_stokeslets
 from lagrangian import membrane
 from lagrangian.adaptive import ADAPTIVE, Crossings, integrate_adaptive
 from lagrangian.cell import CellModel, boundary_loop
@@ -379,7 +379,7 @@ def build(p: CellChannelParams) -> CellSetup:
         full_jacobian=p.jacobian == "full",
         loop=loop, membrane_lengths=lengths, xi=p.xi,
         gamma=p.gamma, k=p.membrane_stiffness, k_repulsive=p.k_repulsive, delta_w=p.delta_w,
-        channel=p.stokeslets(force_epsilon=p.cell_epsilon), pressure_drop=p.pressure_drop,
+        channel=shared_stokeslets(p, force_epsilon=p.cell_epsilon), pressure_drop=p.pressure_drop,
         wall_distance=g.wall_distance, contains=g.contains, membrane_relaxes=p.membrane_relaxes,
         wall_vertices=np.unique(g.wall_segments().reshape(-1, 2), axis=0),
         pierce_tolerance=p.delta_w, corner_radius=p.corner_radius,

@@ -114,7 +114,7 @@ Methods
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -208,9 +208,14 @@ class ChannelParams:
         return np.minimum(max(self.wall_spacing_max, self.wall_spacing),
                           self.wall_spacing + self.wall_grading * np.maximum(d - self.wall_fine_distance, 0.0))
 
+    def walls_key(self) -> tuple:
+        """What decides :meth:`stokeslets`' system: every field but :data:`NOT_WALLS`'."""
+        return tuple((f.name, getattr(self, f.name)) for f in fields(ChannelParams) if f.name not in NOT_WALLS)
+
     def stokeslets(self, force_epsilon: float | None = None) -> ChannelStokeslets:
         """The factorised regularized-Stokeslet channel of these parameters (module doc);
-        external forces get ``force_epsilon`` (by default the walls' ``ε``)."""
+        external forces get ``force_epsilon`` (by default the walls' ``ε``).  A new one at every
+        call: :func:`shared_stokeslets` keeps one for the runs that follow."""
         g = self.geometry
         channel = self._stokeslets(force_epsilon)
         if self.far_field_tolerance > 0.0:
@@ -232,6 +237,46 @@ class ChannelParams:
             epsilon=self.epsilon, mu=self.mu, pressure_inset=self.pressure_inset,
             wall_offset=self.wall_offset_ratio * self.epsilon, force_epsilon=force_epsilon,
         )
+
+
+#: The fields of :class:`ChannelParams` that its walls' system does not depend on: the drive is a
+#: right-hand side, the two ``fem_`` sizes the other method's mesh.
+NOT_WALLS = ("pressure_drop", "fem_mesh_size", "fem_corner_size")
+
+#: The channel :func:`shared_stokeslets` keeps, under its key.
+_SHARED: dict[tuple, ChannelStokeslets] = {}
+
+
+def shared_stokeslets(p: ChannelParams, force_epsilon: float | None = None) -> ChannelStokeslets:
+    """``p.stokeslets(force_epsilon)``, kept in this process for the next run with the same walls.
+
+    The system of Eqs. 65-67 and its far-field exchange depend on the walls
+    (:meth:`ChannelParams.walls_key`) and the forces' ``ε``, not on the drive,
+    the cell or its model; building them is most of a transit's set-up, and
+    at the finest walls of the converged ladder (ε = 0.1 µm, 8,517 unknowns)
+    about a fifth of the transit (``pvcell bench --only
+    channel-transit-2min-resolved --only channel-transit-2min-resolved-shared-walls``
+    measures what it saves).  The report's pool and a sweep's workers run
+    transits of the same walls one after another, and each takes the
+    factors the last one made.
+
+    A run does not change its channel: the far field and the single-precision
+    factors are made on first use, and made the same way every time (the
+    decomposition's seed is fixed: :class:`lagrangian.stokeslets.FarFieldExchange`).
+    So a run on a kept channel gives the same numbers, to the bit, as one on
+    a new channel (``tests/comparisons/test_channel.py``).  One channel is
+    kept, the last asked for: at the finest walls its factors take 0.6 GB.
+    """
+    key = (p.walls_key(), force_epsilon)
+    if key not in _SHARED:
+        _SHARED.clear()  # before the new one is made: never two in memory
+        _SHARED[key] = p.stokeslets(force_epsilon)
+    return _SHARED[key]
+
+
+def forget_shared_stokeslets() -> None:
+    """Drop the channel :func:`shared_stokeslets` keeps (the next run builds its own)."""
+    _SHARED.clear()
 
 
 @dataclass(frozen=True)

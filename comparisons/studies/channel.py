@@ -207,8 +207,11 @@ def transit_pool(points: list[tuple[CellChannelParams, bool]]) -> Iterator[Trans
     executor = local_executor(jobs)(jobs)
     POOL = TransitPool(executor, jobs)
     try:
-        # Finest first (meshes, then walls): the longest runs, which would otherwise leave a core idle at the end.
-        POOL.prefetch(sorted(points, key=lambda item: (item[0].mesh_size, item[0].wall_spacing)))
+        # Finest first (walls, then meshes): the longest runs, which would otherwise leave a core idle at the
+        # end; the runs of the same walls together, so that a worker takes the channel its last run factorised
+        # (comparisons.scenes.channel_flow.shared_stokeslets).
+        POOL.prefetch(sorted(points, key=lambda item: (item[0].wall_spacing, item[0].mesh_size,
+                                                       repr(item[0].walls_key()))))
         yield POOL
     except BaseException:
         POOL.cancel()

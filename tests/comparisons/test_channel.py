@@ -390,3 +390,24 @@ def test_the_membrane_only_threshold_is_that_of_the_mesh_s_regular_polygon():
     assert membrane_only_threshold(CellChannelParams()).pressure == pytest.approx(expected, rel=1e-9)
     # The film raises it: the narrow section narrower, the corner rounder.
     assert membrane_only_threshold(CellChannelParams(), gap=0.02).pressure > expected
+
+
+def test_a_transit_on_the_walls_the_last_run_factorised_gives_its_numbers_to_the_bit():
+    from comparisons.scenes import channel_flow
+
+    p = CellChannelParams(**COARSE)
+    channel_flow.forget_shared_stokeslets()
+    fresh = transit(p)
+    kept = channel_flow.shared_stokeslets(p, force_epsilon=p.cell_epsilon)
+    # The drive, the cell and its model are not the walls: a run at another pressure takes the same channel.
+    other_drive = replace(p, pressure_drop=40.0, relaxation_time=math.inf, mesh_size=2.5)
+    assert channel_flow.shared_stokeslets(other_drive, force_epsilon=other_drive.cell_epsilon) is kept
+    again = transit(p)
+    assert again.setup.model.channel is kept
+    for name, values in fresh.trajectory.items():
+        assert np.array_equal(values, again.trajectory[name]), name
+    assert again.stats.n_accepted == fresh.stats.n_accepted
+    # Other walls get a channel of their own, and the kept one is let go.
+    finer = replace(p, wall_spacing=1.2)
+    assert channel_flow.shared_stokeslets(finer, force_epsilon=finer.cell_epsilon) is not kept
+    assert channel_flow._SHARED.keys() == {(finer.walls_key(), finer.cell_epsilon)}
