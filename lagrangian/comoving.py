@@ -262,7 +262,8 @@ class ComovingMembrane:
                                                             membrane.node_lengths(self.reference_lengths),
                                                             self.k_repulsive, self.delta_w), format="csr")
         J = np.asarray((K.T @ self._mobility(X).T).T)
-        direction = None if self.spreading is None else self.spreading.closure_direction(X, self._mobility(X).__matmul__)
+        direction = (None if self.spreading is None
+                     else self.spreading.closure_direction(X, self._mobility(X).__matmul__))
         if direction is not None:
             # The closure keeps g·U = 0 (lagrangian.cell.CellModel.jacobian): its change with X dropped.
             g = self.spreading.pressure_load(X).ravel()

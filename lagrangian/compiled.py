@@ -292,7 +292,9 @@ _EXPONENT_OFFSET = 4503599627370497.0 + 1023.0
 @njit(cache=True, inline="always", fastmath=STOKESLET_MATH, error_model="numpy")
 def _log_in_place(x, mantissa, exponent):
     """``x[i] = ln x[i]`` for positive normal ``x``, in two vectorised passes (module doc, "The
-    logarithm"); ``mantissa`` and ``exponent`` are scratch arrays of ``x``'s length."""
+    logarithm"); ``mantissa`` and ``exponent`` are scratch arrays of ``x``'s length.  Inlined, it is
+    compiled under its caller's :data:`STOKESLET_MATH`, whose reassociation could undo fdlibm's order
+    of the last terms: its test runs it inside such a kernel (``tests/lagrangian/test_compiled.py``)."""
     bits, m_bits, e_bits = x.view(np.uint64), mantissa.view(np.uint64), exponent.view(np.uint64)
     for i in range(x.shape[0]):
         h = bits[i] + _SQRT_HALF_SHIFT

@@ -805,19 +805,16 @@ class ChannelStokeslets:
         unit[:-1] = -to_points[rows]
         unit[-1] = -self._pressure_row(X, self.force_epsilon)
         left = from_points[rows].T if gather is None else np.asarray(gather @ from_points[rows].T)
+        rhs = unit @ F.ravel()
+        rhs[-1] += pressure_drop
         if far is not None:
             adjoint = left @ far.T[:-1]
-            rhs = unit @ F.ravel()
-            rhs[-1] += pressure_drop
-            reduced = far.T[:-1] @ rhs
             wall_forces = np.zeros(2 * len(points))
-            wall_forces[rows] = reduced
+            wall_forces[rows] = far.T[:-1] @ rhs
         else:
             padded = np.zeros((self.n_unknowns, left.shape[0]))
             padded[:-1] = left.T
             adjoint = scipy.linalg.lu_solve(self._lu, padded, trans=1, check_finite=False).T
-            rhs = unit @ F.ravel()
-            rhs[-1] += pressure_drop
             wall_forces = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)[:-1]
         own = np.empty((2 * len(X), 2 * len(X)))
         stokeslet_matrix(X, X, self.force_epsilon, scale, own)

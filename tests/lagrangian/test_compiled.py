@@ -140,9 +140,9 @@ def test_compiled_membrane_and_wall_forces_equal_the_numpy_reference():
 def test_the_vectorised_logarithm_is_within_one_ulp_of_libm_s():
     from numba import njit
 
-    from lagrangian.compiled import _log_in_place
+    from lagrangian.compiled import STOKESLET_MATH, _log_in_place
 
-    @njit
+    @njit(fastmath=STOKESLET_MATH, error_model="numpy")  # as the kernels that inline it
     def log_of(x):
         values = x.copy()
         _log_in_place(values, np.empty_like(x), np.empty_like(x))
