@@ -103,6 +103,13 @@ def handling() -> Iterator[None]:
     try:
         yield
         check()  # the block ended although an interrupt was raised in it
+    except Exception as error:
+        # An interrupt raised and not handled, and another error on its way out: the interrupt
+        # turned into it (a C extension's init turns whatever it raises into ImportError, as
+        # scipy.optimize's HiGHS module did when SIGINT came during the CLI's imports).
+        if _raised:
+            raise Interrupted(_raised[-1]) from error
+        raise
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)

@@ -124,6 +124,23 @@ def test_an_interrupt_swallowed_by_a_c_callback_is_raised_again_and_not_printed(
     interrupts.check()  # nothing kept once out of handling()
 
 
+def test_an_interrupt_that_an_extension_turned_into_another_error_is_still_the_interrupt():
+    from comparisons import interrupts
+
+    with pytest.raises(interrupts.Interrupted) as raised:
+        with interrupts.handling():
+            try:
+                signal.raise_signal(signal.SIGINT)
+            except interrupts.Interrupted as error:  # what a C extension's module init does with it
+                raise ImportError("initialization failed") from error
+    assert raised.value.signum == signal.SIGINT
+    assert isinstance(raised.value.__cause__, ImportError)
+    # An error with no interrupt behind it stays itself.
+    with pytest.raises(ImportError):
+        with interrupts.handling():
+            raise ImportError("a missing module")
+
+
 #: When, after the launch itself, the launch test sends SIGINT (s): while the interpreter imports
 #: numpy, scipy, scikit-fem and the scenes (the first second), and as the report starts.  Before
 #: comparisons.launch installed the handler ahead of those imports, 0.5 and 1.0 s ended in
