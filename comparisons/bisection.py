@@ -70,7 +70,8 @@ class Bracket:
         return not any(v > self.upper and not passed for v, passed in self.tried)
 
 
-def _rounded(value: float) -> float:
+def rounded(value: float) -> float:
+    """``value`` to :data:`DIGITS` significant digits, as every value tried is (a run's cache key)."""
     return float(f"{value:.{DIGITS}g}")
 
 
@@ -87,7 +88,8 @@ def bracket_of(tried: Sequence[tuple[float, bool]], rounds: int = 0) -> Bracket:
 
 
 def refine(passes: Callable[[Sequence[float]], Sequence[bool]], lower: float, upper: float, *,
-           rel_tol: float = 0.01, per_round: int = 1, max_rounds: int = 30) -> Bracket:
+           rel_tol: float = 0.01, per_round: int = 1, max_rounds: int = 30, widen: float = 1.0,
+           max_widenings: int = 4) -> Bracket:
     """Narrow ``[lower, upper]`` until it is within ``rel_tol`` of ``upper``.
 
     Parameters
@@ -103,27 +105,44 @@ def refine(passes: Callable[[Sequence[float]], Sequence[bool]], lower: float, up
         Interior values a round (the workers that run them side by side).
     max_rounds : int
         A ceiling on the rounds (each ``per_round + 1``-fold narrower).
+    widen : float
+        Above 1, ends that do not bracket are moved out instead of refused: a ``lower`` that
+        passes becomes the new ``upper`` and ``lower / widen`` is tried, an ``upper`` that does
+        not pass the new ``lower`` and ``upper * widen`` tried, at most ``max_widenings`` times
+        (ends guessed from a coarser level or from an exact value that the run misses by more
+        than the guess allowed).
 
     Raises
     ------
     BracketError
-        ``lower >= upper``, or the ends do not bracket: ``lower`` passes or ``upper`` does not.
+        ``lower >= upper``, or the ends do not bracket (after the widenings): ``lower`` passes or
+        ``upper`` does not.
     """
     if not 0.0 < rel_tol < 1.0 or per_round < 1:
         raise ValueError(f"rel_tol must be in (0, 1) and per_round at least 1, got {rel_tol}, {per_round}")
-    lower, upper = _rounded(lower), _rounded(upper)
+    lower, upper = rounded(lower), rounded(upper)
     if not lower < upper:
         raise BracketError(f"the lower end {lower:g} is not below the upper end {upper:g}")
     tried = list(zip((lower, upper), passes([lower, upper])))
-    if tried[0][1]:
-        raise BracketError(f"the cell passes at the lower end {lower:g}: lower it")
-    if not tried[1][1]:
-        raise BracketError(f"the cell does not pass at the upper end {upper:g}: raise it")
+    for _ in range(max_widenings if widen > 1.0 else 0):
+        lowest, highest = min(tried), max(tried)
+        if lowest[1]:  # the lowest value tried passes: the threshold is below it
+            value = rounded(lowest[0] / widen)
+        elif not highest[1]:  # the highest does not: the threshold is above it
+            value = rounded(highest[0] * widen)
+        else:
+            break
+        tried += list(zip([value], passes([value])))
+    lowest, highest = min(tried), max(tried)
+    if lowest[1]:
+        raise BracketError(f"the cell passes at the lower end {lowest[0]:g}: lower it")
+    if not highest[1]:
+        raise BracketError(f"the cell does not pass at the upper end {highest[0]:g}: raise it")
     current = bracket_of(tried)
     rounds = 0
     while current.relative_width > rel_tol and rounds < max_rounds:
         step = (current.upper - current.lower) / (per_round + 1)
-        values = sorted({_rounded(current.lower + step * (i + 1)) for i in range(per_round)}
+        values = sorted({rounded(current.lower + step * (i + 1)) for i in range(per_round)}
                         - {v for v, _ in tried})
         if not values:
             break  # the bracket is as narrow as DIGITS can write

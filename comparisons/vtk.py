@@ -72,7 +72,8 @@ FIELDS: dict[str, Field] = {f.name: f for f in (
           "wall repulsion and the closure's pressure)"),
     Field("wall_force", "point", VECTOR, "pN/µm", "the walls' push on a membrane node: Eq. 60 (`contact=paper`), "
           "or the barrier's forces at the membrane's points collected at the node with the hat weights "
-          "(`contact=barrier`, the default); zero beyond δ_w"),
+          "(`contact=barrier`), without their part along the membrane (`contact=frictionless`, the default); "
+          "zero beyond δ_w"),
     Field("fluid_velocity", "point", VECTOR, "µm/s", "the fluid's velocity (coupled expansion FEM)"),
     Field("pressure", "point", SCALAR, "Pa", "the fluid's pressure"),
     Field("disturbance", "point", VECTOR, "µm/s", "the velocity minus the empty channel's (examples/ex04)"),

@@ -261,7 +261,7 @@ class CellModel:
         forces[self.loop] += self._membrane_forces(X[self.loop], self._reference_lengths(s))
         points = self._point_forces(X) if contact else None
         if points is not None:
-            forces[self.loop] += self.contact.segment_points.to_nodes(points)
+            forces[self.loop] += self.contact.nodal_forces(X[self.loop], points)
         return forces, density, reference_rate
 
     def _reference_lengths(self, s: np.ndarray) -> np.ndarray:
@@ -274,7 +274,7 @@ class CellModel:
         boundary, lengths = X[self.loop], self._reference_lengths(s)
         points = self._point_forces(X)
         if points is not None:
-            wall_force = self.contact.segment_points.to_nodes(points)
+            wall_force = self.contact.nodal_forces(boundary, points)
         else:
             distance, direction = self.wall_distance(boundary)
             wall_force = walls.repulsion_forces(distance, direction, membrane.node_lengths(lengths),
@@ -489,12 +489,9 @@ class CellModel:
         whose nodal force the differences take."""
         if self._contact_forces(X[self.loop]) is None:
             return None
-        result = self.contact.point_forces(X[self.loop], self.wall_contact, stiffness=True)
-        points = self.contact.segment_points
         coords = (2 * self.loop[:, None] + np.arange(2)).ravel()
         select = sp.csr_matrix((np.ones(len(coords)), (np.arange(len(coords)), coords)), shape=(len(coords), size))
-        to_nodes = sp.kron(points.hats.T, sp.identity(2), format="csr")
-        nodal = select[:, : 2 * len(X)].T @ to_nodes @ (-result[1]) @ points.interpolation @ select
+        nodal = select[:, : 2 * len(X)].T @ self.contact.nodal_derivative(X[self.loop], self.wall_contact) @ select
         E = self.membrane.spreading_matrix(X)
         return (nodal if E is None else E @ nodal).tocsr()
 

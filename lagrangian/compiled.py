@@ -115,7 +115,10 @@ def _add_triangle(X, i, j, k, g1x, g1y, g2x, g2y, det, code, G, K, force, area):
     return a11, a12, a21, a22
 
 
-@njit(cache=True)
+# numpy's error model: a degenerate triangle (a reference blown up by a step too long for λ_T) divides
+# by zero, giving inf or NaN, which ``bad`` reports for the caller to name the time and the cause; the
+# default model raised ZeroDivisionError out of the kernel instead (the CLI's fuzz test found it).
+@njit(cache=True, error_model="numpy")
 def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate, area):
     """Elastic force density (Eq. 13) and node-level reference rate (Eq. 35) at every node.
 
@@ -176,7 +179,7 @@ def network_rates(X, s, triangles, code, G, K, inv_relaxation_time, force, rate,
     return bad
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # as network_rates
 def network_rates_per_triangle(X, R, triangles, code, G, K, inv_relaxation_time, ucm, force, rate, area):
     """Force density (Eq. 13) and the per-triangle reference rate of ``element`` or ``ucm``.
 

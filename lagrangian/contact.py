@@ -59,8 +59,8 @@ nodal gradient) and go to the fluid with the nodes' other forces, through
 the membrane strategy's spreading, whose transpose gathers the nodes'
 velocities: the barrier then acts through the same symmetric positive
 mobility as the nodes move by, so that (the closure's projection aside)
-its energy grows only by the drive's finite work, and no gap closes.  Put on the fluid at the points themselves, the barrier let a node
-of the default transit creep through the narrow section's flat wall at
+its energy grows only by the drive's finite work, and no gap closes.  Put
+on the fluid at the points themselves, the barrier let a node of the default transit creep through the narrow section's flat wall at
 t = 0.57 s: the force's own flow pointed out of the wall, the node's
 gathered velocity (cubic weights, negative two segments away) into it.
 Their exact derivative goes into the Jacobian
@@ -102,6 +102,42 @@ The admissible set
     a step that would cross a wall is rejected before it is taken; the
     embedded schemes reject an inadmissible trial state as they reject a
     non-finite one (:mod:`lagrangian.adaptive`).
+
+``frictionless``: the barrier without its part along the membrane
+-----------------------------------------------------------------
+A frictionless wall pushes along its normal only, so along a membrane it
+touches the tension is one: :math:`dT/ds = -\mathbf f\cdot\hat{\mathbf t} = 0`
+where the membrane lies on the wall (:math:`\hat{\mathbf t}` its tangent).  The
+barrier's nodal forces, the energy's exact gradient, are not normal to the
+membrane at a node where it turns: the points of its two segments are
+weighted by the hats and pushed along the walls' normals there, which differ
+between the two segments wherever the contact starts or ends on a segment
+(the corner's edge nodes, a segment leaving the wall).  Their part along the
+membrane changes the tension across the node by as much, and a held body
+carries the difference: the membrane-only body at the entrance holds a
+third more drive than Laplace's law allows (``docs/channel-entrance.md``
+measures it: 413 pN/µm on the rear meniscus, 428 on the front), on every
+mesh.  It is an artefact of the discrete contact, and it is exactly what
+decides a blocking pressure.
+
+``frictionless`` keeps the barrier's points, weights, admissible set and
+step filter, and removes that part at each node,
+
+.. math:: \mathbf F_j = (I - \tau_j\tau_j^T)\,\mathbf F^b_j, \qquad
+          \tau_j = \frac{\mathbf B_{j+1} - \mathbf B_{j-1}}{|\mathbf B_{j+1} - \mathbf B_{j-1}|},
+
+with ``F^b`` the barrier's nodal forces and ``τ_j`` the node's central
+tangent (:class:`FrictionlessBarrier`; its exact derivative, the projection's
+turn with the tangent included, goes into the Jacobian).  Where the
+membrane lies along a wall the barrier's push is already nearly normal to
+it, so the projection changes it by the square of the angle between the two
+normals; what it removes is the slide.  The force is no longer an energy's
+gradient, so the argument above that its energy grows only by the drive's
+work is lost; the admissible set and the step filter, which hold for any
+force, still keep every accepted state off the walls.  The comparison of the
+two on the membrane-only body's threshold, against its exact Laplace value
+on a ladder of meshes, is the report's blocking-pressure section
+(:mod:`comparisons.studies.blocking`).
 """
 
 from __future__ import annotations
@@ -113,7 +149,8 @@ import numpy as np
 import scipy.sparse as sp
 
 
-__all__ = ["BARRIER_STIFFNESS_RATIO", "GAP_CLOSING", "GAP_RESOLUTION", "CONTACTS", "CONTACT_DOC", "BarrierContact", "PaperContact", "SegmentPoints",
+__all__ = ["BARRIER_STIFFNESS_RATIO", "GAP_CLOSING", "GAP_RESOLUTION", "CONTACTS", "CONTACT_DOC", "BarrierContact",
+           "FrictionlessBarrier", "PaperContact", "SegmentPoints", "node_tangents",
            "barrier", "barrier_forces", "corner_forces", "make_contact", "penetration", "point_segment_distance",
            "vertex_depth"]
 
@@ -263,9 +300,28 @@ class PaperContact:
     def nodal_stiffness(self) -> float:
         return self.k_repulsive
 
+    #: Whether the contact is a barrier with an admissible set (steps filtered, gaps resolved).
+    has_admissible_set = False
+
     def point_forces(self, B: np.ndarray, wall: WallContact, stiffness: bool = False):
         """No force at the points: Eq. 60 acts at the nodes."""
         return None
+
+    def nodal_forces(self, B: np.ndarray, point_forces: np.ndarray) -> np.ndarray:
+        """The forces at the points collected at the membrane's nodes with the hat weights (their
+        energy's exact nodal gradient), shape ``(n, 2)``."""
+        return self.segment_points.to_nodes(point_forces)
+
+    def nodal_derivative(self, B: np.ndarray, wall: WallContact) -> sp.csr_matrix:
+        """``∂F/∂B`` of :meth:`nodal_forces` (pN/µm per µm), shape ``(2 n, 2 n)``: the points'
+        stiffness through their interpolation, collected at the nodes."""
+        return self._collected(self.point_forces(B, wall, stiffness=True)[1])
+
+    def _collected(self, stiffness: sp.csr_matrix) -> sp.csr_matrix:
+        """The points' stiffness ``-∂f/∂p`` as ``∂F/∂B`` of the hat-collected nodal forces."""
+        points = self.segment_points
+        to_nodes = sp.kron(points.hats.T, sp.identity(2), format="csr")
+        return (to_nodes @ (-stiffness) @ points.interpolation).tocsr()
 
     def bind(self, wall: WallContact) -> None:
         """Nothing to bind: Eq. 60 needs no clearance."""
@@ -297,6 +353,7 @@ class BarrierContact(PaperContact):
     """
 
     name = "barrier"
+    has_admissible_set = True
 
     def __init__(self, k_repulsive: float, delta_w: float, points: SegmentPoints, reference_lengths: np.ndarray,
                  corners: tuple[np.ndarray, np.ndarray] | None = None) -> None:
@@ -402,6 +459,50 @@ class BarrierContact(PaperContact):
         if self._start is None or not np.array_equal(self._start[0], B_from):
             self._start = (B_from.copy(), self.clearance(B_from, contains, wall_vertices))
         return self._start[1]
+
+
+def node_tangents(B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each node's unit tangent along the closed membrane ``B``, the central difference
+    ``τ_j = t_j / |t_j|`` with ``t_j = B_{j+1} - B_{j-1}``, and ``|t_j|``."""
+    t = np.roll(B, -1, axis=0) - np.roll(B, 1, axis=0)
+    length = np.hypot(t[:, 0], t[:, 1])
+    return t / length[:, None], length
+
+
+class FrictionlessBarrier(BarrierContact):
+    r"""``frictionless``: the barrier's nodal forces without their part along the membrane (module doc).
+
+    :math:`\mathbf F_j = (I - \tau_j\tau_j^T)\,\mathbf F^b_j`, ``F^b`` the barrier's nodal forces
+    (:meth:`BarrierContact.nodal_forces`) and ``τ_j`` the node's tangent (:func:`node_tangents`).
+    The points, the admissible set and the step filter are the barrier's.
+    """
+
+    name = "frictionless"
+
+    def nodal_forces(self, B: np.ndarray, point_forces: np.ndarray) -> np.ndarray:
+        raw = super().nodal_forces(B, point_forces)
+        tau, _ = node_tangents(B)
+        return raw - np.einsum("jk,jk->j", raw, tau)[:, None] * tau
+
+    def nodal_derivative(self, B: np.ndarray, wall: WallContact) -> sp.csr_matrix:
+        r"""``∂F/∂B``: with ``P = I - ττᵀ``, :math:`d\mathbf F = P\,d\mathbf F^b
+        - [\tau\,\mathbf F^{bT} + (\mathbf F^b\cdot\tau) I]\,P\,d\mathbf t/|\mathbf t|`
+        (:math:`d\tau = P\,d\mathbf t/|\mathbf t|`), ``dt = dB_{j+1} - dB_{j-1}``."""
+        n = len(B)
+        forces, stiffness = self.point_forces(B, wall, stiffness=True)
+        raw, raw_derivative = super().nodal_forces(B, forces), self._collected(stiffness)
+        tau, length = node_tangents(B)
+        P = np.eye(2)[None] - tau[:, :, None] * tau[:, None, :]
+        blocks = sp.bsr_matrix((P, np.arange(n), np.arange(n + 1)), shape=(2 * n, 2 * n))
+        along = np.einsum("jk,jk->j", raw, tau)
+        turn = -(tau[:, :, None] * raw[:, None, :] + along[:, None, None] * np.eye(2)[None]) @ P
+        turn /= length[:, None, None]
+        rows = np.arange(n)
+        # dt_j = dB_{j+1} - dB_{j-1}: the block ``turn_j`` at column j+1, minus it at j-1.
+        tangent_change = sp.bsr_matrix((np.stack([turn, -turn], axis=1).reshape(-1, 2, 2),
+                                        np.column_stack([(rows + 1) % n, (rows - 1) % n]).ravel(),
+                                        np.arange(0, 2 * n + 1, 2)), shape=(2 * n, 2 * n))
+        return (blocks @ raw_derivative + tangent_change).tocsr()
 
 
 def _nearest_segments(P: np.ndarray, V: np.ndarray, reach: float = math.inf
@@ -552,10 +653,11 @@ def penetration(B: np.ndarray, points: SegmentPoints, contains, wall_distance, w
 
 
 #: The contact strategies by name (module doc).
-CONTACTS = {"paper": PaperContact, "barrier": BarrierContact}
+CONTACTS = {"paper": PaperContact, "barrier": BarrierContact, "frictionless": FrictionlessBarrier}
 
-CONTACT_DOC = ("how the walls push the membrane (lagrangian.contact): barrier (IPC's C² log-barrier along the "
-               "segments, unbounded as the gap closes, steps that would cross a wall rejected) or paper "
+CONTACT_DOC = ("how the walls push the membrane (lagrangian.contact): frictionless (the barrier without its "
+               "part along the membrane at each node: a frictionless wall), barrier (IPC's C² log-barrier along "
+               "the segments, unbounded as the gap closes, steps that would cross a wall rejected) or paper "
                "(Eq. 60 at the nodes, as printed)")
 
 
@@ -567,4 +669,4 @@ def make_contact(name: str, k_repulsive: float, delta_w: float, points: SegmentP
         raise ValueError(f"unknown contact '{name}'; expected one of {', '.join(CONTACTS)}")
     if name == "paper":
         return PaperContact(k_repulsive, delta_w, points)
-    return BarrierContact(k_repulsive, delta_w, points, reference_lengths, corners)
+    return CONTACTS[name](k_repulsive, delta_w, points, reference_lengths, corners)

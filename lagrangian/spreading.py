@@ -64,9 +64,11 @@ Discretisations
     side of the node lie within δ_w, and ``k_rep δ_w`` over them (about
     700 pN/µm at full penetration) is what the network pushes out with;
     Table 1's ``k_rep`` and ``δ_w`` hold a node with its whole ``Δs``.
-    The barrier contact (``contact=barrier``, :mod:`lagrangian.contact`)
-    acts at points along the segments, but its forces are collected at the
-    nodes (the hat weights, its energy's nodal gradient) and spread from
+    The barrier contacts (``contact=barrier``, ``frictionless``:
+    :mod:`lagrangian.contact`) act at points along the segments, but their
+    forces are collected at the nodes (the hat weights, the barrier's energy's
+    nodal gradient, without its part along the membrane for
+    ``frictionless``) and spread from
     there with every other nodal force, so that the mobility they act
     through is the one the nodes' gathered velocities see
     (:meth:`lagrangian.cell.CellModel._nodal_forces` has the reason).

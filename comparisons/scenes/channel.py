@@ -37,7 +37,12 @@ narrow_length`` on the dense output of the step that crosses it
 error, about the step's local error (held near ``rtol`` times the state),
 over the rear's speed, and it does not depend on the output times.  (The
 end of the first step past the line, taken before, overshot by up to 1e-4
-min, the size of the differences between the models.)  The paper reports
+min, the size of the differences between the models.)  With ``transit_at =
+entrance`` the line is the end of the entrance's corner arcs, ``x =
+corner_radius``: a cell whose rear is past it is in the uniform narrow
+section, where nothing is left that could hold it, so whether it gets
+there decides whether it passes at a fraction of the whole transit's cost
+(the blocking pressure's bisections, :mod:`comparisons.studies.blocking`).  The paper reports
 about 30 min for the poroelastic cell and about a tenth of it for
 :math:`\lambda_T` = 2 min.
 
@@ -90,7 +95,7 @@ Choices the paper leaves open
     membrane length, so ``k_rep (δ_w - d)`` must be in pN/µm² and ``k_rep``
     in pN/µm³ (19 kPa taken literally, 0.019 pN/µm², could not stop a
     membrane moving at µm/s).
-``contact = barrier``
+``contact = frictionless``
     How the walls push the membrane (:mod:`lagrangian.contact`, whose
     docstring has the equations and the measurements behind each choice).
     ``paper`` is Eq. 60 at the nodes as printed.  It has a ceiling (its force
@@ -102,8 +107,14 @@ Choices the paper leaves open
     activation distance at ``δ_w``, along the segments and at the walls'
     corners, unbounded as a gap closes, with its exact Hessian in the
     Jacobian and a step filter that rejects a step before it crosses a wall
-    (:mod:`lagrangian.bdf`).  ``docs/channel-entrance.md`` compares the two
-    on the transits.
+    (:mod:`lagrangian.bdf`).  ``frictionless`` is that barrier with its
+    nodal forces' part along the membrane removed: the barrier's exact
+    gradient slides the membrane at the edges of a contact, which changes
+    the tension across a node as a friction would, and a body held at the
+    entrance carries the difference (the membrane-only body a third more
+    drive than Laplace's law allows, on every mesh, where the frictionless
+    one converges to it: the report's blocking-pressure section).
+    ``docs/channel-entrance.md`` compares them on the transits.
 ``jacobian = full``
     BDF's Jacobian (:meth:`lagrangian.cell.CellModel.jacobian`): with
     ``full`` the derivative of the velocities goes through the flow's own
@@ -212,6 +223,10 @@ INTEGRATORS = ("bdf", "bdf-scipy", "rkf45", "dopri54", "ros34pw2")
 SECONDS_PER_MINUTE = 60.0
 
 
+#: Where a transit may end (:attr:`CellChannelParams.transit_at`).
+TRANSIT_POSITIONS = ("exit", "entrance")
+
+
 @dataclass(frozen=True)
 class CellChannelParams(ChannelParams):
     """Parameters of the cell-in-channel scene: Table 1 where the paper gives a value (module doc)."""
@@ -246,12 +261,16 @@ class CellChannelParams(ChannelParams):
     law: str = param("paper", choices=("paper", "standard"),
                      doc="paper: Eq. 9 as printed (tr C/J², prestressed P(I) = -G I); standard: tr C/J, "
                          "stress-free at rest (lagrangian.elasticity)")
-    contact: str = param("barrier", doc=CONTACT_DOC + " (module doc)", choices=tuple(CONTACTS))
+    contact: str = param("frictionless", doc=CONTACT_DOC + " (module doc)", choices=tuple(CONTACTS))
     k_repulsive: float = param(19e3, unit="pN/µm³", doc="wall repulsion stiffness (Table 1, module doc)")
     delta_w: float = param(0.05, unit="µm", doc="wall repulsion range δ_w (Table 1)", positive=True)
     cell_epsilon_ratio: float = param(1.0, doc="blob size of the cell's forces over the walls' ε", positive=True)
     t_end: float = param(60.0, unit="min", doc="longest simulated time (the run stops at the transit)",
                          positive=True)
+    transit_at: str = param("exit", choices=TRANSIT_POSITIONS,
+                            doc="where the rear's passage is the transit: exit (x = narrow_length, the narrow "
+                                "section's end) or entrance (x = corner_radius, past the entrance's corner arcs, "
+                                "where nothing is left that could hold the cell: the blocking pressure's runs)")
     output_interval: float = param(0.25, unit="min", doc="time between trajectory samples and VTK frames",
                                    positive=True)
     frame_distance: float = param(1.5, unit="µm", doc="a VTK frame also each time the cell's rear has travelled "
@@ -294,8 +313,9 @@ class CellChannelParams(ChannelParams):
 
     @property
     def transit_x(self) -> float:
-        """End of the narrow section (µm): the rear passing it is the transit."""
-        return self.narrow_length
+        """Where the rear's passage is the transit (µm): the narrow section's end, or with
+        ``transit_at = entrance`` the end of the entrance's corner arcs (``x = corner_radius``)."""
+        return self.narrow_length if self.transit_at == "exit" else self.corner_radius
 
     @property
     def travel(self) -> float:
@@ -331,8 +351,8 @@ class CellChannelParams(ChannelParams):
         if self.mobility_refresh_ratio < 0.0:
             raise InputError(f"mobility_refresh_ratio = {self.mobility_refresh_ratio} must be 0 (every Jacobian) "
                              f"or more")
-        if self.contact == "barrier" and not self.k_repulsive > 0.0:
-            raise InputError(f"contact=barrier needs k_repulsive > 0 (got {self.k_repulsive}): without it "
+        if CONTACTS[self.contact].has_admissible_set and not self.k_repulsive > 0.0:
+            raise InputError(f"contact={self.contact} needs k_repulsive > 0 (got {self.k_repulsive}): without it "
                              f"nothing holds the membrane off the walls; contact=paper runs with no repulsion")
         if self.blas_threads < 0:
             raise InputError(f"blas_threads = {self.blas_threads} must be 0 (the library's choice) or more")
@@ -405,7 +425,7 @@ def membrane_only_threshold(p: CellChannelParams, gap: float = 0.0):
     """
     from comparisons import menisci
 
-    area, rest_length = _membrane_polygon(p.radius, p.mesh_size)
+    area, rest_length = _membrane_polygon(p.radius, p.mesh_size)[:2]
     g = p.geometry
     entrance = menisci.Entrance(half_width=0.5 * g.narrow_width, corner_radius=g.corner_radius,
                                 half_height=g.half_height, gap=gap)
@@ -413,12 +433,20 @@ def membrane_only_threshold(p: CellChannelParams, gap: float = 0.0):
 
 
 @functools.lru_cache(maxsize=8)
-def _membrane_polygon(radius: float, mesh_size: float) -> tuple[float, float]:
-    """The area the closed membrane keeps (:class:`AreaRange`'s) and the rest length of the mesh's
-    membrane polygon, meshed once per resolution (:func:`barrier_film` asks several times)."""
+def _membrane_polygon(radius: float, mesh_size: float) -> tuple[float, float, int]:
+    """The area the closed membrane keeps (:class:`AreaRange`'s), the rest length of the mesh's
+    membrane polygon and its number of nodes, meshed once per resolution (:func:`barrier_film` asks
+    several times)."""
     mesh = meshing.disk(radius, mesh_size)
     polygon = mesh.points[boundary_loop(mesh.points, mesh.boundary)]
-    return abs(polygon_area(polygon)), float(np.sum(membrane.segment_lengths(polygon)))
+    return abs(polygon_area(polygon)), float(np.sum(membrane.segment_lengths(polygon))), len(polygon)
+
+
+def membrane_spacing(p: CellChannelParams) -> float:
+    """The mean rest length of the mesh's membrane segments (µm): the resolution a contact at the
+    membrane sees."""
+    _, rest_length, n = _membrane_polygon(p.radius, p.mesh_size)
+    return rest_length / n
 
 
 def barrier_film(p: CellChannelParams, iterations: int = 3) -> float:
@@ -683,8 +711,8 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
                 likely_cause=model.likely_cause,
                 jacobian=model.jacobian if ADAPTIVE[p.integrator].needs_jacobian else None,
                 newton_blocks=model.newton_blocks if p.newton_elimination else None,
-                admissible=model.admissible if p.contact == "barrier" else None,
-                resolution=model.gap_resolution if p.contact == "barrier" else None,
+                admissible=model.admissible if model.contact.has_admissible_set else None,
+                resolution=model.gap_resolution if model.contact.has_admissible_set else None,
             )
     except NumericalFailure as failure:
         # The integrator's last accepted step (not the last output sample), for the CLI to save.

@@ -33,6 +33,7 @@ from comparisons.speed import speed_chart
 from comparisons.scenes.channel import CellChannelParams, run_lagrangian, transit
 from comparisons.scenes.channel import fem_checks as scene_fem_checks
 from lagrangian.diagnostics import NumericalFailure
+from lagrangian.contact import CONTACTS
 
 #: The cytoskeleton models of Fig. 9: λ_T in minutes, inf = poroelastic.
 CASES = (math.inf, 17.0, 5.0, 2.0)
@@ -405,21 +406,21 @@ def _corner_study(out: Path, base: CellChannelParams, points: list[CellChannelPa
     })
     return ("The paper gives the narrow section's width and length but not the shape of its entrance. Eq. 60 "
             "acts at the membrane's nodes, so a sharp corner, or one rounded too little, passes between two of "
-            "them and the cell is impaled on it (the `pierced` failure); the barrier contact, the default, also "
-            "holds the membrane's segments off the walls' corners. The table gives what each radius does with "
-            f"the default contact ({base.corner_radius:g} µm is the runs of Fig. 9). Each run up to "
+            "them and the cell is impaled on it (the `pierced` failure); the barrier contacts (the default among "
+            "them) also hold the membrane's segments off the walls' corners. The table gives what each radius does "
+            f"with the default contact ({base.corner_radius:g} µm is the runs of Fig. 9). Each run up to "
             f"{t_end:g} min (table: [{table}]({table})):\n\n"
             + markdown_table(["corner radius (µm)", "model", "outcome", "area drift"], rows))
 
 
 def _contact_points(quick: bool, base: CellChannelParams) -> list[CellChannelParams]:
-    """Eq. 60 (``contact=paper``) on Fig. 9's cases, and both contacts on the poroelastic cell under
-    :data:`CONTACT_LOADS` to 60 min (the Fig. 9 cases with the barrier are the section's own runs)."""
+    """Eq. 60 (``contact=paper``) on Fig. 9's cases, and every contact on the poroelastic cell under
+    :data:`CONTACT_LOADS` to 60 min (the Fig. 9 cases with the default contact are the section's own runs)."""
     if quick:
         return [replace(base, relaxation_time=2.0, contact="paper")]
     points = [replace(base, relaxation_time=lam, contact="paper") for lam in CASES]
     for _, load in CONTACT_LOADS:
-        for contact in ("barrier", "paper"):
+        for contact in CONTACTS:
             points.append(replace(base, relaxation_time=math.inf, contact=contact, output_interval=1.0, **load))
     return points
 
@@ -431,7 +432,7 @@ def _penetration(run: dict) -> str:
 
 
 def _contact_study(points: list[CellChannelParams], runs: list[dict], case_runs: list[dict]) -> str:
-    """Both contacts side by side (lagrangian.contact): outcome, deepest penetration, area drift, steps."""
+    """The contacts side by side (lagrangian.contact): outcome, deepest penetration, area drift, steps."""
     by_case = {run["params"].relaxation_time: run for run in case_runs}
     rows = []
     for p, run in zip(points, runs):
@@ -439,13 +440,15 @@ def _contact_study(points: list[CellChannelParams], runs: list[dict], case_runs:
                      if all(getattr(p, k) == v for k, v in values.items())), "Table 1")
         pairs = [(p.contact, run)]
         if load == "Table 1" and p.relaxation_time in by_case:
-            pairs.insert(0, ("barrier", by_case[p.relaxation_time]))
+            pairs.insert(0, (by_case[p.relaxation_time]["params"].contact, by_case[p.relaxation_time]))
         for contact, r in pairs:
             rows.append([load, _label(p.relaxation_time), contact, _outcome(r), _penetration(r), _drift(r),
                          r.get("n_steps", "—")])
-    return ("The walls push the membrane by Eq. 60 at its nodes (`contact=paper`, as printed) or by Incremental "
-            "Potential Contact's log-barrier along its segments and at the walls' corners (`contact=barrier`, the "
-            "default: `lagrangian/contact.py` has the equations and `docs/channel-entrance.md` the reasons). "
+    return ("The walls push the membrane by Eq. 60 at its nodes (`contact=paper`, as printed), by Incremental "
+            "Potential Contact's log-barrier along its segments and at the walls' corners (`contact=barrier`), or "
+            "by the same barrier without its part along the membrane at each node (`contact=frictionless`, the "
+            "default: a frictionless wall leaves the tension one along the membrane it touches; "
+            "`lagrangian/contact.py` has the equations and `docs/channel-entrance.md` the reasons). "
             "The penetration is the deepest a membrane point (node or segment point) went into a wall over every "
             "accepted step, or minus the smallest gap if none did (µm); each run is `pvcell run channel --set "
             "contact=... --set relaxation_time=...` with the load's settings (`--set pressure_drop=40`, or "
@@ -745,7 +748,7 @@ def build(out: Path, quick: bool) -> str:
         "### Fig. 9: transit against λ_T\n", _fig9(out, case_runs, base),
         "### Strain energy at the same position (Fig. 9 a-c)\n", snapshots,
         "### The transit, animated\n", _transit_gifs(out, case_runs, base),
-        "### The walls' contact: Eq. 60 and the barrier\n",
+        "### The walls' contact: Eq. 60, the barrier and the frictionless barrier\n",
         _contact_study(studies["contact"], runs["contact"], case_runs),
         "### The entrance corner decides the transit\n",
         _corner_study(out, base, studies["corners"], runs["corners"]),

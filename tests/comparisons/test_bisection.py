@@ -44,6 +44,22 @@ def test_ends_that_do_not_bracket_are_refused(lower, upper, message):
         refine(_cell_with_threshold(17.3, []), lower, upper)
 
 
+@pytest.mark.parametrize("lower, upper", [(20.0, 40.0), (4.0, 10.0), (30.0, 31.0)])
+def test_ends_that_miss_the_threshold_are_widened_to_a_true_bracket(lower, upper):
+    calls = []
+    found = refine(_cell_with_threshold(17.3, calls), lower, upper, rel_tol=0.01, per_round=2, widen=1.5)
+    assert (found.lower, False) in found.tried and (found.upper, True) in found.tried
+    assert found.lower <= 17.3 < found.upper and found.relative_width <= 0.01 + 1e-5
+    # Each widening runs one value, beyond the ends: lower / 1.5 or upper * 1.5.
+    widenings = calls[1:next(k for k, c in enumerate(calls[1:], 1) if len(c) > 1)]
+    assert all(len(c) == 1 and not lower <= c[0] <= upper for c in widenings) and widenings
+
+
+def test_widening_stops_at_its_limit_and_says_which_end_is_wrong():
+    with pytest.raises(BracketError, match="passes at the lower end"):
+        refine(_cell_with_threshold(1.0, []), 20.0, 40.0, widen=1.5, max_widenings=2)
+
+
 def test_a_lodged_run_above_a_passing_one_is_flagged_not_hidden():
     tried = [(4.0, False), (40.0, True), (22.0, True), (13.0, False), (30.0, False)]
     found = bracket_of(tried)

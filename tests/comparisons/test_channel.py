@@ -90,6 +90,25 @@ def test_the_transit_is_the_rear_s_crossing_and_does_not_depend_on_the_output_ti
     assert sparse.n_steps == result.n_steps
 
 
+def test_a_transit_at_the_entrance_is_the_rear_s_crossing_of_the_corner_arcs_on_the_same_path():
+    # The coarse cell at Table 1's drive: about 0.04 min to the exit, its rear past the corners' arcs
+    # (x = corner_radius) well before.
+    p = CellChannelParams(**{**COARSE, "t_end": 0.1, "output_interval": 0.005})
+    whole, entrance = run_lagrangian(p), run_lagrangian(replace(p, transit_at="entrance"))
+    assert replace(p, transit_at="entrance").transit_x == p.corner_radius
+    at = entrance.extra["trajectory"]
+    assert entrance.extra["status"] == whole.extra["status"] == "passed"
+    # The root finder's tolerance, as above.
+    assert at["rear_x"][-1] == pytest.approx(p.corner_radius, abs=1e-9)
+    # The same steps up to the crossing (the line changes only the event): the exit transit's rear
+    # passes x = corner_radius at the same time, to its dense output's accuracy (rtol 1e-3 of a
+    # transit of tens of ms).
+    full = whole.extra["trajectory"]
+    crossing = np.interp(p.corner_radius, full["rear_x"], full["t_min"])
+    assert entrance.extra["transit_time_min"] < whole.extra["transit_time_min"]
+    assert entrance.extra["transit_time_min"] == pytest.approx(crossing, rel=2e-2)
+
+
 def test_the_state_samples_spread_over_the_steps_and_keep_the_contact():
     samples = StateSamples(3)
     gaps = [1.0] * 100

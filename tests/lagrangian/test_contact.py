@@ -7,7 +7,7 @@ import pytest
 
 from comparisons.geometry import ChannelGeometry
 from lagrangian.contact import (
-    BARRIER_STIFFNESS_RATIO, BarrierContact, SegmentPoints, barrier, make_contact, penetration,
+    BARRIER_STIFFNESS_RATIO, BarrierContact, SegmentPoints, barrier, make_contact, node_tangents, penetration,
     point_segment_distance,
 )
 
@@ -70,6 +70,44 @@ def test_the_barrier_force_and_stiffness_are_the_energy_s_exact_derivatives(corn
     assert np.linalg.norm(gradient - fd_gradient) <= 1e-6 * np.linalg.norm(fd_gradient)
     assert np.linalg.norm(hessian - fd_hessian) <= 1e-6 * np.linalg.norm(fd_hessian)
     assert np.allclose(hessian, hessian.T, rtol=0, atol=1e-9 * np.abs(hessian).max())
+
+
+@pytest.mark.parametrize("corner_radius", [2.0, 0.0])
+def test_the_frictionless_barrier_pushes_along_the_membrane_s_normals_only(corner_radius):
+    g = ChannelGeometry(corner_radius=corner_radius)
+    B, points, lengths = pressed_membrane(g, 0.02)
+    barrier_, frictionless = (make_contact(name, K_REP, DELTA_W, points, lengths, g.protruding_vertices())
+                              for name in ("barrier", "frictionless"))
+    raw = barrier_.nodal_forces(B, barrier_.point_forces(B, g.wall_contact)[0])
+    forces = frictionless.nodal_forces(B, frictionless.point_forces(B, g.wall_contact)[0])
+    tau, _ = node_tangents(B)
+    normal = tau @ np.array([[0.0, 1.0], [-1.0, 0.0]])
+    along = np.einsum("jk,jk->j", raw, tau)
+    # The barrier's own nodal forces slide the membrane at the corner's contact (what is removed).
+    assert np.abs(along).max() > 0.05 * np.abs(raw).max()
+    # Round-off of a projection of forces of order max|F|.
+    assert np.abs(np.einsum("jk,jk->j", forces, tau)).max() <= 1e-12 * np.abs(raw).max()
+    assert np.allclose(np.einsum("jk,jk->j", forces, normal), np.einsum("jk,jk->j", raw, normal),
+                       rtol=0, atol=1e-12 * np.abs(raw).max())
+
+
+@pytest.mark.parametrize("name", ["barrier", "frictionless"])
+@pytest.mark.parametrize("corner_radius", [2.0, 0.0])
+def test_the_contact_s_nodal_derivative_is_the_finite_difference_of_its_nodal_forces(name, corner_radius):
+    g = ChannelGeometry(corner_radius=corner_radius)
+    B, points, lengths = pressed_membrane(g, 0.02)
+    contact = make_contact(name, K_REP, DELTA_W, points, lengths, g.protruding_vertices())
+
+    def nodal(X):
+        return contact.nodal_forces(X, contact.point_forces(X, g.wall_contact)[0]).ravel()
+
+    x0, h = B.ravel(), 1e-7
+    fd = np.column_stack([(nodal((x0 + h * e).reshape(-1, 2)) - nodal((x0 - h * e).reshape(-1, 2))) / (2 * h)
+                          for e in np.eye(x0.size)])
+    derivative = contact.nodal_derivative(B, g.wall_contact).toarray()
+    assert np.abs(fd).max() > 1.0  # in contact: something to check
+    # As the energy test above: truncation (h/d)² ~ 1e-11, round-off ~ eps·F/h ~ 1e-8 relative.
+    assert np.linalg.norm(derivative - fd) <= 1e-6 * np.linalg.norm(fd)
 
 
 def test_the_barrier_is_c2_at_its_range_and_unbounded_as_the_gap_closes():
