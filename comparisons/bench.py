@@ -239,7 +239,8 @@ _BEFORE_CONTACT = {"contact": "paper", "integrator": "bdf-scipy", "jacobian": "f
 """The contact, Newton test and Jacobian of 9b6ab43 (before lagrangian.contact and lagrangian.bdf)."""
 
 _CREEPING = {"pressure_drop": 40.0, "relaxation_time": 2.0}
-"""A creeping transit: the λ_T = 2 min cell at 40 Pa, which its network holds at the entrance until it relaxes."""
+"""The speed issue's creeping transit: the λ_T = 2 min cell at 40 Pa, which the barrier's friction held at the
+entrance until its network relaxed; the frictionless default lets it through in about half a minute."""
 
 _TRANSIT_896D8CA = {"relaxation_time": 2.0, "far_field_tolerance": 0.0, "mobility_refresh_ratio": 0.0,
                     "blas_threads": 0, "newton_elimination": False, "membrane": "nodes", **_BEFORE_CONTACT}
@@ -267,18 +268,19 @@ BENCHMARKS: dict[str, Benchmark] = {
         Benchmark("channel-fem", scene_run("channel-flow", "fem", error="u_max", overrides=None),
                   error="u_max", max_seconds=10.0,
                   doc="Taylor-Hood reference of the default stepped channel (~1e5 DOFs), build and solve"),
-        Benchmark("channel-lodged-40pa",
-                  scene_run("channel", "lagrangian", {"pressure_drop": 40.0, "relaxation_time": math.inf,
+        Benchmark("channel-lodged-30pa",
+                  scene_run("channel", "lagrangian", {"pressure_drop": 30.0, "relaxation_time": math.inf,
                                                       "t_end": 60.0}, "rear_x_final"),
                   error="rear_x_final", replaces="channel-transit-2min", min_speedup=1 / 5,
-                  doc="the poroelastic cell at 40 Pa, lodged at the entrance, for 60 min of its time, sampled "
-                      "every output_interval = 0.25 min as pvcell run does (the barrier contact, bdf with the full "
-                      "Jacobian: lagrangian.contact, lagrangian.bdf); target: at most 5 times the default transit "
-                      "timed in turns with it"),
+                  doc="the poroelastic cell at 30 Pa, below its blocking pressure, lodged at the entrance for 60 min "
+                      "of its time, sampled every output_interval = 0.25 min as pvcell run does (the frictionless "
+                      "barrier, bdf with the full Jacobian: lagrangian.contact, lagrangian.bdf); target: at most 5 "
+                      "times the default transit timed in turns with it"),
         Benchmark("channel-transit-creeping", scene_run("channel", "lagrangian", _CREEPING, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-creeping-baseline", min_speedup=8.0,
-                  doc="the lambda_T = 2 min cell at 40 Pa, held at the entrance until it relaxes, the whole transit "
-                      "(about 4 min of its time); target: 8 times as fast as 9b6ab43's design timed in turns"),
+                  doc="the lambda_T = 2 min cell at 40 Pa, the whole transit (with the barrier's friction it was held "
+                      "at the entrance for about 2 min of its time; frictionless it passes in about 0.5 min); target: "
+                      "8 times as fast as 9b6ab43's design timed in turns"),
         Benchmark("channel-transit-creeping-baseline",
                   scene_run("channel", "lagrangian", {**_CREEPING, **_BEFORE_CONTACT}, "transit_time_min"),
                   error="transit_time_min",

@@ -770,7 +770,7 @@ class ChannelStokeslets:
         3,577 × 3,577).  Single precision for these products was tried and not
         kept: with the mobility 1.1e-4 from the double-precision one (the
         mobility of a point near a wall is a small difference, and its normal
-        part is what the contact's stiffness meets), the 40 Pa creeping transit
+        part is what the contact's stiffness meets), the 40 Pa creeping transit (barrier contact)
         took 693 steps and 210 Jacobians against 583 and 157.
 
         Parameters

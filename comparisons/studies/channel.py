@@ -81,7 +81,8 @@ COST_REFERENCE_RTOL = 1e-5
 COST_TIGHT = (("bdf", 1e-4), ("rkf45", 1e-4))
 #: The cases of the transit GIFs.
 GIF_CASES = (math.inf, 2.0)
-#: The contact comparison's loads beside Fig. 9's: the lodged 40 Pa cell and the moduli x10 at 190 Pa.
+#: The contact comparison's loads beside Fig. 9's: the 40 Pa cell (lodged by the barrier's friction, passing
+#: without it) and the moduli x10 at 190 Pa (lodged by the network).
 CONTACT_LOADS = (("ΔP = 40 Pa", {"pressure_drop": 40.0}),
                  ("moduli ×10", {"shear_modulus": 1425.0, "bulk_modulus": 2850.0}))
 CACHE_NAME = "channel-transit"
