@@ -141,16 +141,33 @@ def test_an_interrupt_that_an_extension_turned_into_another_error_is_still_the_i
             raise ImportError("a missing module")
 
 
-#: When, after the launch itself, the launch test sends SIGINT (s): while the interpreter imports
-#: numpy, scipy, scikit-fem and the scenes (the first second), and as the report starts.  Before
-#: comparisons.launch installed the handler ahead of those imports, 0.5 and 1.0 s ended in
-#: Python's KeyboardInterrupt traceback, raised from inside an import, with exit -2.
+#: When, after comparisons.launch has installed its handler, the launch test sends SIGINT (s): while
+#: the interpreter imports numpy, scipy, scikit-fem and the scenes (the first second), and as the
+#: report starts.  Before comparisons.launch installed the handler ahead of those imports, 0.5 and
+#: 1.0 s ended in Python's KeyboardInterrupt traceback, raised from inside an import, with exit -2.
 LAUNCH = (0.05, 0.2, 0.5, 1.0, 2.0)
+
+
+def _catches_sigterm(pid: int) -> bool:
+    """Whether the process has its own SIGTERM handler (Linux's ``SigCgt`` mask): the interpreter
+    installs none, comparisons.launch's first statement does, so this is the instant the program's
+    own code has taken the signals over.  Before it the interpreter is still starting (runpy finding
+    the package), where a SIGINT is Python's own KeyboardInterrupt: on a loaded machine that start
+    took longer than a fixed 0.05 s after the launch (a CI run's exit -2 from runpy)."""
+    status = Path(f"/proc/{pid}/status")
+    if not status.exists():
+        return True  # no /proc: the delay counts from the launch
+    caught = next(line for line in status.read_text().splitlines() if line.startswith("SigCgt:"))
+    return bool(int(caught.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
 
 
 @pytest.mark.parametrize("delay", LAUNCH)
 def test_a_report_interrupted_from_its_first_instant_exits_130_with_the_message_last(delay, tmp_path):
     process, err = _start(["report", "--quick", "--cache", "none", "--out", "R"], tmp_path)
+    deadline = time.monotonic() + 30.0
+    while not _catches_sigterm(process.pid):
+        assert process.poll() is None and time.monotonic() < deadline, "the handler was never installed"
+        time.sleep(0.001)
     time.sleep(delay)
     assert process.poll() is None, "the report ended before the delay"
     _finish(process, signal.SIGINT, err)
