@@ -206,6 +206,13 @@ def _shear(p, method: str, frames: bool) -> list[Cost]:
                           ("output_dt", "mesh_size", "t_end", "length")))
     else:
         costs.append(Cost(_safe(lambda: 8.0 * nodes), "degrees of freedom", "max_dofs", geometry))
+        # DOP853 is explicit: on the relaxation's ds/dt = -(s - .)/λ its stability interval, about
+        # [-6, 0] in h/λ, caps its step at 6 λ whatever its tolerance (a λ of 1e-300 hung the CLI's fuzz
+        # test in solve_ivp).
+        costs.append(Cost(_safe(lambda: 0.0 if math.isinf(p.relaxation_time)
+                                else math.ceil(p.t_end / (6.0 * p.relaxation_time))),
+                          "time steps (DOP853's stability bound, 6 relaxation times)", "max_steps",
+                          ("relaxation_time", "t_end")))
         # DOP853 keeps 4 stresses at 6 quadrature points per triangle (~2 per node) at every output.
         costs.append(Cost(_safe(lambda: 3 * 8.0 * 48.0 * nodes * n_out), "bytes of stored stress states",
                           "max_memory_fraction", ("output_dt", "mesh_size", "t_end", "length")))

@@ -26,10 +26,13 @@ TABLE = [
     (["expansion", "--set", "dt=1e-12", "--set", "t_end=1"], "dt = 1e-12", "max_steps"),
     (["channel-flow", "--set", "wall_spacing=1e-4"], "wall_spacing = 0.0001", "max_memory_fraction"),
     (["shear", "--set", "length=1e308"], "length = 1e+308", "max_nodes"),
+    # The CLI's fuzz test: DOP853, explicit, stepped at most 6 relaxation times, hung in solve_ivp.
+    (["shear", "--method", "fem", "--set", "relaxation_time=1e-300"], "relaxation_time = 1e-300", "max_steps"),
 ]
 
 
-@pytest.mark.parametrize("args, named, limit", TABLE, ids=["mesh_size", "dt", "wall_spacing", "length"])
+@pytest.mark.parametrize("args, named, limit", TABLE,
+                         ids=["mesh_size", "dt", "wall_spacing", "length", "fem_relaxation_time"])
 def test_the_issues_commands_exit_2_at_once_with_one_line_naming_the_parameter(args, named, limit, tmp_path):
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     done = subprocess.run([sys.executable, "-m", "comparisons.cli", "run", *args, "--no-vtk", "--quiet",
