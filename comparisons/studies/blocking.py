@@ -155,17 +155,24 @@ def exact_threshold(p: CellChannelParams) -> float:
     return float(membrane_only_threshold(p, barrier_film(p)).pressure)
 
 
-def membrane_ladder(quick: bool) -> dict[str, list[tuple[Threshold, float]]]:
-    """The membrane-only body's thresholds with their exact values, by contact: the frictionless one
-    on every mesh of the ladder, the barrier on the coarsest (module doc)."""
+def _membrane_bisections(quick: bool) -> list[tuple[CellChannelParams, float, float, float]]:
+    """Each membrane-only bisection as ``(params, exact, lower, upper)``: the frictionless contact on
+    every mesh of the ladder, the barrier on the coarsest (module doc), ends from the exact value."""
     ladder = QUICK_LADDER if quick else LADDER
-    found: dict[str, list[tuple[Threshold, float]]] = {}
+    bisections = []
     for contact, meshes in (("frictionless", ladder), ("barrier", () if quick else ladder[:1])):
         for mesh in meshes:
             p = _base(quick, mesh, MEMBRANE_ONLY, contact)
             exact = exact_threshold(p)
-            low, high = MEMBRANE_ENDS[contact]
-            found.setdefault(contact, []).append((threshold(p, low * exact, high * exact, quick), exact))
+            bisections.append((p, exact, *(f * exact for f in MEMBRANE_ENDS[contact])))
+    return bisections
+
+
+def membrane_ladder(quick: bool) -> dict[str, list[tuple[Threshold, float]]]:
+    """The membrane-only body's thresholds with their exact values, by contact."""
+    found: dict[str, list[tuple[Threshold, float]]] = {}
+    for p, exact, lower, upper in _membrane_bisections(quick):
+        found.setdefault(p.contact, []).append((threshold(p, lower, upper, quick), exact))
     return found
 
 
@@ -174,12 +181,7 @@ def transit_points(quick: bool) -> list[tuple[CellChannelParams, bool]]:
     starts them early): both ends of each membrane-only ladder's and the poroelastic cell's first."""
     if quick:
         return []
-    points = []
-    for contact, meshes in (("frictionless", LADDER), ("barrier", LADDER[:1])):
-        for mesh in meshes:
-            p = _base(quick, mesh, MEMBRANE_ONLY, contact)
-            exact = exact_threshold(p)
-            points += [replace(p, pressure_drop=rounded(f * exact)) for f in MEMBRANE_ENDS[contact]]
+    points = [replace(p, pressure_drop=rounded(end)) for p, _, *ends in _membrane_bisections(quick) for end in ends]
     p = _base(quick, LADDER[0], POROELASTIC)
     points += [replace(p, pressure_drop=rounded(v)) for v in POROELASTIC_ENDS]
     return [(p, False) for p in points]
