@@ -198,6 +198,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import time
 from dataclasses import dataclass
 
@@ -356,6 +357,9 @@ class CellChannelParams(ChannelParams):
                              f"nothing holds the membrane off the walls; contact=paper runs with no repulsion")
         if self.blas_threads < 0:
             raise InputError(f"blas_threads = {self.blas_threads} must be 0 (the library's choice) or more")
+        cores = os.cpu_count() or 1
+        if self.blas_threads > cores:  # more only slows BLAS down; 1e300 overflowed threadpoolctl's C call
+            raise InputError(f"blas_threads = {self.blas_threads:g} is more than this machine's {cores} cores")
         if self.membrane_relaxes and RELAXATIONS[self.relaxation].per_triangle:
             raise InputError(f"membrane_relaxes needs node reference positions: use relaxation=node, not "
                              f"'{self.relaxation}' (one reference per triangle)")

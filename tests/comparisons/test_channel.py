@@ -186,6 +186,8 @@ def test_a_failed_run_saves_its_last_state_beside_the_output(tmp_path, capsys):
     ({"radius": 30.0}, "does not fit"),
     ({"mesh_size": 9.0}, "larger than the cell radius"),
     ({"output_interval": 90.0}, "longer than t_end"),
+    # The CLI's fuzz test: 1e300 threads overflowed threadpoolctl's C call (exit 3).
+    ({"blas_threads": 10**300}, "more than this machine's"),
 ])
 def test_bad_cell_parameters_are_rejected_before_any_work(values, message):
     with pytest.raises(InputError, match=message):
