@@ -235,12 +235,19 @@ def four_transits() -> Run:
     return run
 
 
-_BEFORE_CONTACT = {"contact": "paper", "integrator": "bdf-scipy", "jacobian": "forces"}
+_BEFORE_INTEGRATOR = {"integrator": "bdf-scipy", "jacobian": "forces"}
+"""The Newton test and Jacobian of 9b6ab43 (before lagrangian.bdf's cvode test and the flow's Jacobian); the
+contact is today's, so that both rows integrate the same model."""
+
+_BEFORE_CONTACT = {"contact": "paper", **_BEFORE_INTEGRATOR}
 """The contact, Newton test and Jacobian of 9b6ab43 (before lagrangian.contact and lagrangian.bdf)."""
 
-_CREEPING = {"pressure_drop": 40.0, "relaxation_time": 2.0}
-"""The speed issue's creeping transit: the λ_T = 2 min cell at 40 Pa, which the barrier's friction held at the
-entrance until its network relaxed; the frictionless default lets it through in about half a minute."""
+_CREEPING = {"pressure_drop": 30.0, "relaxation_time": 2.0}
+"""The speed issue's creeping transit, restated for the frictionless contact: the λ_T = 2 min cell at 30 Pa,
+below the poroelastic cell's blocking pressure (the report's blocking-pressure section), held at the entrance
+until its network relaxes (about 2.5 min), then through.  The issue's 40 Pa run crept only because the
+barrier's friction held it: frictionless, it passes in about half a minute, a change of model and not a
+speed-up, so the row times a transit that creeps under today's contact."""
 
 _TRANSIT_896D8CA = {"relaxation_time": 2.0, "far_field_tolerance": 0.0, "mobility_refresh_ratio": 0.0,
                     "blas_threads": 0, "newton_elimination": False, "membrane": "nodes", **_BEFORE_CONTACT}
@@ -278,14 +285,15 @@ BENCHMARKS: dict[str, Benchmark] = {
                       "times the default transit timed in turns with it"),
         Benchmark("channel-transit-creeping", scene_run("channel", "lagrangian", _CREEPING, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-creeping-baseline", min_speedup=8.0,
-                  doc="the lambda_T = 2 min cell at 40 Pa, the whole transit (with the barrier's friction it was held "
-                      "at the entrance for about 2 min of its time; frictionless it passes in about 0.5 min); target: "
-                      "8 times as fast as 9b6ab43's design timed in turns"),
+                  doc="the lambda_T = 2 min cell at 30 Pa, below the poroelastic cell's blocking pressure: held at the "
+                      "entrance until its network relaxes, then through (about 3 min of its time); target: 8 times "
+                      "as fast as 9b6ab43's integrator on the same model, timed in turns"),
         Benchmark("channel-transit-creeping-baseline",
-                  scene_run("channel", "lagrangian", {**_CREEPING, **_BEFORE_CONTACT}, "transit_time_min"),
+                  scene_run("channel", "lagrangian", {**_CREEPING, **_BEFORE_INTEGRATOR}, "transit_time_min"),
                   error="transit_time_min",
-                  doc="the same creeping transit with 9b6ab43's design: Eq. 60 at the nodes, scipy's Newton test, "
-                      "the Jacobian of the forces alone (the flow frozen where it is)"),
+                  doc="the same creeping transit with 9b6ab43's integrator: scipy's Newton test and the Jacobian of "
+                      "the forces alone (the flow frozen where it is), on today's frictionless contact (9b6ab43's "
+                      "Eq. 60 holds the cell by friction: another model, another transit)"),
         Benchmark("channel-transit-2min-baseline",
                   scene_run("channel", "lagrangian", _TRANSIT_896D8CA, "transit_time_min"),
                   error="transit_time_min",
@@ -335,11 +343,17 @@ BENCHMARKS: dict[str, Benchmark] = {
         Benchmark("channel-transit-2min-resolved",
                   scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1},
                             "transit_time_min"),
-                  error="transit_time_min", max_seconds=600.0, replaces="channel-transit-2min", min_speedup=1 / 40,
+                  error="transit_time_min", max_seconds=600.0, replaces="channel-transit-2min-resolved-baseline",
+                  min_speedup=3.0,
                   doc="the same transit with the cell's film resolved: mesh 0.8 µm (411 nodes), walls and ε 0.1 µm, "
-                      "the finest level of the converged section's ladder (comparisons.studies.converged); target: "
-                      "10 min, and at most 40 times the paper mesh's transit timed in turns with it (10 min where "
-                      "that one takes 15 s)"),
+                      "the finest level of the converged section's ladder (comparisons.studies.converged); targets: "
+                      "10 min, and 3 times as fast as 9b6ab43's integrator on it timed in turns"),
+        Benchmark("channel-transit-2min-resolved-baseline",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1,
+                                                      **_BEFORE_INTEGRATOR}, "transit_time_min"),
+                  error="transit_time_min",
+                  doc="the resolved transit with 9b6ab43's integrator (scipy's Newton test, the forces' Jacobian) on "
+                      "today's contact and exchange: the speed issue's baseline of the converged transit"),
         Benchmark("channel-transit-2min-resolved-shared-walls",
                   scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1},
                             "transit_time_min", shared_walls=True),
@@ -453,11 +467,14 @@ def run_benchmarks(names: list[str] | None = None, repeat: int = 5) -> tuple[lis
         raise InputError(f"--repeat must be at least 1, got {repeat}")
     runs = {n: BENCHMARKS[n].make() for n in names}  # all input checked before any timing
     # A benchmark and the one it replaces are timed in turns, so that both see the same machine.
+    # Whichever of the two is named first (`--only` in either order).
     rounds: list[list[str]] = []
     for name in names:
         partner = BENCHMARKS[name].replaces
-        if partner in runs and any(partner in group for group in rounds):
-            next(group for group in rounds if partner in group).append(name)
+        linked = [group for group in rounds
+                  if partner in group or any(BENCHMARKS[other].replaces == name for other in group)]
+        if linked:
+            linked[0].append(name)
         else:
             rounds.append([name])
     rows, medians, measured = [], {}, {}

@@ -334,13 +334,14 @@ def _copy_claims(report_readme: Path, readme: Path, *, quick: bool) -> None:
     """Write the report's table of claims, in its short form, into ``readme``'s claims block."""
     from comparisons.reporting import summary_block, table_columns, update_claims_block
 
-    table = table_columns(summary_block(report_readme.read_text()), ("paper", "claim", "measured", "verdict"))
+    # The measured figures stay in the report: with them the README outgrew a newcomer's page.
+    table = table_columns(summary_block(report_readme.read_text()), ("paper", "claim", "verdict"))
     held = sum(line.endswith("| **holds** |") for line in table.splitlines())
     total = len(table.splitlines()) - 2
     settings = "quick (coarse) settings, which measure no Fig. 9 transit" if quick else "full settings"
     source = (f"As the verification report measured them (`make report`, {settings}): {held} of {total} claims "
-              "hold. The report's summary (`report/README.md`) gives for each the paper's figure, the command "
-              "that reproduces it and the section with its figure and table.")
+              "hold. The report's summary (`report/README.md`) gives for each the paper's figure, the measured one, "
+              "the command that reproduces it and the section with its figure and table.")
     readme.write_text(update_claims_block(readme.read_text(), table, source=source))
 
 

@@ -45,10 +45,11 @@ def _transits(quick: bool) -> Iterator[None]:
         return
     from threadpoolctl import threadpool_limits
 
-    from comparisons.studies import blocking, bretherton, channel, converged, membrane, readings
+    from comparisons.studies import blocking, bretherton, channel, converged, drive, membrane, readings
 
     points = (channel.transit_points(quick) + membrane.transit_points(quick) + readings.transit_points(quick)
-              + bretherton.transit_points(quick) + converged.transit_points(quick) + blocking.transit_points(quick))
+              + bretherton.transit_points(quick) + converged.transit_points(quick) + blocking.transit_points(quick)
+              + drive.transit_points(quick))
     with threadpool_limits(1, user_api="blas"), channel.transit_pool(points):
         yield
 

@@ -298,8 +298,8 @@ def summary_block(report_text: str) -> str:
 def table_columns(block: str, columns: tuple[str, ...]) -> str:
     """The first Markdown table of ``block`` with only the named ``columns``, in that order.
 
-    The README shows the summary's table in this short form (the paper's item, the claim, the
-    measured figure and the verdict), which keeps it small; the report keeps every column.
+    The README shows the summary's table in this short form (the paper's item, the claim and the
+    verdict), which keeps it small; the report keeps every column.
     Cells are split at unescaped ``|`` only (:func:`markdown_table` escapes those inside a cell).
 
     Raises

@@ -89,6 +89,14 @@ fraction of itself converge.  Letting the iteration run on (eight
 iterations, no divergence test) took 12 % fewer steps and 40 % fewer
 Jacobians but 10 % more right-hand sides, and no less time.
 
+That was the barrier, whose friction held the node at the corner.  Under
+the frictionless contact the stale Jacobian is the commoner cause: on the
+30 Pa, λ_T = 2 min creeping transit (paper mesh), 153 of its 262 failures
+came with a Jacobian formed steps before, and a new Jacobian at the same
+step converged in 111 of them (counted with an instrumented
+:meth:`FilteredBDF._implicit_step`).  scipy's rule, a new Jacobian before
+a shorter step, is the one that pays there, and is kept.
+
 The step filter (``admissible``) and the gap's resolution
 --------------------------------------------------------
 A caller may give the states a step may reach (the channel's cell with the

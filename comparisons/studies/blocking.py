@@ -124,9 +124,11 @@ def _base(quick: bool, mesh_size: float, body: dict, contact: str | None = None)
     return replace(base, mesh_size=mesh_size, **body, **RUNS, **({"contact": contact} if contact else {}))
 
 
-def threshold(base: CellChannelParams, lower: float, upper: float, quick: bool) -> Threshold:
-    """The bisection of ``base``'s drive from ``[lower, upper]`` (widened if it misses), its runs
-    through the report's cache and pool (:func:`comparisons.studies.channel.run_all`)."""
+def threshold(base: CellChannelParams, lower: float, upper: float, quick: bool,
+              rel_tol: float | None = None) -> Threshold:
+    """The bisection of ``base``'s drive from ``[lower, upper]`` (widened if it misses) to ``rel_tol``
+    (the section's :data:`TOLERANCE` by default), its runs through the report's cache and pool
+    (:func:`comparisons.studies.channel.run_all`)."""
     from comparisons.sweep import default_jobs
 
     runs: dict[float, dict] = {}
@@ -139,7 +141,7 @@ def threshold(base: CellChannelParams, lower: float, upper: float, quick: bool) 
         return [runs[v]["extra"]["status"] == "passed" for v in values]
 
     try:
-        bracket = refine(passes, lower, upper, rel_tol=QUICK_TOLERANCE if quick else TOLERANCE,
+        bracket = refine(passes, lower, upper, rel_tol=rel_tol or (QUICK_TOLERANCE if quick else TOLERANCE),
                          per_round=1 if quick else default_jobs(), widen=WIDEN)
     except (_Failed, BracketError) as stop:
         return Threshold(base, None, failure=str(stop))

@@ -695,13 +695,15 @@ def _claims(runs: list[dict], references: list[dict] = (), groups: list[tuple[st
     spread = resolution_spread(references, groups, transit_time) if references else math.nan
     values = [times[lam] for lam in CASES]
     verdict, steps = ordering_verdict(values, spread)
-    claim("Fig. 9", "transit time falls with λ_T: poroelastic > 17 > 5 > 2 min (the paper's mesh)", "ordered",
+    claim("Fig. 9", "transit time falls with λ_T: poroelastic > 17 > 5 > 2 min (the paper's mesh, Table 1's ΔP = "
+          "190 Pa, G/ΔP = 0.75)", "ordered",
           _ordering_text(values, "min", steps, spread), command, verdict)
     energy = {run["params"].relaxation_time: strain_energy_at_position(run) for run in runs}
     values = [energy[lam] for lam in CASES]
     spread = resolution_spread(references, groups, strain_energy_at_position) if references else math.nan
     verdict, steps = ordering_verdict(values, spread)
-    claim("Fig. 9 a-c", "lower strain energy in the narrow section for smaller λ_T", "colour fades with λ_T",
+    claim("Fig. 9 a-c", "lower strain energy in the narrow section for smaller λ_T (ΔP = 190 Pa)",
+          "colour fades with λ_T",
           f"largest W with the rear at x = {W_POSITION:g} µm: " + _ordering_text(values, "Pa", steps, spread),
           # W is read off the trajectory's samples: the command samples as the report does.
           f"{command} --set output_interval={runs[0]['params'].output_interval:g}", verdict)

@@ -272,7 +272,7 @@ def _decide(name: str, by_model: dict, quick: bool) -> str:
     drift = max((s["area_drift"] for lam in MODELS for s in by_model[lam][1] if s), default=math.nan)
     finest_gaps = [by_model[lam][1][-1] for lam in MODELS if by_model[lam][1][-1]]
     closest = min((g["gap_min"] / g["delta_w"] for g in finest_gaps), default=math.nan)
-    claim("Fig. 9, Section 4.4", f"transit: poroelastic ≈ 30 min, λ_T = 2 min ten times faster ({name}, converged)",
+    claim("Fig. 9, Section 4.4", f"transit: poroelastic ≈ 30 min, λ_T = 2 min ten times faster ({name}, converged, ΔP = 190 Pa)",
           f"{PAPER_POROELASTIC_MIN:g} min, ratio {PAPER_RATIO:g}",
           f"poroelastic {number(slow.limit, 3)} min (finest {number(slow.values[-1], 4)}), ratio {number(value, 4)} "
           f"± {number(error, 1)}; finest step {percent(worst)}",
@@ -302,6 +302,11 @@ def _cause(by_reading: dict[str, dict[float, Extrapolation]], soft: Extrapolatio
                  f"λ_T = {MODELS[-1]:g} min, and relaxation takes back {percent(share, 0)} of that lengthening"
                  + ("" if READINGS[name]["law"] == law else f" (the ceiling is law={law}'s, not this reading's)")
                  + ". ")
+    p = CellChannelParams()
+    text += (f"The group that would have to change is the network's stiffness against the drive, G / ΔP = "
+             f"{number(p.shear_modulus / p.pressure_drop, 2)} at Table 1's point: the ceiling grows only as the drive "
+             "falls toward the blocking pressure, where the network holds the poroelastic cell (G / ΔPc: the "
+             "blocking-pressure and drive sections).")
     return text.rstrip()
 
 

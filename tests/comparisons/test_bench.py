@@ -138,6 +138,10 @@ def test_a_benchmark_and_the_one_it_replaces_run_in_turns_and_give_their_ratio(m
     monkeypatch.setitem(bench.BENCHMARKS, "old", bench.Benchmark("old", fake("old", 1.0), error="x"))
     monkeypatch.setitem(bench.BENCHMARKS, "new", bench.Benchmark("new", fake("new", 2.0), error="x", replaces="old",
                                                                  min_speedup=1e9))
+    calls.clear()
+    run_benchmarks(["new", "old"], repeat=2)
+    assert calls == ["new", "old"] * 3  # named in the other order: still in turns
+    calls.clear()
     rows, _ = run_benchmarks(["old", "new"], repeat=3)
     # One warm-up each, then the two alternate: both see the same machine.
     assert calls == ["old", "new"] * 4

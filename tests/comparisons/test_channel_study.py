@@ -33,6 +33,11 @@ def _verdicts(times, energies=None, spread=None) -> dict:
     return {c.statement: c for c in CLAIMS}
 
 
+TRANSIT_ORDER = ("transit time falls with λ_T: poroelastic > 17 > 5 > 2 min (the paper's mesh, Table 1's ΔP = 190 Pa, "
+                 "G/ΔP = 0.75)")
+ENERGY_ORDER = "lower strain energy in the narrow section for smaller λ_T (ΔP = 190 Pa)"
+
+
 def test_the_paper_s_transit_times_hold_when_measured_so():
     claims = _verdicts({math.inf: 30.0, 17.0: 12.0, 5.0: 6.0, 2.0: 3.0},
                        {math.inf: 40.0, 17.0: 30.0, 5.0: 20.0, 2.0: 10.0}, spread=0.01)
@@ -43,10 +48,10 @@ def test_an_ordering_within_the_resolution_s_uncertainty_is_not_distinguishable(
     # Steps of 0.1 % to 0.4 % against a resolution that moves the ratio by 0.5 %: not counted.
     claims = _verdicts({math.inf: 0.03285, 17.0: 0.03283, 5.0: 0.03281, 2.0: 0.03274},
                        {math.inf: 52.6, 17.0: 52.7, 5.0: 52.9, 2.0: 53.2}, spread=0.005)
-    order = claims["transit time falls with λ_T: poroelastic > 17 > 5 > 2 min (the paper's mesh)"]
+    order = claims[TRANSIT_ORDER]
     assert order.verdict == INDISTINCT and "±0.005" in order.measured and "1.0006" in order.measured
     # The strain energy rises by 1 % overall, a step beyond the same ±0.5 %: reversed.
-    assert claims["lower strain energy in the narrow section for smaller λ_T"].verdict == "does not hold"
+    assert claims[ENERGY_ORDER].verdict == "does not hold"
     # Section 4.4's transit figures are the converged section's, not the paper mesh's.
     assert not any("about 30 min" in statement for statement in claims)
 
@@ -55,7 +60,7 @@ def test_only_the_resolution_settings_set_the_uncertainty():
     # The x_start setting moves the ratio tenfold, but it is a detail of the model, not of the
     # resolution: the steps of 5 % count against the mesh's 1 %.
     claims = _verdicts({math.inf: 0.1158, 17.0: 0.110, 5.0: 0.105, 2.0: 0.100}, spread=0.01)
-    assert claims["transit time falls with λ_T: poroelastic > 17 > 5 > 2 min (the paper's mesh)"].verdict == "holds"
+    assert claims[TRANSIT_ORDER].verdict == "holds"
 
 
 def test_no_claims_from_quick_mode_s_two_cases():

@@ -147,11 +147,11 @@ def test_the_claims_table_is_copied_into_the_readme_block_and_nothing_else_chang
     assert "stale table" not in text
     block = text.split(CLAIMS_START)[1].split(CLAIMS_END)[0]
     assert "| Fig. 3a |" in block and "quick (coarse) settings" in block
-    # The short form: the report's rows, in its order, with the item, claim, measured figure and verdict.
+    # The short form: the report's rows, in its order, with the item, the claim and the verdict.
     summary = (report / "README.md").read_text().split("## Summary: the paper's claims")[1].split("\n## ")[0]
     report_rows = [l.split(" | ") for l in summary.splitlines() if l.startswith("| Fig.") or l.startswith("| Section")]
     readme_rows = [l.split(" | ") for l in block.splitlines() if l.startswith("| Fig.") or l.startswith("| Section")]
-    assert [[r[0], r[1], r[3], r[5]] for r in report_rows] == [[r[0], r[1], r[2], r[3][:-2]] for r in readme_rows]
+    assert [[r[0], r[1], r[5]] for r in report_rows] == [[r[0], r[1], r[2][:-2]] for r in readme_rows]
     held = sum(r[5] == "**holds**" for r in report_rows)
     assert f"{held} of {len(report_rows)} claims hold" in block
     # A second copy changes nothing: the block is rewritten, not appended to.
