@@ -48,6 +48,17 @@ Table 1's poroelastic cell
     value, the order, the limit and the finest refinement's change.  Its
     ratio ``G / ΔPc`` is the network's stiffness against the drive that holds
     the cell: the cell passes where the drive beats it.
+
+The best reading's cell has the same threshold
+    The readings (:mod:`comparisons.studies.readings`) differ in μ's unit,
+    the law and how the relaxation is discretised.  At ``λ_T = ∞`` nothing
+    relaxes, and a lodged cell is a steady Stokes flow with forces: its
+    velocities scale as ``ΔP/μ`` and its stresses as ``ΔP`` alone, so
+    whether a drive has a lodged state does not depend on μ, and ΔPc is the
+    same for every reading with Table 1's law (``law = paper``), the best
+    reading ("Pa·min, paper, ucm") among them.  Only the time to lodge or
+    pass scales, by the ratio of the μ's: a bisection of that reading needs
+    ``t_end`` that many times longer to decide the same drives.
 """
 
 from __future__ import annotations

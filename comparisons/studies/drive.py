@@ -76,7 +76,7 @@ Fig. 9 where its mechanism lives
     the smaller), each read while the cell is held at the entrance (front in
     the narrow section, rear behind it), since the poroelastic cell never
     gets further.  The order's uncertainty is the relaxing transits' change
-    on the once-refined mesh (:data:`CHECK_MESH`).
+    on the once-refined mesh (:data:`CHECK_MESH`, :data:`CHECK_CASES`).
 """
 
 from __future__ import annotations
@@ -94,9 +94,9 @@ from comparisons.scenes.channel import CellChannelParams
 from comparisons.studies import blocking
 from comparisons.studies.channel import CASES, FULL, QUICK, QUICK_CASES, _label, run_all, transit_time
 
-#: The drives of the map (Pa): Table 1's, three between it and the blocking pressure, two just above it
-#: (the paper's mesh's ΔPc is about 34.5 Pa) and two below it.
-DRIVES = (190.0, 100.0, 60.0, 45.0, 38.0, 30.0, 25.0)
+#: The drives of the map (Pa): Table 1's, two between it and the blocking pressure, one just above it
+#: (the paper's mesh's ΔPc is about 34.5 Pa; the fit's runs are closer) and two below it.
+DRIVES = (190.0, 60.0, 45.0, 38.0, 30.0, 25.0)
 QUICK_DRIVES = (190.0, 30.0)
 #: The map's runs: the whole transit (to the exit, as Fig. 9), sampled every 0.1 min (the transit is
 #: the event's, not a sample's); a cell that has not passed by t_end = 60 min is reported lodged.
@@ -110,7 +110,7 @@ QUICK_FIT_TOLERANCE = blocking.QUICK_TOLERANCE  # quick: the section's own brack
 #: The fit's drives above that bracket, in units of its width (the runs of
 #: :data:`comparisons.studies.blocking.RUNS`, poroelastic, on the paper's mesh), beside the bisections'
 #: own passing runs.
-FIT_OFFSETS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
+FIT_OFFSETS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 QUICK_FIT_OFFSETS = (0.25, 0.5, 1.0)
 #: The fit keeps the passing drives within this share of ΔPc above it (the bottleneck's regime).
 FIT_RANGE, QUICK_FIT_RANGE = 0.1, 0.5
@@ -119,8 +119,9 @@ PAPER_POROELASTIC_MIN, WINDOW_MIN = 30.0, (15.0, 60.0)
 #: The paper's λ_T = 2 min transit (min): a tenth of its poroelastic one.
 PAPER_FAST_MIN = 3.0
 #: The drive of Fig. 9 where its mechanism lives (Pa): the map's drive at which the λ_T = 2 min cell
-#: takes the paper's 3 min (module doc), and the mesh of its check (µm).
-FIG9_DRIVE, CHECK_MESH = 30.0, 1.6
+#: takes the paper's 3 min (module doc), the mesh of its check (µm) and the models checked there (the two
+#: fastest: λ_T = 17 min's hold costs as much again).
+FIG9_DRIVE, CHECK_MESH, CHECK_CASES = 30.0, 1.6, (5.0, 2.0)
 
 
 def _map_base(quick: bool) -> CellChannelParams:
@@ -135,11 +136,11 @@ def map_points(quick: bool) -> list[CellChannelParams]:
 
 
 def check_points(quick: bool) -> list[CellChannelParams]:
-    """The relaxing cells at :data:`FIG9_DRIVE` on :data:`CHECK_MESH` (the order's uncertainty)."""
+    """:data:`CHECK_CASES` at :data:`FIG9_DRIVE` on :data:`CHECK_MESH` (the order's uncertainty)."""
     if quick:
         return []
     base = replace(_map_base(quick), pressure_drop=FIG9_DRIVE, mesh_size=CHECK_MESH)
-    return [replace(base, relaxation_time=lam) for lam in CASES if math.isfinite(lam)]
+    return [replace(base, relaxation_time=lam) for lam in CHECK_CASES]
 
 
 def transit_points(quick: bool) -> list[tuple[CellChannelParams, bool]]:
@@ -334,7 +335,8 @@ def _fig9_claims(runs: list[dict], checks: list[dict], corner_radius: float, t_e
     first = f"lodged (> {t_end:g} min)" if lodged else number(transit_time(poroelastic), 4) + " min"
     measured = (f"poroelastic {first}; 17, 5, 2 min: " + ", ".join(number(t, 4) for t in times)
                 + " min, each over the next " + ", ".join(f"{s:.3f}" for s in steps)
-                + f", against ±{spread:.2g} (their change on the {CHECK_MESH:g} µm mesh)")
+                + f", against ±{spread:.2g} (the largest change of λ_T = "
+                + ", ".join(f"{lam:g}" for lam in CHECK_CASES) + f" min's on the {CHECK_MESH:g} µm mesh)")
     command = (f"pvcell run channel --set pressure_drop={FIG9_DRIVE:g} --set relaxation_time=inf|17|5|2 "
                "--set output_interval=0.1")
     claim("Fig. 9", f"transit time falls with λ_T at ΔP = {FIG9_DRIVE:g} Pa (below ΔPc, where λ_T = 2 min "
@@ -348,7 +350,7 @@ def _fig9_claims(runs: list[dict], checks: list[dict], corner_radius: float, t_e
           "is held at the entrance", "colour fades with λ_T",
           "median over the hold of the largest W: " + ", ".join(number(e, 4) for e in energy)
           + " Pa (poroelastic, 17, 5, 2); each over the next " + ", ".join(f"{s:.3f}" for s in steps)
-          + f", against ±{energy_spread:.2g} (the {CHECK_MESH:g} µm mesh)", command, verdict)
+          + f", against ±{energy_spread:.2g} (as the transits' on the {CHECK_MESH:g} µm mesh)", command, verdict)
     gaps = [held_median(by_lam[lam], "min_gap", corner_radius) for lam in CASES]
     return (f"**Fig. 9 at ΔP = {FIG9_DRIVE:g} Pa.** The λ_T = 2 min cell takes {number(times[-1], 3)} min, the "
             f"paper's {PAPER_FAST_MIN:g}; the poroelastic cell is {first}. While each is held at the entrance "
