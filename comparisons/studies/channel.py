@@ -289,6 +289,20 @@ def transit_time(run: dict) -> float:
     return float(run["extra"]["transit_time_min"])
 
 
+def plot_rear_positions(ax, runs: list[dict], transit_x: float) -> None:
+    """Fig. 9's axes: each run's rear against time (the poroelastic cell solid grey, the relaxing ones
+    dashed; a failed run is left out) and the line at which a transit ends."""
+    for run in runs:
+        if "extra" in run:
+            lam, tr = run["params"].relaxation_time, run["extra"]["trajectory"]
+            ax.plot(tr["t_min"], tr["rear_x"], "-" if math.isinf(lam) else "--", label=_label(lam),
+                    color="grey" if math.isinf(lam) else None)
+    ax.axhline(transit_x, color="k", ls=":", label=f"end of the narrow section, x = {transit_x:g} µm")
+    ax.set_xlabel("time t (min)")
+    ax.set_ylabel("rear of the cell, min x on the membrane (µm)")
+    ax.legend(fontsize=8)
+
+
 def _fig9(out: Path, runs: list[dict], base: CellChannelParams) -> str:
     import matplotlib.pyplot as plt
 
@@ -299,16 +313,11 @@ def _fig9(out: Path, runs: list[dict], base: CellChannelParams) -> str:
         lam = run["params"].relaxation_time
         if "extra" in run:
             tr = run["extra"]["trajectory"]
-            ax.plot(tr["t_min"], tr["rear_x"], "-" if math.isinf(lam) else "--", label=_label(lam),
-                    color="grey" if math.isinf(lam) else None)
             columns["case"] += [_label(lam)] * len(tr["t_min"])
             columns["t_min"] += tr["t_min"]
             columns["rear_x"] += tr["rear_x"]
         rows.append([_label(lam), PAPER_TRANSIT_MIN[lam], _outcome(run), _drift(run)])
-    ax.axhline(base.transit_x, color="k", ls=":", label=f"end of the narrow section, x = {base.transit_x:g} µm")
-    ax.set_xlabel("time t (min)")
-    ax.set_ylabel("rear of the cell, min x on the membrane (µm)")
-    ax.legend(fontsize=8)
+    plot_rear_positions(ax, runs, base.transit_x)
     ax.set_title("Fig. 9: rear position against time")
     times = {run["params"].relaxation_time: transit_time(run) for run in runs}
     ratio = times.get(math.inf, math.nan) / times.get(2.0, math.nan)

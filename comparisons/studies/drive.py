@@ -88,11 +88,12 @@ from pathlib import Path
 import numpy as np
 
 from comparisons.bisection import rounded
-from comparisons.reporting import (SectionText, claim, markdown_table, number, ordering_verdict, percent,
-                                   save_figure, save_table, section)
+from comparisons.reporting import (UNMEASURED, SectionText, claim, markdown_table, number, ordering_verdict,
+                                   percent, save_figure, save_table, section)
 from comparisons.scenes.channel import CellChannelParams
 from comparisons.studies import blocking
-from comparisons.studies.channel import CASES, FULL, QUICK, QUICK_CASES, _label, run_all, transit_time
+from comparisons.studies.channel import (CASES, FULL, QUICK, QUICK_CASES, _label, plot_rear_positions, run_all,
+                                        transit_time)
 
 #: The drives of the map (Pa): Table 1's, two between it and the blocking pressure, one just above it
 #: (the paper's mesh's ΔPc is about 34.5 Pa; the fit's runs are closer) and two below it.
@@ -269,17 +270,8 @@ def _fig9_figure(out: Path, runs: list[dict], drive: float) -> str:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    for run in runs:
-        lam = run["params"].relaxation_time
-        if "extra" in run:
-            tr = run["extra"]["trajectory"]
-            ax.plot(tr["t_min"], tr["rear_x"], "-" if math.isinf(lam) else "--", label=_label(lam),
-                    color="grey" if math.isinf(lam) else None)
-    ax.axhline(runs[0]["params"].transit_x, color="k", ls=":", label="end of the narrow section")
-    ax.set_xlabel("time t (min)")
-    ax.set_ylabel("rear of the cell, min x on the membrane (µm)")
+    plot_rear_positions(ax, runs, runs[0]["params"].transit_x)
     ax.set_title(f"Fig. 9 at ΔP = {drive:g} Pa")
-    ax.legend(fontsize=8)
     return save_figure(fig, out, "drive_fig9")
 
 
@@ -361,6 +353,32 @@ def _fig9_claims(runs: list[dict], checks: list[dict], corner_radius: float, t_e
             + ("holds there" if all(g > gaps[0] for g in gaps[1:]) else "does not hold there") + ".")
 
 
+def _saddle_node_text(fit: dict, pairs: list[tuple[float, float]], bisection: blocking.Threshold) -> str:
+    """The fit's paragraph: β against the law's 1/2, ΔPc, the local exponents and the 30-min window."""
+    low, high = window(fit)
+    width = high - low
+    deltas = [P - fit["threshold"] for P, _ in pairs]
+    law = saddle_node_fit(*np.array(pairs).T, (bisection.bracket.lower, bisection.bracket.upper), beta=0.5)
+    law_width = np.subtract(*window(law)[::-1]) if np.isfinite(law["c"]) else math.nan
+    slopes = local_exponents(*np.array(pairs).T, fit["threshold"])
+    return (
+        f"**The saddle-node.** The poroelastic cell's passage to the entrance's end at {fit['n']} drives from "
+        f"{min(P for P, _ in pairs):.4g} to {max(P for P, _ in pairs):.4g} Pa (δ = ΔP − ΔPc from "
+        f"{min(deltas):.2g} to {max(deltas):.2g} Pa) fits t = c δ^(−β) with β = {fit['beta']:.3f} ± "
+        f"{fit['beta_error']:.2g} ("
+        + ("the generic saddle-node's 1/2" if abs(fit["beta"] - 0.5) <= 2 * fit["beta_error"] else
+           "not the generic saddle-node's 1/2: the module doc lists the readings")
+        + f") and ΔPc = {fit['threshold']:.4g} ± "
+        f"{fit['threshold_error']:.2g} Pa, inside the bisection's bracket "
+        f"[{bisection.bracket.lower:.6g}, {bisection.bracket.upper:.6g}] Pa; the exponent between successive "
+        "drives, nearest first, is " + ", ".join(f"{x:.2f}" for x in slopes) + ". By the fit, the poroelastic "
+        f"transit is between {WINDOW_MIN[0]:g} and {WINDOW_MIN[1]:g} min (the paper's {PAPER_POROELASTIC_MIN:g}) "
+        f"only for drives from {low:.2g} to {high:.2g} Pa above ΔPc (extrapolated from δ ≥ {min(deltas):.2g} "
+        f"Pa): a window {width:.2g} Pa wide ({number(law_width, 2)} Pa with the law's β = 1/2 fitted to the same "
+        f"runs), {width / fit['threshold']:.1e} of the drive. Below the window the cell lodges; above it, it "
+        "passes in a minute or less.")
+
+
 @section("drive", "The transit against the drive: where Fig. 9's mechanism lives", order=49)
 def build(out: Path, quick: bool) -> SectionText:
     cases = QUICK_CASES if quick else CASES
@@ -397,28 +415,7 @@ def build(out: Path, quick: bool) -> SectionText:
                        + [f"poroelastic / {_label(min(cases))}"], rows),
     ]
     if np.isfinite(fit["beta"]):
-        low, high = window(fit)
-        width = high - low
-        deltas = [P - fit["threshold"] for P, _ in pairs]
-        law = saddle_node_fit(*np.array(pairs).T, (bisection.bracket.lower, bisection.bracket.upper), beta=0.5)
-        law_width = np.subtract(*window(law)[::-1]) if np.isfinite(law["c"]) else math.nan
-        slopes = local_exponents(*np.array(pairs).T, fit["threshold"])
-        parts.append(
-            f"**The saddle-node.** The poroelastic cell's passage to the entrance's end at {fit['n']} drives from "
-            f"{min(P for P, _ in pairs):.4g} to {max(P for P, _ in pairs):.4g} Pa (δ = ΔP − ΔPc from "
-            f"{min(deltas):.2g} to {max(deltas):.2g} Pa) fits t = c δ^(−β) with β = {fit['beta']:.3f} ± "
-            f"{fit['beta_error']:.2g} ("
-            + ("the generic saddle-node's 1/2" if abs(fit["beta"] - 0.5) <= 2 * fit["beta_error"] else
-               "not the generic saddle-node's 1/2: the module doc lists the readings")
-            + f") and ΔPc = {fit['threshold']:.4g} ± "
-            f"{fit['threshold_error']:.2g} Pa, inside the bisection's bracket "
-            f"[{bisection.bracket.lower:.6g}, {bisection.bracket.upper:.6g}] Pa; the exponent between successive "
-            "drives, nearest first, is " + ", ".join(f"{x:.2f}" for x in slopes) + ". By the fit, the poroelastic "
-            f"transit is between {WINDOW_MIN[0]:g} and {WINDOW_MIN[1]:g} min (the paper's {PAPER_POROELASTIC_MIN:g}) "
-            f"only for drives from {low:.2g} to {high:.2g} Pa above ΔPc (extrapolated from δ ≥ {min(deltas):.2g} "
-            f"Pa): a window {width:.2g} Pa wide ({number(law_width, 2)} Pa with the law's β = 1/2 fitted to the same "
-            f"runs), {width / fit['threshold']:.1e} of the drive. Below the window the cell lodges; above it, it "
-            "passes in a minute or less.")
+        parts.append(_saddle_node_text(fit, pairs, bisection))
     if any(np.isfinite(k) for _, k, _ in linear.values()):
         parts.append(
             "**Below ΔPc** only the relaxing cells pass. Their transits fit t = t₀ + k λ_T (module doc: the "
@@ -432,6 +429,7 @@ def build(out: Path, quick: bool) -> SectionText:
         parts += [f"![{fig9_png}]({fig9_png})", _fig9_claims(fig9_runs, check_runs, FULL.corner_radius,
                                                              points[0].t_end)]
         _window_claim(fit, bisection, times, [P for P, _ in pairs])
+    width = np.subtract(*window(fit)[::-1]) if np.isfinite(fit["beta"]) else math.nan
     ratio_max = max((times[P, math.inf] / times[P, min(cases)] for P in drives
                      if np.isfinite(times[P, math.inf] / times[P, min(cases)])), default=math.nan)
     finding = (f"Above the poroelastic cell's blocking pressure ({number(threshold, 3)} Pa) every model passes "
@@ -447,7 +445,7 @@ def _window_claim(fit: dict, bisection: blocking.Threshold, times: dict, drives:
     """Section 4.4's poroelastic transit of about 30 min, decided by the width of the drives that give it."""
     if not np.isfinite(fit["beta"]):
         claim("Section 4.4", "a poroelastic transit of about 30 min", "≈ 30 min", "no saddle-node fit",
-              "pvcell report", "unmeasured")
+              "pvcell report", UNMEASURED)
         return
     low, high = window(fit)
     width = high - low

@@ -73,3 +73,13 @@ def test_the_held_exponent_fit_finds_the_threshold_of_an_exact_law_and_the_local
     assert fit["beta"] == 0.5 and fit["beta_error"] == 0.0
     assert fit["threshold"] == pytest.approx(34.0, abs=1e-6) and fit["c"] == pytest.approx(0.25, rel=1e-5)
     assert drive.local_exponents(drives, times, 34.0) == pytest.approx(np.full(4, 0.5), rel=1e-12)
+
+
+def test_a_window_claim_without_a_fit_is_recorded_as_not_measured():
+    from comparisons.reporting import CLAIMS, UNMEASURED
+
+    CLAIMS.clear()
+    nan_fit = drive.saddle_node_fit([], [], (34.0, 35.0))
+    drive._window_claim(nan_fit, None, {}, [])
+    assert [c.verdict for c in CLAIMS] == [UNMEASURED]
+    CLAIMS.clear()
