@@ -58,7 +58,10 @@ The best reading's cell has the same threshold
     same for every reading with Table 1's law (``law = paper``), the best
     reading ("Pa·min, paper, ucm") among them.  Only the time to lodge or
     pass scales, by the ratio of the μ's: a bisection of that reading needs
-    ``t_end`` that many times longer to decide the same drives.
+    ``t_end`` that many times longer to decide the same drives.  The section
+    checks it with two runs: the best reading at the paper mesh's bracket
+    ends, its ``t_end`` so scaled (:func:`best_reading_check`), must lodge
+    at the lower one and pass at the upper.
 """
 
 from __future__ import annotations
@@ -211,6 +214,41 @@ def poroelastic_ladder(quick: bool) -> list[Threshold]:
     return found
 
 
+def best_reading_check(quick: bool, bisection: Threshold) -> tuple[str, list[dict]]:
+    """The best reading's poroelastic cell (:mod:`comparisons.studies.readings`, on the closed membrane)
+    at the two ends of ``bisection``'s bracket, its ``t_end`` scaled by its μ over the bisection's (module
+    doc: only the times scale): ``(name, [run at the lower end, run at the upper end])``, no runs without
+    a bracket."""
+    from comparisons.studies.converged import closed
+    from comparisons.studies.readings import READINGS, best_reading, run_readings
+
+    name = closed(best_reading(run_readings(quick)))
+    if bisection.bracket is None:
+        return name, []
+    p = replace(bisection.params, **READINGS[name])
+    scale = p.mu / bisection.params.mu
+    p = replace(p, t_end=p.t_end * scale, output_interval=p.output_interval * scale)
+    ends = (bisection.bracket.lower, bisection.bracket.upper)
+    return name, run_all([replace(p, pressure_drop=v) for v in ends], quick)
+
+
+def _best_reading_text(name: str, runs: list[dict], bisection: Threshold) -> str:
+    """The check's paragraph: whether the best reading lodges and passes where the printed one does."""
+    if not runs:
+        return f"**The best reading** ({name}) was not checked: the printed reading's bisection failed."
+    lower, upper = (r["extra"]["status"] if "extra" in r else "failed" for r in runs)
+    same = lower == "did_not_pass" and upper == "passed"
+    t_end = runs[0]["params"].t_end
+    return (f"**The best reading** ({name}) at the ends of the {bisection.params.mesh_size:g} µm mesh's "
+            f"poroelastic bracket, its t_end "
+            f"{t_end:g} min ({number(t_end / bisection.params.t_end, 3)} times the bisection's: its μ over Table "
+            f"1's): at {bisection.bracket.lower:.6g} Pa {lower.replace('_', ' ')}, at "
+            f"{bisection.bracket.upper:.6g} Pa {upper.replace('_', ' ')}"
+            + (f" in {number(runs[1]['extra']['transit_time_min'], 3)} min" if upper == "passed" else "")
+            + (": its threshold is the printed reading's, as the module doc derives for every reading with "
+               "Table 1's law." if same else ": not the printed reading's bracket."))
+
+
 def _command(t: Threshold, lower: float, upper: float, quick: bool) -> str:
     """The sweep that runs the bisection of ``t`` alone (the report's first ends; a widening may differ)."""
     p, default = t.params, CellChannelParams()
@@ -333,6 +371,7 @@ def build(out: Path, quick: bool) -> SectionText:
     table = save_table(out, "blocking_pressure", columns)
     png = _figure(out, membrane, poroelastic, extrapolation)
 
+    best, best_runs = best_reading_check(quick, poroelastic[0])
     membrane_text, membrane_finding = _membrane_summary(membrane)
     poroelastic_text, poroelastic_finding = _poroelastic_summary(poroelastic, extrapolation)
     first, poro_first = membrane["frictionless"][0], poroelastic[0]
@@ -353,7 +392,7 @@ def build(out: Path, quick: bool) -> SectionText:
         f"the poroelastic rows `{_command(poro_first, *POROELASTIC_ENDS, quick)}` with their mesh.",
         markdown_table(["body", "contact", "mesh (µm)", "h (µm)", "ΔPc (Pa)", "runs", "passage at the upper end "
                         "(min)", "exact (Pa)", "ΔPc / exact"], rows),
-        membrane_text, poroelastic_text,
+        membrane_text, poroelastic_text, _best_reading_text(best, best_runs, poroelastic[0]),
     ])
     finding = membrane_finding + "; " + poroelastic_finding + "."
     return SectionText(text, finding)
