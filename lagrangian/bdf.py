@@ -91,7 +91,7 @@ Jacobians but 10 % more right-hand sides, and no less time.
 
 That was the barrier, whose friction held the node at the corner.  Under
 the frictionless contact the stale Jacobian is the commoner cause: on the
-30 Pa, λ_T = 2 min creeping transit (paper mesh), 153 of its 262 failures
+30 Pa, λ_T = 2 min creeping transit (paper mesh), 153 of its 261 failures
 came with a Jacobian formed steps before, and a new Jacobian at the same
 step converged in 111 of them (counted with an instrumented
 :meth:`FilteredBDF._implicit_step`).  scipy's rule, a new Jacobian before
