@@ -155,8 +155,9 @@ def threshold(base: CellChannelParams, lower: float, upper: float, quick: bool,
         return [runs[v]["extra"]["status"] == "passed" for v in values]
 
     try:
-        bracket = refine(passes, lower, upper, rel_tol=rel_tol or (QUICK_TOLERANCE if quick else TOLERANCE),
-                         per_round=1 if quick else default_jobs(), widen=WIDEN)
+        if rel_tol is None:
+            rel_tol = QUICK_TOLERANCE if quick else TOLERANCE
+        bracket = refine(passes, lower, upper, rel_tol=rel_tol, per_round=1 if quick else default_jobs(), widen=WIDEN)
     except (_Failed, BracketError) as stop:
         return Threshold(base, None, failure=str(stop))
     return Threshold(base, bracket, float(runs[bracket.upper]["extra"]["transit_time_min"]))

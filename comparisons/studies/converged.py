@@ -272,7 +272,8 @@ def _decide(name: str, by_model: dict, quick: bool) -> str:
     drift = max((s["area_drift"] for lam in MODELS for s in by_model[lam][1] if s), default=math.nan)
     finest_gaps = [by_model[lam][1][-1] for lam in MODELS if by_model[lam][1][-1]]
     closest = min((g["gap_min"] / g["delta_w"] for g in finest_gaps), default=math.nan)
-    claim("Fig. 9, Section 4.4", f"transit: poroelastic ≈ 30 min, λ_T = 2 min ten times faster ({name}, converged, ΔP = 190 Pa)",
+    claim("Fig. 9, Section 4.4",
+          f"transit: poroelastic ≈ 30 min, λ_T = 2 min ten times faster ({name}, converged, ΔP = 190 Pa)",
           f"{PAPER_POROELASTIC_MIN:g} min, ratio {PAPER_RATIO:g}",
           f"poroelastic {number(slow.limit, 3)} min (finest {number(slow.values[-1], 4)}), ratio {number(value, 4)} "
           f"± {number(error, 1)}; finest step {percent(worst)}",

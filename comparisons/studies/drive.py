@@ -204,6 +204,12 @@ def window(fit: dict, times: tuple[float, float] = WINDOW_MIN) -> tuple[float, f
     return tuple((fit["c"] / t) ** (1.0 / fit["beta"]) for t in sorted(times, reverse=True))
 
 
+def window_width(fit: dict, times: tuple[float, float] = WINDOW_MIN) -> float:
+    """The width (Pa) of :func:`window`'s drives; nan for a fit that failed (its entries are nan)."""
+    low, high = window(fit, times)
+    return high - low
+
+
 def linear_in_relaxation_time(lams: list[float], times: list[float]) -> tuple[float, float, float]:
     """``t = t_0 + k λ_T`` by least squares: ``(t_0, k, largest |residual| / t)`` (nan with fewer than
     three finite transits)."""
@@ -359,7 +365,7 @@ def _saddle_node_text(fit: dict, pairs: list[tuple[float, float]], bisection: bl
     width = high - low
     deltas = [P - fit["threshold"] for P, _ in pairs]
     law = saddle_node_fit(*np.array(pairs).T, (bisection.bracket.lower, bisection.bracket.upper), beta=0.5)
-    law_width = np.subtract(*window(law)[::-1]) if np.isfinite(law["c"]) else math.nan
+    law_width = window_width(law)
     slopes = local_exponents(*np.array(pairs).T, fit["threshold"])
     return (
         f"**The saddle-node.** The poroelastic cell's passage to the entrance's end at {fit['n']} drives from "
@@ -429,7 +435,7 @@ def build(out: Path, quick: bool) -> SectionText:
         parts += [f"![{fig9_png}]({fig9_png})", _fig9_claims(fig9_runs, check_runs, FULL.corner_radius,
                                                              points[0].t_end)]
         _window_claim(fit, bisection, times, [P for P, _ in pairs])
-    width = np.subtract(*window(fit)[::-1]) if np.isfinite(fit["beta"]) else math.nan
+    width = window_width(fit)
     ratio_max = max((times[P, math.inf] / times[P, min(cases)] for P in drives
                      if np.isfinite(times[P, math.inf] / times[P, min(cases)])), default=math.nan)
     finding = (f"Above the poroelastic cell's blocking pressure ({number(threshold, 3)} Pa) every model passes "
@@ -447,8 +453,7 @@ def _window_claim(fit: dict, bisection: blocking.Threshold, times: dict, drives:
         claim("Section 4.4", "a poroelastic transit of about 30 min", "≈ 30 min", "no saddle-node fit",
               "pvcell report", UNMEASURED)
         return
-    low, high = window(fit)
-    width = high - low
+    width = window_width(fit)
     verdict = "holds" if width > bisection.half_width else "holds in part"
     claim("Section 4.4", "a poroelastic transit of about 30 min, λ_T = 2 min's an order of magnitude shorter",
           "≈ 30 min and ≈ 3 min",
