@@ -408,6 +408,30 @@ def stokeslet_gradient_matrix(targets, sources, forces, epsilon, scale, out):
 
 
 @njit(cache=True, fastmath=STOKESLET_MATH)
+def stokeslet_dipole_matrix(sources, forces, targets, epsilon, scale, out):
+    """:func:`stokeslet_gradient_matrix` laid out sources first, ``out[2k + d, 2t + i]`` (its
+    ``[2t + i, 2k + d]``): the rows are what a source's move does at every target, so a sparse
+    factor on the sources (:class:`lagrangian.stokeslets.FlowJacobian`) meets contiguous rows.
+
+    Parameters
+    ----------
+    sources, forces : ndarray, shape (n_s, 2)
+    targets : ndarray, shape (n_t, 2)
+    epsilon, scale : float
+    out : ndarray, shape (2 n_s, 2 n_t)
+        Output.
+    """
+    for k in range(sources.shape[0]):
+        for t in range(targets.shape[0]):
+            g00, g01, g10, g11 = _stokeslet_gradient(targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1],
+                                                     forces[k, 0], forces[k, 1], epsilon)
+            out[2 * k, 2 * t] = scale * g00
+            out[2 * k + 1, 2 * t] = scale * g01
+            out[2 * k, 2 * t + 1] = scale * g10
+            out[2 * k + 1, 2 * t + 1] = scale * g11
+
+
+@njit(cache=True, fastmath=STOKESLET_MATH)
 def stokeslet_gradient_sum(targets, sources, forces, epsilons, scale, out):
     """The velocity gradient at each target of every source's force, each source with its own blob
     size: ``out[t] = scale Σ_k ∂(4πμ u)/∂x`` (:func:`stokeslet_gradient_matrix`'s blocks summed).

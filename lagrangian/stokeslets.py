@@ -763,12 +763,16 @@ class ChannelStokeslets:
         sources' motion with the nodes), and a sparse ``B`` goes into the walls'
         right-hand sides first, so the product with the walls' ``2 n_P``-long
         side runs over ``B``'s columns (the nodes' ``2 n_nodes``) rather than
-        the sources' ``2n``.  Measured on one Jacobian of the converged ladder's
-        finest cell (411 nodes, 1,356 sources, ε = 0.1 µm): 2.02 s against
-        2.15 s with the matrices formed; most of what is left is the product of
-        the gathered kernel with the far field's ``T`` (``W`` below, 822 ×
-        3,577 × 3,577).  Single precision for these products was tried and not
-        kept: with the mobility 1.1e-4 from the double-precision one (the
+        the sources' ``2n``.  The matrices with a side on the sources are formed
+        sources first (:class:`FlowJacobian`), so that scipy's sparse products
+        read them as they lie; formed the other way round, each product began
+        by copying its dense factor into that layout, and on the converged
+        ladder's finest cell (411 nodes, 1,356 sources, ε = 0.1 µm) the copies
+        and the columns' selection were a quarter of a Jacobian
+        (``pvcell bench --only cell-jacobian-resolved`` times one).  Most of what
+        is left is the product of the gathered kernel with the far field's
+        ``T`` (``W`` below, 822 × 3,577 × 3,577).  Single precision for these
+        products was tried and not kept: with the mobility 1.1e-4 from the double-precision one (the
         mobility of a point near a wall is a small difference, and its normal
         part is what the contact's stiffness meets), the 40 Pa creeping transit (barrier contact)
         took 693 steps and 210 Jacobians against 583 and 157.
@@ -784,8 +788,8 @@ class ChannelStokeslets:
         -------
         FlowJacobian
         """
-        from lagrangian.compiled import (stokeslet_gradient_matrix, stokeslet_gradient_sum, stokeslet_matrix,
-                                         stokeslet_matrix_pair)
+        from lagrangian.compiled import (stokeslet_dipole_matrix, stokeslet_gradient_matrix, stokeslet_gradient_sum,
+                                         stokeslet_matrix, stokeslet_matrix_pair)
 
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
         F = np.ascontiguousarray(forces, dtype=float).reshape(-1, 2)
@@ -793,19 +797,27 @@ class ChannelStokeslets:
         points, epsilons = (far.points, far.epsilons) if far is not None else (self.points, self.epsilons)
         rows = far.take if far is not None else np.arange(2 * len(points))
         scale = 1.0 / (4.0 * math.pi * self.mu)
-        to_points = np.empty((2 * len(points), 2 * len(X)))
+        n = 2 * len(X)
+        # The matrices with a side on the sources are formed transposed, sources first: a sparse
+        # factor on the sources then meets contiguous rows (FlowJacobian).
         if self._shared:
-            stokeslet_matrix(points, X, self.force_epsilon, scale, to_points)
-            from_points = to_points
+            # The kernel is even in the offset with symmetric 2x2 blocks: K(X, P) is both the points'
+            # flow at the sources and the transpose of the sources' flow at the points.
+            to_points_t = np.empty((n, 2 * len(points)))
+            stokeslet_matrix(X, points, self.force_epsilon, scale, to_points_t)
+            from_points_t = to_points_t
         else:
-            from_points = np.empty_like(to_points)
+            to_points, from_points = np.empty((2 * len(points), n)), np.empty((2 * len(points), n))
             stokeslet_matrix_pair(points, np.ascontiguousarray(epsilons), X, self.force_epsilon, scale, to_points,
                                   from_points)
-        unit = np.empty((len(rows) + 1, 2 * len(X)))  # the system's right-hand side per unit force
-        unit[:-1] = -to_points[rows]
-        unit[-1] = -self._pressure_row(X, self.force_epsilon)
-        left = from_points[rows].T if gather is None else np.asarray(gather @ from_points[rows].T)
-        rhs = unit @ F.ravel()
+            to_points_t, from_points_t = np.ascontiguousarray(to_points.T), np.ascontiguousarray(from_points.T)
+        unit_t = np.empty((n, len(rows) + 1))  # the system's right-hand side per unit force, transposed
+        _take_columns(to_points_t, rows, unit_t[:, :-1])
+        np.negative(unit_t[:, :-1], out=unit_t[:, :-1])
+        unit_t[:, -1] = -self._pressure_row(X, self.force_epsilon)
+        seen = from_points_t if gather is None else np.asarray(gather @ from_points_t)
+        left = _take_columns(seen, rows, np.empty((len(seen), len(rows))))
+        rhs = unit_t.T @ F.ravel()
         rhs[-1] += pressure_drop
         if far is not None:
             adjoint = left @ far.T[:-1]
@@ -816,36 +828,36 @@ class ChannelStokeslets:
             padded[:-1] = left.T
             adjoint = scipy.linalg.lu_solve(self._lu, padded, trans=1, check_finite=False).T
             wall_forces = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)[:-1]
-        own = np.empty((2 * len(X), 2 * len(X)))
+        own = np.empty((n, n))
         stokeslet_matrix(X, X, self.force_epsilon, scale, own)
-        gathered = (lambda A: A) if gather is None else (lambda A: np.asarray(gather @ A))
-        own_gathered = gathered(own)
+        own_t = own if gather is None else np.ascontiguousarray(np.asarray(gather @ own).T)  # own is symmetric
         # The dipoles: moving source m changes the walls' right-hand side by D(P - X_m)[F_m] and
         # its mean-pressure row (central differences of that row: each source's entry depends on
         # its own position only, so two evaluations per direction give them all).
-        dipoles = np.empty((len(rows) + 1, 2 * len(X)))
-        at_points = np.empty((2 * len(points), 2 * len(X)))
-        stokeslet_gradient_matrix(points, X, F, self.force_epsilon, scale, at_points)
-        dipoles[:-1] = at_points[rows]
+        dipoles_t = np.empty((n, len(rows) + 1))
+        at_points_t = np.empty((n, 2 * len(points)))
+        stokeslet_dipole_matrix(X, F, points, self.force_epsilon, scale, at_points_t)
+        _take_columns(at_points_t, rows, dipoles_t[:, :-1])
         h = 1e-6 * self.force_epsilon
         for d in range(2):
             shift = np.zeros(2)
             shift[d] = h
             slope = (self._pressure_row(X + shift, self.force_epsilon)
                      - self._pressure_row(X - shift, self.force_epsilon)).reshape(-1, 2) / (2.0 * h)
-            dipoles[-1, d::2] = -np.einsum("mc,mc->m", slope, F)
+            dipoles_t[d::2, -1] = -np.einsum("mc,mc->m", slope, F)
         # The points' own flow: -D(X_q - X_m)[F_m] off the diagonal, the field's gradient on it.
-        among = np.empty((2 * len(X), 2 * len(X)))
-        stokeslet_gradient_matrix(X, X, F, self.force_epsilon, scale, among)
-        field = among.reshape(len(X), 2, len(X), 2).sum(axis=2)
-        walls_field = np.empty((len(X), 2, 2))
+        local = np.empty((n, n))
+        stokeslet_gradient_matrix(X, X, F, self.force_epsilon, scale, local)
+        np.negative(local, out=local)
+        field, walls_field = np.empty((len(X), 2, 2)), np.empty((len(X), 2, 2))
+        stokeslet_gradient_sum(X, X, F, np.full(len(X), self.force_epsilon), scale, field)
         stokeslet_gradient_sum(X, points, wall_forces.reshape(-1, 2), np.ascontiguousarray(epsilons), scale,
                                walls_field)
-        local = -among
-        for q in range(len(X)):
-            local[2 * q:2 * q + 2, 2 * q:2 * q + 2] += field[q] + walls_field[q]
-        velocity = (own @ F.ravel() + from_points.T @ wall_forces).reshape(-1, 2)
-        return FlowJacobian(adjoint, unit, own_gathered, dipoles, gathered(local), velocity)
+        diagonal = np.arange(len(X))
+        local.reshape(len(X), 2, len(X), 2)[diagonal, :, diagonal, :] += field + walls_field
+        local_t = np.ascontiguousarray((local if gather is None else np.asarray(gather @ local)).T)
+        velocity = (own @ F.ravel() + from_points_t @ wall_forces).reshape(-1, 2)
+        return FlowJacobian(adjoint, unit_t, own_t, dipoles_t, local_t, velocity)
 
     def _compressed_mobility(self, far: "FarFieldExchange", X: np.ndarray, gather=None) -> np.ndarray:
         """:meth:`mobility` through ``far`` (in double precision: the product with ``T`` is
@@ -936,6 +948,18 @@ def _own_flows(X: np.ndarray, F: np.ndarray, epsilon: float) -> np.ndarray:
     return own
 
 
+def _take_columns(matrix: np.ndarray, columns: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``out[:] = matrix[:, columns]``, returned: the leading run ``0, 1, ..., j - 1`` of ``columns`` (the far
+    field's near points, or all of them) by a slice, the rest by ``np.take`` (indexing columns of a
+    C-ordered matrix with an array was ten times slower on the converged ladder's finest cell)."""
+    apart = np.flatnonzero(columns != np.arange(len(columns)))
+    run = int(apart[0]) if len(apart) else len(columns)
+    out[:, :run] = matrix[:, :run]
+    if run < len(columns):
+        out[:, run:] = np.take(matrix, columns[run:], axis=1)
+    return out
+
+
 def _corridor_gap(points: np.ndarray, corridor: tuple[float, float, float, float]) -> np.ndarray:
     """Distance from each point to the box ``corridor = (x0, x1, y0, y1)`` (0 inside)."""
     x0, x1, y0, y1 = corridor
@@ -960,32 +984,37 @@ class FlowJacobian:
     ``D`` the sources' dipoles, ``O`` and ``L`` the points' own parts
     (gathered).  :meth:`mobility_times` and :meth:`derivative_times` form
     ``W (U B)``: ``U B`` first, whose cost is ``U``'s size times ``B``'s stored
-    entries for a sparse ``B``.
+    entries for a sparse ``B``.  ``U``, ``D``, ``O`` and ``L`` are kept
+    transposed (``unit_t`` is ``Uᵀ``, C-contiguous): scipy multiplies a sparse
+    matrix into a dense one row by row, and ``U B = (Bᵀ Uᵀ)ᵀ`` then reads ``Uᵀ``
+    as it lies, where ``U B`` itself would copy ``U`` into that layout first.
     """
 
     walls: np.ndarray
-    unit: np.ndarray
-    own: np.ndarray
-    dipoles: np.ndarray
-    local: np.ndarray
+    unit_t: np.ndarray
+    own_t: np.ndarray
+    dipoles_t: np.ndarray
+    local_t: np.ndarray
     velocity: np.ndarray
 
     @staticmethod
-    def _times(walls: np.ndarray, right: np.ndarray, own: np.ndarray, B) -> np.ndarray:
+    def _times(walls: np.ndarray, right_t: np.ndarray, own_t: np.ndarray, B) -> np.ndarray:
         if B is None:
-            return walls @ right + own
-        if sp.issparse(B) and B.nnz > SPARSE_FIRST * B.shape[0] * B.shape[1]:
+            return walls @ right_t.T + own_t.T
+        if not sp.issparse(B):
+            return walls @ (right_t.T @ B) + own_t.T @ B
+        if B.nnz > SPARSE_FIRST * B.shape[0] * B.shape[1]:
             # Dense enough that BLAS's product with the walls first is cheaper than scipy's sparse one.
-            return np.asarray((walls @ right) @ B) + np.asarray(own @ B)
-        return walls @ np.asarray(right @ B) + np.asarray(own @ B)
+            return np.asarray(B.T @ (right_t @ walls.T + own_t)).T
+        return walls @ np.asarray(B.T @ right_t).T + np.asarray(B.T @ own_t).T
 
     def mobility_times(self, B=None) -> np.ndarray:
         """``gather M B`` (``gather M`` for ``B = None``); ``B`` dense, sparse or a vector."""
-        return self._times(self.walls, self.unit, self.own, B)
+        return self._times(self.walls, self.unit_t, self.own_t, B)
 
     def derivative_times(self, B=None) -> np.ndarray:
         """``gather J B`` (``gather J`` for ``B = None``)."""
-        return self._times(self.walls, self.dipoles, self.local, B)
+        return self._times(self.walls, self.dipoles_t, self.local_t, B)
 
 
 class FarFieldExchange:
