@@ -29,7 +29,8 @@ import pickle
 import platform
 import sys
 import tempfile
-from dataclasses import dataclass
+import threading
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable, TypeVar
@@ -169,6 +170,9 @@ class Cache:
     hits: int = 0
     misses: int = 0
     observer: Callable[..., None] | None = None
+    # The counts and the observer's bars are shared by the threads of a report that runs several
+    # bisections at once (comparisons.studies.blocking.ladders).
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
 
     def _path(self, name: str, args: tuple) -> Path:
         return Path(self.folder) / f"{key(name, *args)}.pickle"
@@ -183,14 +187,19 @@ class Cache:
                 except (pickle.UnpicklingError, EOFError, AttributeError, ImportError):
                     pass  # an entry from an incompatible state: recompute it
                 else:
-                    self.hits += 1
-                    if self.observer is not None:
-                        self.observer("hit")
+                    self._count("hit")
                     return True, value
-        self.misses += 1
-        if self.observer is not None:
-            self.observer("miss")
+        self._count("miss")
         return False, None
+
+    def _count(self, event: str, value: Any = None) -> None:
+        with self._lock:
+            if event == "hit":
+                self.hits += 1
+            elif event == "miss":
+                self.misses += 1
+            if self.observer is not None:
+                self.observer(event, value)
 
     def holds(self, name: str, args: tuple) -> bool:
         """Whether a lookup of ``(name, args)`` would find a stored value (not counted as a lookup)."""
@@ -200,8 +209,7 @@ class Cache:
         """Keep ``value`` as the result of ``(name, args)`` (nothing when the cache is disabled)."""
         if self.folder is not None:
             atomic_write_bytes(self._path(name, args), pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
-        if self.observer is not None:
-            self.observer("store", value)
+        self._count("store", value)
 
     def get(self, name: str, args: tuple, compute: Callable[[], T]) -> T:
         """``compute()``, or its stored value for ``(name, args)`` under the current code."""

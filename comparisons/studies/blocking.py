@@ -67,6 +67,8 @@ The best reading's cell has the same threshold
 from __future__ import annotations
 
 import math
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -101,6 +103,11 @@ MEMBRANE_ENDS = {"frictionless": (0.99, 1.2), "barrier": (1.25, 1.45)}
 POROELASTIC_ENDS, POROELASTIC_NEXT = (28.0, 42.0), (0.92, 1.08)
 #: How far an end that misses is moved out (comparisons.bisection.refine's ``widen``).
 WIDEN = 1.15
+#: The values a full report's bisection round tries at once: a constant, so that a bisection tries
+#: the same drives, and gives the same bracket, on every machine (it was the core count).  Two keep
+#: both of a two-core machine's workers busy on one bisection; the ladders run side by side
+#: (:func:`ladders`), so more cores still have work.
+PER_ROUND = 2
 
 
 @dataclass(frozen=True)
@@ -139,15 +146,15 @@ def _base(quick: bool, mesh_size: float, body: dict, contact: str | None = None)
 
 
 def threshold(base: CellChannelParams, lower: float, upper: float, quick: bool,
-              rel_tol: float | None = None) -> Threshold:
+              rel_tol: float | None = None, stop: threading.Event | None = None) -> Threshold:
     """The bisection of ``base``'s drive from ``[lower, upper]`` (widened if it misses) to ``rel_tol``
     (the section's :data:`TOLERANCE` by default), its runs through the report's cache and pool
-    (:func:`comparisons.studies.channel.run_all`)."""
-    from comparisons.sweep import default_jobs
-
+    (:func:`comparisons.studies.channel.run_all`); once ``stop`` is set, no new round starts."""
     runs: dict[float, dict] = {}
 
     def passes(values):
+        if stop is not None and stop.is_set():
+            raise _Abandoned("the section ended before this bisection")
         for value, run in zip(values, run_all([replace(base, pressure_drop=v) for v in values], quick)):
             if "failure" in run:
                 raise _Failed(f"ΔP = {value:g} Pa: {run['failure'].split(';')[0]}")
@@ -157,7 +164,7 @@ def threshold(base: CellChannelParams, lower: float, upper: float, quick: bool,
     try:
         if rel_tol is None:
             rel_tol = QUICK_TOLERANCE if quick else TOLERANCE
-        bracket = refine(passes, lower, upper, rel_tol=rel_tol, per_round=1 if quick else default_jobs(), widen=WIDEN)
+        bracket = refine(passes, lower, upper, rel_tol=rel_tol, per_round=1 if quick else PER_ROUND, widen=WIDEN)
     except (_Failed, BracketError) as stop:
         return Threshold(base, None, failure=str(stop))
     return Threshold(base, bracket, float(runs[bracket.upper]["extra"]["transit_time_min"]))
@@ -165,6 +172,10 @@ def threshold(base: CellChannelParams, lower: float, upper: float, quick: bool,
 
 class _Failed(RuntimeError):
     """A bisection's run ended in a numerical failure: it neither passed nor lodged."""
+
+
+class _Abandoned(RuntimeError):
+    """A bisection running beside others was told to stop: the section failed or was interrupted."""
 
 
 def exact_threshold(p: CellChannelParams) -> float:
@@ -185,12 +196,47 @@ def _membrane_bisections(quick: bool) -> list[tuple[CellChannelParams, float, fl
     return bisections
 
 
-def membrane_ladder(quick: bool) -> dict[str, list[tuple[Threshold, float]]]:
-    """The membrane-only body's thresholds with their exact values, by contact."""
+def membrane_ladder(quick: bool, apply: Callable = map, stop: threading.Event | None = None
+                    ) -> dict[str, list[tuple[Threshold, float]]]:
+    """The membrane-only body's thresholds with their exact values, by contact; ``apply`` maps the
+    bisections (``map``, or an executor's, to run them side by side), ``stop`` as for :func:`threshold`."""
+    bisections = _membrane_bisections(quick)
+    thresholds = apply(lambda b: threshold(b[0], b[2], b[3], quick, stop=stop), bisections)
     found: dict[str, list[tuple[Threshold, float]]] = {}
-    for p, exact, lower, upper in _membrane_bisections(quick):
-        found.setdefault(p.contact, []).append((threshold(p, lower, upper, quick), exact))
+    for (p, exact, _, _), t in zip(bisections, thresholds):
+        found.setdefault(p.contact, []).append((t, exact))
     return found
+
+
+def ladders(quick: bool) -> tuple[dict[str, list[tuple[Threshold, float]]], list[Threshold]]:
+    """:func:`membrane_ladder` and :func:`poroelastic_ladder`; in a full report side by side.
+
+    A bisection is a chain of rounds, each waiting for its slowest run, and a
+    lone chain leaves a worker idle while the round's other run finishes (a
+    lodged run takes its whole ``t_end``, a passing one less).  The
+    membrane-only bisections and the poroelastic ladder do not depend on one
+    another, so each runs in its own thread of the report's process, its
+    rounds queued in the report's pool with the others': a worker a round
+    leaves idle takes another chain's run.  Every chain tries the values its
+    own outcomes decide (:data:`PER_ROUND` a round), so the brackets are
+    those of the chains one after another, whatever the order the runs end in.
+    The quick report, whose runs are serial in the test suite, runs them in turn.
+    """
+    if quick:
+        return membrane_ladder(quick), poroelastic_ladder(quick)
+    from concurrent.futures import ThreadPoolExecutor
+
+    stop = threading.Event()
+    threads = ThreadPoolExecutor()  # at least five threads, one a chain: the default is the cores + 4
+    try:
+        poroelastic = threads.submit(poroelastic_ladder, quick, stop)  # the longest chain: its rounds first
+        membrane = membrane_ladder(quick, threads.map, stop)
+        return membrane, poroelastic.result()
+    finally:
+        # After a failure or an interrupt the other chains start no new round, and nothing waits for
+        # them: the report's pool, stopped on the way out, ends the rounds they wait on.
+        stop.set()
+        threads.shutdown(wait=False, cancel_futures=True)
 
 
 def transit_points(quick: bool) -> list[tuple[CellChannelParams, bool]]:
@@ -204,12 +250,13 @@ def transit_points(quick: bool) -> list[tuple[CellChannelParams, bool]]:
     return [(p, False) for p in points]
 
 
-def poroelastic_ladder(quick: bool) -> list[Threshold]:
-    """Table 1's poroelastic cell's thresholds, coarsest mesh first, each level's ends from the one before."""
+def poroelastic_ladder(quick: bool, stop: threading.Event | None = None) -> list[Threshold]:
+    """Table 1's poroelastic cell's thresholds, coarsest mesh first, each level's ends from the one before
+    (``stop`` as for :func:`threshold`)."""
     found: list[Threshold] = []
     lower, upper = POROELASTIC_ENDS
     for mesh in QUICK_LADDER if quick else LADDER:
-        found.append(threshold(_base(quick, mesh, POROELASTIC), lower, upper, quick))
+        found.append(threshold(_base(quick, mesh, POROELASTIC), lower, upper, quick, stop=stop))
         if np.isfinite(found[-1].value):
             lower, upper = (f * found[-1].value for f in POROELASTIC_NEXT)
     return found
@@ -349,8 +396,7 @@ def _poroelastic_summary(poroelastic: list[Threshold], extrapolation: Extrapolat
 
 @section("blocking", "The blocking pressure: the drive below which the cell stops at the entrance", order=48)
 def build(out: Path, quick: bool) -> SectionText:
-    membrane = membrane_ladder(quick)
-    poroelastic = poroelastic_ladder(quick)
+    membrane, poroelastic = ladders(quick)
     values = [t.value for t in poroelastic]
     extrapolation = (extrapolate([membrane_spacing(t.params) for t in poroelastic], values)
                      if len(values) >= 2 and np.all(np.isfinite(values)) else None)

@@ -244,7 +244,9 @@ def run_all(points: list[CellChannelParams], quick: bool, frames: bool | list[bo
             results[k] = value
         else:
             todo.append(k)
-    if quick or len(todo) <= 1:
+    # A lone run of a full report goes to its pool too: the report's process may be running a
+    # bisection in each of several threads (comparisons.studies.blocking.ladders).
+    if quick or (len(todo) <= 1 and POOL is None):
         computed = (_run(points[k], flags[k]) for k in todo)
         for k, value in zip(todo, computed):
             cache.ACTIVE.store(CACHE_NAME, (points[k], flags[k]), value)
