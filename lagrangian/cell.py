@@ -318,11 +318,12 @@ class CellModel:
     def leak(self, t: float, X: np.ndarray, s: np.ndarray, samples: int = 32) -> tuple[np.ndarray, Evaluation]:
         """The fluid's flux through each membrane segment relative to the segment's motion
         (:func:`lagrangian.spreading.local_leak`, µm²/s) and the state's :meth:`evaluate`, from
-        the full solve of :meth:`sources_and_forces`."""
+        the flow of :meth:`sources_and_forces` everywhere
+        (:meth:`~lagrangian.stokeslets.ChannelStokeslets.flow_field`: through the far field, as the
+        velocities are, when it covers the cell)."""
         sources, at_sources, evaluation = self.sources_and_forces(t, X, s)
-        solution = self.channel.solve(self.pressure_drop, sources, at_sources)
-        flux = local_leak(lambda points: self.channel.velocity(solution, points), X[self.loop],
-                          evaluation.velocity[self.loop], samples)
+        flow = self.channel.flow_field(self.pressure_drop, sources, at_sources)
+        flux = local_leak(flow, X[self.loop], evaluation.velocity[self.loop], samples)
         return flux, evaluation
 
     def velocities(self, t: float, X: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -624,8 +624,7 @@ class ChannelStokeslets:
     def _compressed_exchange(self, far: "FarFieldExchange", pressure_drops: np.ndarray, X: np.ndarray,
                              F: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`_exchange` through ``far`` (:class:`FarFieldExchange`)."""
-        from lagrangian.compiled import (stokeslet_pressure_mean, stokeslet_sum, stokeslet_sum_back,
-                                         stokeslet_sum_pair, stokeslet_sum_with)
+        from lagrangian.compiled import stokeslet_sum, stokeslet_sum_back, stokeslet_sum_pair, stokeslet_sum_with
 
         k = len(F)
         shape = (len(far.points), len(X))
@@ -643,11 +642,7 @@ class ChannelStokeslets:
         r = np.empty((len(far.take) + 1, k))
         for j in range(k):
             r[:-1, j] = -scale * at_points[j].ravel()[far.take]
-            mean = (stokeslet_pressure_mean(self.inlet_line.points, self.inlet_line.weights, X, F[j],
-                                            self.force_epsilon)
-                    - stokeslet_pressure_mean(self.outlet_line.points, self.outlet_line.weights, X, F[j],
-                                              self.force_epsilon))
-            r[-1, j] = pressure_drops[j] - mean
+            r[-1, j] = pressure_drops[j] - self._mean_pressure_difference(X, F[j])
         out = (far.T @ r[:, 0] if k == 1 else far.T @ r).reshape(len(r), k)
         U = _own_flows(X, F, self.force_epsilon)
         back = np.empty_like(X)
@@ -890,6 +885,47 @@ class ChannelStokeslets:
         if len(solution.force_points):
             u += self._field(targets, solution.force_points, solution.external_forces, self.force_epsilon)
         return u
+
+    def flow_field(self, pressure_drop: float, force_points: np.ndarray, forces: np.ndarray
+                   ) -> Callable[[np.ndarray], np.ndarray]:
+        """The fluid's velocity of ``pressure_drop`` and ``forces`` at ``force_points``, as a function
+        of the targets: ``velocity(solve(pressure_drop, force_points, forces), targets)``.
+
+        With a far field attached (:meth:`compress_far_field`) and every force point in its
+        corridor, the channel's forces are those of :class:`FarFieldExchange`: its near points'
+        and its skeleton's, which stands for the far points seen from the corridor.  Targets in the
+        corridor then get the flow of those, within the exchange's tolerance of the exact one, and
+        no solve of the whole system is made (the membrane's leak, sampled along its segments at
+        every output: :meth:`lagrangian.cell.CellModel.leak`); targets outside it get the exact one.
+        """
+        X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
+        F = np.ascontiguousarray(forces, dtype=float).reshape(-1, 2)
+        far = self._far_field_for(X)
+        if far is None:
+            solution = self.solve(pressure_drop, X, F)
+            return lambda targets: self.velocity(solution, targets)
+        r = np.empty(len(far.take) + 1)
+        r[:-1] = -self._field(far.points, X, F, self.force_epsilon).ravel()[far.take]
+        r[-1] = pressure_drop - self._mean_pressure_difference(X, F)
+        reduced = np.zeros(2 * len(far.points))
+        reduced[far.take] = (far.T @ r)[:-1]
+        reduced = reduced.reshape(-1, 2)
+        epsilon = self.epsilon if np.ndim(self.epsilon) == 0 else far.epsilons
+
+        def velocity(targets: np.ndarray) -> np.ndarray:
+            targets = np.atleast_2d(targets)
+            if not far.covers(targets):
+                return self.velocity(self.solve(pressure_drop, X, F), targets)
+            return self._field(targets, far.points, reduced, epsilon) + self._field(targets, X, F, self.force_epsilon)
+
+        return velocity
+
+    def _mean_pressure_difference(self, X: np.ndarray, F: np.ndarray) -> float:
+        """``SΠ(X) F``: the inlet's mean pressure less the outlet's of the forces ``F`` at ``X`` (compiled)."""
+        from lagrangian.compiled import stokeslet_pressure_mean
+
+        return (stokeslet_pressure_mean(self.inlet_line.points, self.inlet_line.weights, X, F, self.force_epsilon)
+                - stokeslet_pressure_mean(self.outlet_line.points, self.outlet_line.weights, X, F, self.force_epsilon))
 
     def _field(self, targets: np.ndarray, sources: np.ndarray, forces: np.ndarray,
                epsilon: float | np.ndarray) -> np.ndarray:

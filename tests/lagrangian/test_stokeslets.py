@@ -481,3 +481,24 @@ def test_the_flow_jacobian_s_products_are_its_matrices_times_the_right_factor(st
                                    atol=1e-12 * np.abs(mobility).max() * np.abs(dense).sum(axis=0).max())
         np.testing.assert_allclose(parts.derivative_times(B), derivative @ dense, rtol=0,
                                    atol=1e-12 * np.abs(derivative).max() * np.abs(dense).sum(axis=0).max())
+
+
+@pytest.mark.parametrize("force_epsilon", [0.125, 0.3])
+def test_the_flow_field_through_the_far_field_is_the_exact_flow_inside_its_corridor(straight, force_epsilon):
+    exact = _channel_like(straight, 0.125, force_epsilon)
+    compressed = _channel_like(straight, 0.125, force_epsilon)
+    compressed.compress_far_field((2.0, 28.0, -3.0, 3.0), 2.0, 1e-10)
+    rng = np.random.default_rng(13)
+    X = np.column_stack([rng.uniform(2.5, 27.5, 20), rng.uniform(-2.9, 2.9, 20)])
+    F = rng.normal(size=X.shape)
+    inside = np.column_stack([rng.uniform(2.0, 28.0, 50), rng.uniform(-3.0, 3.0, 50)])
+    outside = np.array([[15.0, 4.5], [1.0, 0.0]])
+    u_exact = exact.velocity(exact.solve(40.0, X, F), np.concatenate([inside, outside]))
+    flow = compressed.flow_field(40.0, X, F)
+    assert compressed.far_field is not None
+    # The exchange's tolerance (test above: the decomposition's 1e-10 amplified by the solve).
+    np.testing.assert_allclose(flow(inside), u_exact[:50], rtol=0, atol=1e-8 * np.abs(u_exact).max())
+    # A target the skeleton does not stand for the far points at gets the exact flow.
+    np.testing.assert_allclose(flow(np.concatenate([inside, outside])), u_exact, rtol=0,
+                               atol=1e-12 * np.abs(u_exact).max())
+    assert np.abs(flow(inside) - u_exact[:50]).max() > 0.0  # the compressed path was taken, not the exact one
