@@ -639,21 +639,31 @@ class ChannelStokeslets:
                                at_points[0])
         for j in range(1, k):
             stokeslet_sum_with(far.points, X, F[j], iso, dyad, at_points[j])
-        r = np.empty((len(far.take) + 1, k))
-        for j in range(k):
-            r[:-1, j] = -scale * at_points[j].ravel()[far.take]
-            r[-1, j] = pressure_drops[j] - self._mean_pressure_difference(X, F[j])
-        out = (far.T @ r[:, 0] if k == 1 else far.T @ r).reshape(len(r), k)
+        reduced, u_max = self._skeleton_forces(far, pressure_drops, X, F, scale * at_points)
         U = _own_flows(X, F, self.force_epsilon)
         back = np.empty_like(X)
-        reduced = np.zeros(2 * len(far.points))
         for j in range(k):
-            reduced[far.take] = out[:-1, j]
-            stokeslet_sum_back(far.points, X, reduced.reshape(-1, 2), iso_back, dyad_back, back)
+            stokeslet_sum_back(far.points, X, reduced[j], iso_back, dyad_back, back)
             U[j] += back
         U *= scale
         # The far points' own forces are not formed (only their skeleton's): NaN there.
-        return U, out[-1], np.full((k, len(self.points), 2), np.nan)
+        return U, u_max, np.full((k, len(self.points), 2), np.nan)
+
+    def _skeleton_forces(self, far: "FarFieldExchange", pressure_drops: np.ndarray, X: np.ndarray, F: np.ndarray,
+                         at_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The forces at ``far``'s points (its near points' and its skeleton's, zero on the skeleton
+        points' unused components), shape ``(k, n, 2)``, and the amplitudes ``(k,)``, of the force sets
+        ``F`` at ``X`` whose velocities at those points are ``at_points`` ``(k, n, 2)``, set ``j`` with
+        ``pressure_drops[j]``: the product of the reduced right-hand side with ``T``."""
+        k = len(F)
+        r = np.empty((len(far.take) + 1, k))
+        for j in range(k):
+            r[:-1, j] = -at_points[j].ravel()[far.take]
+            r[-1, j] = pressure_drops[j] - self._mean_pressure_difference(X, F[j])
+        out = (far.T @ r[:, 0] if k == 1 else far.T @ r).reshape(len(r), k)
+        reduced = np.zeros((k, 2 * len(far.points)))
+        reduced[:, far.take] = out[:-1].T
+        return reduced.reshape(k, -1, 2), out[-1]
 
     def mobility(self, force_points: np.ndarray, single: bool = False, gather=None) -> np.ndarray:
         """The channel's mobility at ``force_points``: the matrix ``M``, shape ``(2n, 2n)``, with
@@ -904,12 +914,8 @@ class ChannelStokeslets:
         if far is None:
             solution = self.solve(pressure_drop, X, F)
             return lambda targets: self.velocity(solution, targets)
-        r = np.empty(len(far.take) + 1)
-        r[:-1] = -self._field(far.points, X, F, self.force_epsilon).ravel()[far.take]
-        r[-1] = pressure_drop - self._mean_pressure_difference(X, F)
-        reduced = np.zeros(2 * len(far.points))
-        reduced[far.take] = (far.T @ r)[:-1]
-        reduced = reduced.reshape(-1, 2)
+        reduced = self._skeleton_forces(far, np.array([float(pressure_drop)]), X, F[None],
+                                        self._field(far.points, X, F, self.force_epsilon)[None])[0][0]
         epsilon = self.epsilon if np.ndim(self.epsilon) == 0 else far.epsilons
 
         def velocity(targets: np.ndarray) -> np.ndarray:

@@ -24,7 +24,10 @@ The bisection
     end passing at ``t_u`` from at most its width ``w`` above the threshold,
     ``c ≤ t_u w^{1/2}``, and a cell needing more than ``t_end`` is within
     ``δ ≤ w (t_u/t_end)^2`` of it (the time to reach the entrance only makes
-    ``c`` smaller): the section gives the largest such bound.
+    ``c`` smaller): the section gives the largest such bound.  A round tries
+    :data:`PER_ROUND` drives, whatever the machine, and the section's
+    bisections run side by side (:func:`ladders`), so a core that one
+    bisection's round leaves idle runs another's.
 
 The membrane-only body, against Laplace
     With moduli of 0.01 Pa (the network's stress under a ten-thousandth of the
@@ -165,8 +168,8 @@ def threshold(base: CellChannelParams, lower: float, upper: float, quick: bool,
         if rel_tol is None:
             rel_tol = QUICK_TOLERANCE if quick else TOLERANCE
         bracket = refine(passes, lower, upper, rel_tol=rel_tol, per_round=1 if quick else PER_ROUND, widen=WIDEN)
-    except (_Failed, BracketError) as stop:
-        return Threshold(base, None, failure=str(stop))
+    except (_Failed, BracketError) as reason:
+        return Threshold(base, None, failure=str(reason))
     return Threshold(base, bracket, float(runs[bracket.upper]["extra"]["transit_time_min"]))
 
 
