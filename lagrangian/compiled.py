@@ -384,19 +384,32 @@ def _stokeslet_gradient(dx, dy, fx, fy, epsilon):
 
 
 @njit(cache=True, fastmath=STOKESLET_MATH)
-def stokeslet_gradient_matrix(targets, sources, forces, epsilon, scale, out):
+def stokeslet_gradient_matrix(targets, sources, forces, epsilon, scale, out, sources_first=False):
     """``out[2t + i, 2k + d] = scale ∂(4πμ u_i)/∂x_d`` of ``forces[k]`` at the offset
     ``x = targets[t] - sources[k]``: how the flow of each source's force at each target changes
     as the target moves (minus: as the source moves).  ``scale = 1/(4πμ)`` gives velocities.
+    ``sources_first`` lays it out transposed, ``out[2k + d, 2t + i]``: a row is what a source's
+    move does at every target, so a sparse factor on the sources
+    (:class:`lagrangian.stokeslets.FlowJacobian`) meets contiguous rows.
 
     Parameters
     ----------
     targets : ndarray, shape (n_t, 2)
     sources, forces : ndarray, shape (n_s, 2)
     epsilon, scale : float
-    out : ndarray, shape (2 n_t, 2 n_s)
+    out : ndarray, shape (2 n_t, 2 n_s), or (2 n_s, 2 n_t) with ``sources_first``
         Output.
+    sources_first : bool
     """
+    if sources_first:
+        for k in range(sources.shape[0]):
+            for t in range(targets.shape[0]):
+                g00, g01, g10, g11 = _stokeslet_gradient(targets[t, 0] - sources[k, 0],
+                                                         targets[t, 1] - sources[k, 1], forces[k, 0], forces[k, 1],
+                                                         epsilon)
+                out[2 * k, 2 * t], out[2 * k + 1, 2 * t] = scale * g00, scale * g01
+                out[2 * k, 2 * t + 1], out[2 * k + 1, 2 * t + 1] = scale * g10, scale * g11
+        return
     for t in range(targets.shape[0]):
         for k in range(sources.shape[0]):
             g00, g01, g10, g11 = _stokeslet_gradient(targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1],
@@ -405,30 +418,6 @@ def stokeslet_gradient_matrix(targets, sources, forces, epsilon, scale, out):
             out[2 * t, 2 * k + 1] = scale * g01
             out[2 * t + 1, 2 * k] = scale * g10
             out[2 * t + 1, 2 * k + 1] = scale * g11
-
-
-@njit(cache=True, fastmath=STOKESLET_MATH)
-def stokeslet_dipole_matrix(sources, forces, targets, epsilon, scale, out):
-    """:func:`stokeslet_gradient_matrix` laid out sources first, ``out[2k + d, 2t + i]`` (its
-    ``[2t + i, 2k + d]``): the rows are what a source's move does at every target, so a sparse
-    factor on the sources (:class:`lagrangian.stokeslets.FlowJacobian`) meets contiguous rows.
-
-    Parameters
-    ----------
-    sources, forces : ndarray, shape (n_s, 2)
-    targets : ndarray, shape (n_t, 2)
-    epsilon, scale : float
-    out : ndarray, shape (2 n_s, 2 n_t)
-        Output.
-    """
-    for k in range(sources.shape[0]):
-        for t in range(targets.shape[0]):
-            g00, g01, g10, g11 = _stokeslet_gradient(targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1],
-                                                     forces[k, 0], forces[k, 1], epsilon)
-            out[2 * k, 2 * t] = scale * g00
-            out[2 * k + 1, 2 * t] = scale * g01
-            out[2 * k, 2 * t + 1] = scale * g10
-            out[2 * k + 1, 2 * t + 1] = scale * g11
 
 
 @njit(cache=True, fastmath=STOKESLET_MATH)

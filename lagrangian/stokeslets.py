@@ -793,8 +793,8 @@ class ChannelStokeslets:
         -------
         FlowJacobian
         """
-        from lagrangian.compiled import (stokeslet_dipole_matrix, stokeslet_gradient_matrix, stokeslet_gradient_sum,
-                                         stokeslet_matrix, stokeslet_matrix_pair)
+        from lagrangian.compiled import (stokeslet_gradient_matrix, stokeslet_gradient_sum, stokeslet_matrix,
+                                         stokeslet_matrix_pair)
 
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
         F = np.ascontiguousarray(forces, dtype=float).reshape(-1, 2)
@@ -841,7 +841,7 @@ class ChannelStokeslets:
         # its own position only, so two evaluations per direction give them all).
         dipoles_t = np.empty((n, len(rows) + 1))
         at_points_t = np.empty((n, 2 * len(points)))
-        stokeslet_dipole_matrix(X, F, points, self.force_epsilon, scale, at_points_t)
+        stokeslet_gradient_matrix(points, X, F, self.force_epsilon, scale, at_points_t, True)
         _take_columns(at_points_t, rows, dipoles_t[:, :-1])
         h = 1e-6 * self.force_epsilon
         for d in range(2):

@@ -186,14 +186,14 @@ def test_the_stokeslet_sums_in_passes_equal_the_pair_loop_with_libm_s_logarithm(
     np.testing.assert_allclose(own, own_ref, rtol=0, atol=1e-13 * np.abs(own_ref).max())
 
 
-def test_the_dipole_matrix_is_the_gradient_matrix_laid_out_sources_first():
-    from lagrangian.compiled import stokeslet_dipole_matrix, stokeslet_gradient_matrix
+def test_the_gradient_matrix_laid_out_sources_first_is_its_transpose():
+    from lagrangian.compiled import stokeslet_gradient_matrix
 
     rng = np.random.default_rng(3)
     targets, sources, forces = rng.normal(size=(7, 2)), rng.normal(size=(5, 2)), rng.normal(size=(5, 2))
     by_target, by_source = np.empty((14, 10)), np.empty((10, 14))
     stokeslet_gradient_matrix(targets, sources, forces, 0.3, 0.5, by_target)
-    stokeslet_dipole_matrix(sources, forces, targets, 0.3, 0.5, by_source)
+    stokeslet_gradient_matrix(targets, sources, forces, 0.3, 0.5, by_source, True)
     # The same expression per entry; only the loop order differs, so at most the fast-math
     # contraction of one product may differ: a few units in the last place.
     np.testing.assert_allclose(by_source, by_target.T, rtol=1e-14, atol=1e-15 * np.abs(by_target).max())
