@@ -18,6 +18,7 @@ the ``channel-transit-2min`` row of ``pvcell bench``).
 from __future__ import annotations
 
 import math
+import threading
 from concurrent.futures import Future, as_completed
 from contextlib import contextmanager
 from typing import Iterator
@@ -244,9 +245,11 @@ def run_all(points: list[CellChannelParams], quick: bool, frames: bool | list[bo
             results[k] = value
         else:
             todo.append(k)
-    # A lone run of a full report goes to its pool too: the report's process may be running a
-    # bisection in each of several threads (comparisons.studies.blocking.ladders).
-    if quick or (len(todo) <= 1 and POOL is None):
+    # A lone run is made here, not queued behind the pool's prefetched transits; but from one of the
+    # threads of a section that runs several bisections at once (comparisons.studies.blocking.ladders)
+    # it goes to the pool, so that no two transits share this process.
+    alone = len(todo) <= 1 and (POOL is None or threading.current_thread() is threading.main_thread())
+    if quick or alone:
         computed = (_run(points[k], flags[k]) for k in todo)
         for k, value in zip(todo, computed):
             cache.ACTIVE.store(CACHE_NAME, (points[k], flags[k]), value)

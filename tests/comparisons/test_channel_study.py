@@ -142,6 +142,36 @@ def test_after_boost_the_report_pool_runs_on_every_core(monkeypatch):
     assert most[0] == 2
 
 
+def test_a_lone_run_is_made_in_the_report_s_thread_and_in_the_pool_from_a_bisection_s_thread(monkeypatch):
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+    from dataclasses import replace
+
+    from comparisons import cache
+    from comparisons.studies import channel as study
+
+    where = []
+
+    def fake_run(p, frames):
+        where.append((p.relaxation_time, threading.current_thread().name))
+        return {"params": p}
+
+    monkeypatch.setattr(study, "_run", fake_run)
+    previous = cache.use(cache.Cache(folder=None))
+    try:
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="worker") as executor:
+            monkeypatch.setattr(study, "POOL", study.TransitPool(executor, jobs=1))
+            study.run_all([replace(study.QUICK, relaxation_time=1.0)], quick=False)
+            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="bisection") as chain:
+                chain.submit(study.run_all, [replace(study.QUICK, relaxation_time=2.0)], False).result()
+    finally:
+        cache.use(previous)
+    # Not queued behind the pool's prefetched transits from the report's own thread; from a
+    # bisection's thread (several may run at once) never in the report's process.
+    assert where[0] == (1.0, threading.main_thread().name)
+    assert where[1][0] == 2.0 and where[1][1].startswith("worker")
+
+
 def test_the_fig9_claim_s_command_gives_the_report_s_transit_to_the_last_bit(tmp_path):
     import json
     import subprocess
