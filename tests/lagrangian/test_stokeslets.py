@@ -257,16 +257,20 @@ def _channel_like(straight, epsilon, force_epsilon, backend="numba"):
     )
 
 
-@pytest.mark.parametrize("force_epsilon", [0.125, 0.3])
-def test_far_field_exchange_equals_the_exact_one_inside_its_corridor(straight, force_epsilon):
+def _exact_and_compressed(straight, force_epsilon, rng):
+    """The channel with the exact exchange and with the far field, and 20 forces in the corridor."""
     exact = _channel_like(straight, 0.125, force_epsilon)
     compressed = _channel_like(straight, 0.125, force_epsilon)
     # Corridor |y| <= 3 of the channel's |y| < 5, 2 from the inlet and outlet: the walls at
     # |y| = 5 and the inlet and outlet lines are the far points.
     compressed.compress_far_field((2.0, 28.0, -3.0, 3.0), 2.0, 1e-10)
-    rng = np.random.default_rng(7)
     X = np.column_stack([rng.uniform(2.5, 27.5, 20), rng.uniform(-2.9, 2.9, 20)])
-    F = rng.normal(size=X.shape)
+    return exact, compressed, X, rng.normal(size=X.shape)
+
+
+@pytest.mark.parametrize("force_epsilon", [0.125, 0.3])
+def test_far_field_exchange_equals_the_exact_one_inside_its_corridor(straight, force_epsilon):
+    exact, compressed, X, F = _exact_and_compressed(straight, force_epsilon, np.random.default_rng(7))
     U_exact, solution = exact.velocity_at_forces(40.0, X, F)
     U, reduced = compressed.velocity_at_forces(40.0, X, F)
     far = compressed.far_field
@@ -485,12 +489,8 @@ def test_the_flow_jacobian_s_products_are_its_matrices_times_the_right_factor(st
 
 @pytest.mark.parametrize("force_epsilon", [0.125, 0.3])
 def test_the_flow_field_through_the_far_field_is_the_exact_flow_inside_its_corridor(straight, force_epsilon):
-    exact = _channel_like(straight, 0.125, force_epsilon)
-    compressed = _channel_like(straight, 0.125, force_epsilon)
-    compressed.compress_far_field((2.0, 28.0, -3.0, 3.0), 2.0, 1e-10)
     rng = np.random.default_rng(13)
-    X = np.column_stack([rng.uniform(2.5, 27.5, 20), rng.uniform(-2.9, 2.9, 20)])
-    F = rng.normal(size=X.shape)
+    exact, compressed, X, F = _exact_and_compressed(straight, force_epsilon, rng)
     inside = np.column_stack([rng.uniform(2.0, 28.0, 50), rng.uniform(-3.0, 3.0, 50)])
     outside = np.array([[15.0, 4.5], [1.0, 0.0]])
     u_exact = exact.velocity(exact.solve(40.0, X, F), np.concatenate([inside, outside]))
