@@ -138,15 +138,25 @@ def _cell(call: str, backend: str = "numba", overrides: dict[str, Any] | None = 
     def make() -> Run:
         from comparisons.scenes.channel import CellChannelParams, build
 
-        setup = build(CellChannelParams(**(overrides or {})))
-        model, y = setup.model, setup.y0
-        model.channel = copy.copy(model.channel)  # not the shared one: its backend is set here
-        model.channel.backend = backend
-        model(0.0, y)  # the far field's exchange is built on first use: not part of the timed call
-        evaluate = model.jacobian if call == "jacobian" else model
+        p = CellChannelParams(**(overrides or {}))
+        p.validate("lagrangian")
+        built: list = []
+
+        def evaluate() -> Any:
+            # Built on the first call, the bench's untimed warm-up (the walls' LU and far field of
+            # the finest cell take most of a minute): make() itself only checks the settings.
+            if not built:
+                setup = build(p)
+                model, y = setup.model, setup.y0
+                model.channel = copy.copy(model.channel)  # not the shared one: its backend is set here
+                model.channel.backend = backend
+                model(0.0, y)  # the far field's exchange is built on first use
+                built.append((model.jacobian if call == "jacobian" else model, y))
+            function, y = built[0]
+            return function(0.0, y)
 
         def run() -> tuple[float, int]:
-            result = evaluate(0.0, y)
+            result = evaluate()
             if call == "jacobian":  # a SplitJacobian: its dense rows and its sparse ones
                 return float(max(np.abs(result.dense).max(), abs(result.sparse).max())), 1
             return float(np.abs(result).max()), 1
@@ -349,6 +359,12 @@ BENCHMARKS: dict[str, Benchmark] = {
                   doc="the same transit with the cell's film resolved: mesh 0.8 µm (411 nodes), walls and ε 0.1 µm, "
                       "the finest level of the converged section's ladder (comparisons.studies.converged); targets: "
                       "10 min, and 3 times as fast as 9b6ab43's integrator on it timed in turns"),
+        Benchmark("channel-transit-2min-resolved-corridor",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1,
+                                                      "jacobian_window": 0.0}, "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-2min-resolved-baseline",
+                  doc="the resolved transit with the flow Jacobian through the far field's corridor, not a window "
+                      "around the cell (jacobian_window = 0): the design before lagrangian.far_field's windows"),
         Benchmark("channel-transit-2min-resolved-baseline",
                   scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1,
                                                       **_BEFORE_INTEGRATOR}, "transit_time_min"),
@@ -426,9 +442,15 @@ BENCHMARKS: dict[str, Benchmark] = {
         Benchmark("cell-jacobian", _cell("jacobian"), error="max_abs",
                   doc="one bdf Jacobian of the paper's cell: grouped differences and the far-field mobility"),
         Benchmark("cell-jacobian-resolved", _cell("jacobian", overrides={"mesh_size": 0.8, "wall_spacing": 0.1}),
-                  error="max_abs",
+                  error="max_abs", replaces="cell-jacobian-resolved-corridor",
                   doc="one bdf Jacobian of the converged ladder's finest cell (411 nodes, 1,356 sources, walls and "
-                      "epsilon 0.1 µm): the flow's part through the far field's 3,577-row exchange"),
+                      "epsilon 0.1 µm): the flow's part through the far field's window around the cell "
+                      "(lagrangian.far_field; the window made in the warm-up, as a run keeps it while its sources "
+                      "stay inside)"),
+        Benchmark("cell-jacobian-resolved-corridor",
+                  _cell("jacobian", overrides={"mesh_size": 0.8, "wall_spacing": 0.1, "jacobian_window": 0.0}),
+                  error="max_abs",
+                  doc="the same through the far field's corridor, its 3,577-row exchange (jacobian_window = 0)"),
         Benchmark("cell-jacobian-baseline", _cell("jacobian", overrides={"far_field_tolerance": 0.0}),
                   error="max_abs",
                   doc="the same with the exact exchange's single-precision mobility (896d8ca)"),

@@ -44,6 +44,7 @@ import scipy.sparse as sp
 from lagrangian import membrane, walls
 from lagrangian.block_lu import SplitJacobian
 from lagrangian.contact import GAP_RESOLUTION, PaperContact, SegmentPoints, penetration
+from lagrangian.far_field import FarFieldExchange
 from lagrangian.rates import GroupedDifferences, NetworkRates, state_sparsity
 from lagrangian.spreading import NodeMembrane, local_leak
 from lagrangian.stokeslets import ChannelStokeslets
@@ -152,6 +153,15 @@ class CellModel:
         16-18 s at 2.5 and beyond; the transit time 0.0849-0.0851 min
         throughout.  The default 2.5 (1 µm, half the membrane's node
         spacing) is the largest before the step count grows.
+    jacobian_window : float
+        The full Jacobian's flow part goes through a window of the channel's
+        far field around the sources, widened by this much (µm) on every side
+        (:meth:`lagrangian.far_field.FarFieldExchange.window`, whose module doc
+        has the reasons).  The run keeps its window while every source stays
+        inside it and makes a new one when one leaves; only where a window
+        pays for its build (:data:`lagrangian.far_field.WINDOW_MIN_FLOP`: the
+        converged ladder's finest cell, not the paper's).  0 goes through the
+        corridor's exchange, as the right-hand side does.
     """
 
     rates: NetworkRates
@@ -172,6 +182,7 @@ class CellModel:
     corner_radius: float = 0.0
     mobility_refresh: float = 0.0
     full_jacobian: bool = False
+    jacobian_window: float = 0.0
     membrane: NodeMembrane | None = None
     contact: PaperContact | None = None
     wall_contact: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
@@ -197,6 +208,8 @@ class CellModel:
         self.contact.bind(self.wall_contact)
         self._contact_forces = LastResult(self._contact_at_points)
         self._mobility_at: tuple[np.ndarray, np.ndarray] | None = None
+        self._window: tuple[FarFieldExchange, FarFieldExchange] | None = None  # (the far field, its window)
+        self.n_windows = 0
         self.n_mobilities = 0
         n = self.rates.kernel.n_nodes
         if self.membrane is None:
@@ -507,7 +520,8 @@ class CellModel:
         at_sources = self.fluid_forces(X, reference, t)[0]
         E = self.membrane.spreading_matrix(X)
         gather = None if E is None else E.T.tocsr()
-        parts = self.channel.flow_jacobian_parts(self.pressure_drop, sources, at_sources, gather)
+        parts = self.channel.flow_jacobian_parts(self.pressure_drop, sources, at_sources, gather,
+                                                 self._jacobian_exchange(sources))
         self.n_mobilities += 1
         dU = parts.mobility_times(dF)
         dU[:, :2 * n] += parts.derivative_times(self.membrane.source_matrix())
@@ -516,6 +530,18 @@ class CellModel:
         if weights is not None:
             dU[:, :2 * n] += weights.toarray()
         return dU, parts.mobility_times, self.membrane.gather(X, u)
+
+    def _jacobian_exchange(self, sources: np.ndarray) -> FarFieldExchange | None:
+        """The far field's window the flow Jacobian goes through (``jacobian_window``): the run's
+        last one while it holds every source, else a new one around them; ``None`` (the channel's
+        own choice) without a window or a far field covering the sources."""
+        far = self.channel.far_field_for(sources) if self.jacobian_window > 0.0 else None
+        if far is None or not far.window_pays(2 * self.rates.relaxation.n_nodes):
+            return None
+        if self._window is None or self._window[0] is not far or not self._window[1].covers(sources):
+            self._window = (far, far.window(sources, self.jacobian_window))
+            self.n_windows += 1
+        return self._window[1]
 
     @property
     def newton_blocks(self) -> tuple[int, int]:

@@ -66,13 +66,16 @@ The far walls, compressed once
 -------------------------------
 Most of the channel's points (the wide sections' walls, the inlet and
 outlet lines) are far from anywhere the cell goes, and what they exchange
-with it is smooth: :class:`FarFieldExchange` (attached by
+with it is smooth: :class:`lagrangian.far_field.FarFieldExchange` (attached by
 :meth:`ChannelStokeslets.compress_far_field`) writes their coupling to a
 corridor of forces in a low-rank form once and eliminates them, so that a
 right-hand side and a mobility cost sums over the near and skeleton points
 and a product with one smaller matrix instead of the whole solve (the
 equations and their accuracy are in its docstring; the choice and the
 candidates measured against it in :mod:`comparisons.scenes.channel_flow`).
+The flow Jacobian can go one level further, through a window of that
+exchange around the cell (:meth:`ChannelStokeslets.flow_jacobian_parts`'
+``far``; :mod:`lagrangian.far_field`'s module doc).
 :meth:`ChannelStokeslets.solve` always solves the whole system.
 
 Blob sizes may differ per point (``epsilon`` an array): the numpy kernels
@@ -91,9 +94,9 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 
+from lagrangian.far_field import FarFieldExchange, corridor_gap
+
 BACKENDS = ("numba", "numpy")
-#: Seed of the far-field exchange's randomized interpolative decomposition (:class:`FarFieldExchange`).
-DECOMPOSITION_SEED = 20_240_229
 
 
 def blob(r2: np.ndarray, epsilon: float) -> np.ndarray:
@@ -494,15 +497,19 @@ class ChannelStokeslets:
         An empty corridor, or one with no point of the channel far from it, leaves the exact
         exchange everywhere."""
         x0, x1, y0, y1 = corridor
-        far = _corridor_gap(self.points, corridor) >= distance
+        far = corridor_gap(self.points, corridor) >= distance
         usable = x0 < x1 and y0 < y1 and far.any() and tolerance > 0.0
         self.far_field, self._far_field_settings = None, (corridor, distance, tolerance) if usable else None
+
+    def far_field_for(self, X: np.ndarray) -> "FarFieldExchange | None":
+        """The far field's exchange (built on first use) if it covers the points ``X``, else ``None``."""
+        return self._far_field_for(np.ascontiguousarray(np.atleast_2d(X), dtype=float))
 
     def _far_field_for(self, X: np.ndarray) -> "FarFieldExchange | None":
         if self._far_field_settings is None or self.backend != "numba":
             return None
         if self.far_field is None:
-            self.far_field = FarFieldExchange(self, *self._far_field_settings)
+            self.far_field = FarFieldExchange.of_channel(self, *self._far_field_settings)
         return self.far_field if self.far_field.covers(X) else None
 
     @property
@@ -737,7 +744,7 @@ class ChannelStokeslets:
         return parts.mobility_times(None), parts.derivative_times(None), parts.velocity
 
     def flow_jacobian_parts(self, pressure_drop: float, force_points: np.ndarray, forces: np.ndarray,
-                            gather=None) -> "FlowJacobian":
+                            gather=None, far: FarFieldExchange | None = None) -> "FlowJacobian":
         r"""The mobility and the derivative of the flow in the points' positions, for a Jacobian.
 
         The fluid's velocity at the points ``X`` of forces ``F`` there is
@@ -776,10 +783,13 @@ class ChannelStokeslets:
         and the columns' selection were a quarter of a Jacobian
         (``pvcell bench --only cell-jacobian-resolved`` times one).  Most of what
         is left is the product of the gathered kernel with the far field's
-        ``T`` (``W`` below, 822 × 3,577 × 3,577).  Single precision for these
-        products was tried and not kept: with the mobility 1.1e-4 from the double-precision one (the
-        mobility of a point near a wall is a small difference, and its normal
-        part is what the contact's stiffness meets), the 40 Pa creeping transit (barrier contact)
+        ``T`` (``W`` below, 822 × 3,577 × 3,577 through the corridor), then of
+        ``W`` with the walls' right-hand sides: products over the exchange's
+        entries, which a window around the cell (``far``) cuts to a few hundred.
+        Single precision for these products was tried and not kept: with the
+        mobility 1.1e-4 from the double-precision one (the mobility of a point
+        near a wall is a small difference, and its normal part is what the
+        contact's stiffness meets), the 40 Pa creeping transit (barrier contact)
         took 693 steps and 210 Jacobians against 583 and 157.
 
         Parameters
@@ -788,6 +798,12 @@ class ChannelStokeslets:
         force_points, forces : ndarray, shape (n, 2)
         gather : matrix, shape (2m, 2n), optional
             As for :meth:`mobility`: both results come multiplied by it on the left.
+        far : FarFieldExchange, optional
+            The exchange to go through, one that covers ``force_points``: a window of the far
+            field around them (:meth:`far_field_for`, :meth:`lagrangian.far_field.FarFieldExchange.window`)
+            gives the same matrices to the decomposition's tolerance, its dense products over the
+            window's entries.  By default the far field's corridor where it covers the points, else
+            the exact exchange.
 
         Returns
         -------
@@ -798,7 +814,8 @@ class ChannelStokeslets:
 
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
         F = np.ascontiguousarray(forces, dtype=float).reshape(-1, 2)
-        far = self._far_field_for(X) if self.backend == "numba" else None
+        if far is None:
+            far = self._far_field_for(X) if self.backend == "numba" else None
         points, epsilons = (far.points, far.epsilons) if far is not None else (self.points, self.epsilons)
         rows = far.take if far is not None else np.arange(2 * len(points))
         scale = 1.0 / (4.0 * math.pi * self.mu)
@@ -1002,13 +1019,6 @@ def _take_columns(matrix: np.ndarray, columns: np.ndarray, out: np.ndarray) -> n
     return out
 
 
-def _corridor_gap(points: np.ndarray, corridor: tuple[float, float, float, float]) -> np.ndarray:
-    """Distance from each point to the box ``corridor = (x0, x1, y0, y1)`` (0 inside)."""
-    x0, x1, y0, y1 = corridor
-    return np.hypot(np.maximum(np.maximum(x0 - points[:, 0], points[:, 0] - x1), 0.0),
-                    np.maximum(np.maximum(y0 - points[:, 1], points[:, 1] - y1), 0.0))
-
-
 #: The share of stored entries below which :class:`FlowJacobian` multiplies a sparse ``B`` into the walls'
 #: right-hand sides first.  Measured on the paper's cell: the sources' motion ``∂S/∂X`` (1.4 % stored)
 #: 4.4 ms that way against 5.8 ms through the dense product; the forces' derivative (20 % stored) 17 ms
@@ -1057,119 +1067,3 @@ class FlowJacobian:
     def derivative_times(self, B=None) -> np.ndarray:
         """``gather J B`` (``gather J`` for ``B = None``)."""
         return self._times(self.walls, self.dipoles_t, self.local_t, B)
-
-
-class FarFieldExchange:
-    r"""The channel's response at forces inside a corridor, with the far points compressed.
-
-    The exchange of :meth:`ChannelStokeslets.velocity_at_forces` is, for
-    forces ``F`` at points ``X``,
-
-    .. math:: U = K(X, P)\,A^{-1} b + K(X, X) F, \qquad
-              b = \begin{pmatrix} -K(P, X) F \\ \Delta P - S\Pi(X) F \end{pmatrix},
-
-    with ``A`` the system of Eq. 65 and ``P`` all its points.  Split ``P``
-    into near points and **far** points, those at least a distance ``D``
-    from a corridor ``Ω`` that holds every ``X``.  Seen from the far points,
-    every force in ``Ω`` makes a field that is smooth on the scale ``D``: the
-    rows of ``K(P_far, Y)`` for all ``Y ∈ Ω`` span a space of small dimension
-    ``k``, and an interpolative decomposition (Cheng, Gimbutas, Martinsson &
-    Rokhlin, SIAM J. Sci. Comput. 26, 2005; ``scipy.linalg.interpolative``)
-    picks ``k`` skeleton rows with ``K(P_far, Y) ≈ I K(Q, Y)`` to a relative
-    ``tolerance``.  The kernel is even in the offset with symmetric 2x2
-    blocks, so the far points' flow back at ``X`` is the transpose,
-    ``K(X, P_far) z_far ≈ K(X, Q) I^T z_far`` (the decomposition is of the
-    rows for both blob sizes, the cell's and the walls', stacked).  With
-    ``W`` the map from ``(b_near, b_Q, ΔP - SΠF)`` to ``b`` and ``V^T`` the
-    map from ``z`` to ``(z_near, I^T z_far, u_max)``, the matrix
-
-    .. math:: T = V^T A^{-1} W
-
-    is computed once (one multi-right-hand-side solve), and then every
-    right-hand side costs the Stokeslet sums at the near and skeleton
-    points only and one product with ``T``, of order
-    ``(2 n_near + k)^2`` instead of ``(2 n)^2``; the mobility likewise.
-    This is the far walls' Schur complement, eliminated once, with their
-    coupling to the corridor written in its low-rank form.
-
-    ``Ω`` is sampled by a grid (the interior) and a finer line of points (its
-    boundary, nearest the far points); the tests hold the exchange to the
-    exact one to ``1e-8`` of the velocity's size, and a set of forces outside
-    ``Ω`` falls back to the exact exchange.
-
-    Parameters
-    ----------
-    channel : ChannelStokeslets
-    corridor : tuple of float
-        ``(x0, x1, y0, y1)``: the box ``Ω``.
-    distance : float
-        ``D``: a point of the channel is far when at least this far from ``Ω``.
-    tolerance : float
-        Relative accuracy of the decomposition.
-    """
-
-    def __init__(self, channel: "ChannelStokeslets", corridor: tuple[float, float, float, float],
-                 distance: float, tolerance: float) -> None:
-        import scipy.linalg.interpolative as sli
-
-        start = time.perf_counter()
-        self.corridor = tuple(float(c) for c in corridor)
-        x0, x1, y0, y1 = self.corridor
-        P = channel.points
-        gap = _corridor_gap(P, self.corridor)
-        far = np.flatnonzero(gap >= distance)
-        near = np.flatnonzero(gap < distance)
-        # Ω sampled: a grid inside, a finer line on its boundary (nearest the far points).
-        step = 0.5 * distance
-        gx = np.linspace(x0, x1, max(2, math.ceil((x1 - x0) / step) + 1))
-        gy = np.linspace(y0, y1, max(2, math.ceil((y1 - y0) / step) + 1))
-        grid = np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2)
-        fine = 0.1 * distance
-        edges = []
-        for a, b in (((x0, y0), (x1, y0)), ((x1, y0), (x1, y1)), ((x1, y1), (x0, y1)), ((x0, y1), (x0, y0))):
-            n = max(2, math.ceil(math.dist(a, b) / fine) + 1)
-            edges.append(np.linspace(a, b, n))
-        samples = np.concatenate([grid] + edges)
-        # The far rows seen from Ω, for both blob sizes: the cell's forces' flow at the far
-        # points and (transposed, by symmetry) the far points' flow at the cell.
-        rows = velocity_matrix(P[far], samples, channel.force_epsilon, channel.mu)
-        if not channel._shared:
-            rows = np.hstack([rows, velocity_matrix(samples, P[far], channel.epsilons[far], channel.mu).T])
-        # The randomized decomposition with a fixed seed: the same skeleton in every process,
-        # so that the same command gives the same numbers (the unseeded default changed the
-        # transit time by 1e-3 relative from run to run).  The deterministic one (rand=False)
-        # cost five seconds more per channel and a larger rank.
-        k, idx, proj = sli.interp_decomp(np.asfortranarray(rows.T), tolerance,
-                                         rng=np.random.default_rng(DECOMPOSITION_SEED))
-        interpolation = sli.reconstruct_interp_matrix(idx, proj).T  # rows ≈ interpolation @ rows[idx[:k]]
-        skeleton = idx[:k]
-        # Unknown indices of the full system.
-        near_rows = (2 * near[:, None] + np.arange(2)).ravel()
-        far_rows = (2 * far[:, None] + np.arange(2)).ravel()
-        n_unknowns = channel.n_unknowns
-        m = len(near_rows) + k + 1
-        W = np.zeros((n_unknowns, m))
-        W[near_rows, np.arange(len(near_rows))] = 1.0
-        W[far_rows, len(near_rows):len(near_rows) + k] = interpolation
-        W[-1, -1] = 1.0
-        Z = scipy.linalg.lu_solve(channel._lu, W, check_finite=False)
-        T = np.empty((m, m))
-        T[:len(near_rows)] = Z[near_rows]
-        T[len(near_rows):-1] = interpolation.T @ Z[far_rows]
-        T[-1] = Z[-1]
-        self.T = np.ascontiguousarray(T)
-        # The points the sums run over: the near ones and the skeleton rows' points.
-        skeleton_points = np.unique(far[skeleton // 2])
-        self.points = np.ascontiguousarray(np.concatenate([P[near], P[skeleton_points]]))
-        self.epsilons = np.concatenate([channel.epsilons[near], channel.epsilons[skeleton_points]])
-        position = {int(p): len(near) + j for j, p in enumerate(skeleton_points)}
-        # Entry of each reduced input among the sums' outputs (2 per point, raveled).
-        self.take = np.concatenate([np.arange(2 * len(near)),
-                                    [2 * position[int(far[r // 2])] + r % 2 for r in skeleton]]).astype(np.intp)
-        self.n_near, self.rank, self.n_far = len(near), int(k), len(far)
-        self.setup_s = time.perf_counter() - start
-
-    def covers(self, X: np.ndarray) -> bool:
-        """Whether every point of ``X`` lies in the corridor."""
-        x0, x1, y0, y1 = self.corridor
-        return bool(np.all((X[:, 0] >= x0) & (X[:, 0] <= x1) & (X[:, 1] >= y0) & (X[:, 1] <= y1)))

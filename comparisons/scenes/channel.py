@@ -281,6 +281,10 @@ class CellChannelParams(ChannelParams):
     mobility_refresh_ratio: float = param(2.5, doc="the bdf Jacobian's channel mobility is formed again once a "
                                                    "node has moved this many ε; 0: at every Jacobian "
                                                    "(lagrangian.cell.CellModel)")
+    jacobian_window: float = param(2.0, unit="µm", doc="the full Jacobian's flow part through a window of the "
+                                                       "far field around the cell, this much wider than it on "
+                                                       "every side (lagrangian.far_field); 0: through the "
+                                                       "corridor's exchange, as the right-hand side")
     blas_threads: int = param(1, doc="BLAS threads during the integration; 0: the BLAS library's own "
                                      "choice (module doc)")
     newton_elimination: bool = param(True, doc="bdf factorises its Newton matrix by eliminating the "
@@ -352,6 +356,9 @@ class CellChannelParams(ChannelParams):
         if self.mobility_refresh_ratio < 0.0:
             raise InputError(f"mobility_refresh_ratio = {self.mobility_refresh_ratio} must be 0 (every Jacobian) "
                              f"or more")
+        if not self.jacobian_window >= 0.0:
+            raise InputError(f"jacobian_window = {self.jacobian_window} µm must be 0 (the corridor's exchange) "
+                             f"or more")
         if CONTACTS[self.contact].has_admissible_set and not self.k_repulsive > 0.0:
             raise InputError(f"contact={self.contact} needs k_repulsive > 0 (got {self.k_repulsive}): without it "
                              f"nothing holds the membrane off the walls; contact=paper runs with no repulsion")
@@ -407,7 +414,7 @@ def build(p: CellChannelParams) -> CellSetup:
         wall_distance=g.wall_distance, contains=g.contains, membrane_relaxes=p.membrane_relaxes,
         wall_vertices=np.unique(g.wall_segments().reshape(-1, 2), axis=0),
         pierce_tolerance=p.delta_w, corner_radius=p.corner_radius,
-        mobility_refresh=p.mobility_refresh_ratio * p.epsilon,
+        mobility_refresh=p.mobility_refresh_ratio * p.epsilon, jacobian_window=p.jacobian_window,
     )
     return CellSetup(model, rates.relaxation.initial_state(points), mesh.triangles, law)
 

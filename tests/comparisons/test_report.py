@@ -8,16 +8,20 @@ import pytest
 from comparisons.report import SECTIONS, VERDICTS, write_report
 
 
-@pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    return tmp_path_factory.mktemp("cache")
+pytestmark = pytest.mark.xdist_group("quick-report")
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory, cache_dir):
-    out = tmp_path_factory.mktemp("rep") / "report"
-    write_report(out, quick=True, cache=cache_dir)
-    return out
+def cache_dir(cold_quick_report):
+    return cold_quick_report[0] / "cache"
+
+
+@pytest.fixture(scope="module")
+def report(cold_quick_report):
+    """The cold quick report (conftest), through the command line."""
+    root, code, _ = cold_quick_report
+    assert code == 0
+    return root / "report"
 
 
 @pytest.fixture(scope="module")

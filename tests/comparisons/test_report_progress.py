@@ -8,21 +8,13 @@ from comparisons.cli import main
 from comparisons.report import SECTIONS
 
 
-@pytest.fixture(scope="module")
-def cold(tmp_path_factory):
-    """A cold quick report through the command line, and what it wrote on stderr."""
-    root = tmp_path_factory.mktemp("progress")
-    capture = pytest.MonkeyPatch()
-    import io
-    import sys
+pytestmark = pytest.mark.xdist_group("quick-report")
 
-    stream = io.StringIO()
-    capture.setattr(sys, "stderr", stream)
-    try:
-        code = main(["report", "--quick", "--out", str(root / "report"), "--cache", str(root / "cache")])
-    finally:
-        capture.undo()
-    return root, code, stream.getvalue()
+
+@pytest.fixture(scope="module")
+def cold(cold_quick_report):
+    """A cold quick report through the command line, and what it wrote on stderr (conftest)."""
+    return cold_quick_report
 
 
 def test_the_progress_names_every_section_with_its_runs(cold):

@@ -1,0 +1,269 @@
+r"""The channel's far walls, compressed: once for the cell's corridor, then again around the cell.
+
+Two levels of one construction (:class:`FarFieldExchange`):
+
+* **The corridor** (:meth:`FarFieldExchange.of_channel`, attached by
+  :meth:`lagrangian.stokeslets.ChannelStokeslets.compress_far_field`): the
+  channel's points far from the box the cell moves in are eliminated once,
+  with one solve of the whole wall system, and a right-hand side of the cell
+  then costs sums over the near and skeleton points and a product with one
+  matrix ``T``.  The right-hand sides and the leak use it.
+* **The window** (:meth:`FarFieldExchange.window`): the same elimination
+  again, inside the corridor's reduced system, for a box around the cell
+  where it is now.  The corridor's entries (its near points' components and
+  its skeleton) far from the window are eliminated the way the far points
+  were, with ``T`` in place of the whole system's inverse, so a window costs
+  products with ``T`` and no solve.  The flow Jacobian
+  (:meth:`lagrangian.stokeslets.ChannelStokeslets.flow_jacobian_parts`) goes
+  through it: its dense products run over the reduced entries (the
+  corridor's 3,577 on the converged ladder's finest walls), and a window
+  leaves a few hundred of them (``pvcell bench --only cell-jacobian-resolved``
+  times one Jacobian; ``docs/benchmarks.md`` has the comparison).
+
+Why the window is the Jacobian's and not the right-hand side's: a window is
+exact to the decomposition's tolerance only, and the right-hand side, which
+the integrator's error control reads, then jumps by that much where the
+window changes.  The Jacobian serves Newton's iteration only, whose converged
+step is the right-hand side's whatever the Jacobian's last digits.
+
+A window is valid for any sources inside its box: its caller keeps it while
+they stay there (:class:`lagrangian.cell.CellModel`, one run's own, so that a
+run's numbers do not depend on the runs before it on the same walls) and asks
+for a new one, around where they are then, when one leaves it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.linalg
+
+if TYPE_CHECKING:
+    from lagrangian.stokeslets import ChannelStokeslets
+
+#: Seed of the randomized interpolative decompositions: the same skeleton in every process.
+DECOMPOSITION_SEED = 20_240_229
+
+#: A corridor entry is far from a window when at least this far from its box (µm).  On the converged
+#: ladder's finest cell at its start it leaves 432 near entries and a skeleton of 114 of the
+#: corridor's 3,577 (``docs/benchmarks.md``, the converged transit).
+WINDOW_DISTANCE = 4.0
+#: A window is made only for a Jacobian whose dense products through the corridor, about
+#: ``2 rows m²`` flop for ``rows`` gathered rows and the corridor's ``m`` entries, reach this
+#: (:meth:`FarFieldExchange.window_pays`).  A window's build (the decomposition of its far
+#: entries' rows and two products with ``T``, 0.5-0.6 s on the finest walls) pays for itself in
+#: one Jacobian of the converged ladder's finest cell (2 × 822 × 3,577² = 21 GFLOP; its transit
+#: 1.6 times as fast), but not over the few Jacobians it serves on the paper's cell
+#: (2 × 132 × 1,155² = 0.35 GFLOP: its transit took a tenth longer with windows).
+WINDOW_MIN_FLOP = 2e9
+
+
+def corridor_gap(points: np.ndarray, corridor: tuple[float, float, float, float]) -> np.ndarray:
+    """Distance from each point to the box ``corridor = (x0, x1, y0, y1)`` (0 inside)."""
+    x0, x1, y0, y1 = corridor
+    return np.hypot(np.maximum(np.maximum(x0 - points[:, 0], points[:, 0] - x1), 0.0),
+                    np.maximum(np.maximum(y0 - points[:, 1], points[:, 1] - y1), 0.0))
+
+
+def _box_samples(corridor: tuple[float, float, float, float], distance: float) -> np.ndarray:
+    """The box sampled: a grid inside, ``distance/2`` apart, and a line ten times finer on its
+    boundary, nearest the far points."""
+    x0, x1, y0, y1 = corridor
+    step = 0.5 * distance
+    gx = np.linspace(x0, x1, max(2, math.ceil((x1 - x0) / step) + 1))
+    gy = np.linspace(y0, y1, max(2, math.ceil((y1 - y0) / step) + 1))
+    grid = np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2)
+    fine = 0.1 * distance
+    edges = []
+    for a, b in (((x0, y0), (x1, y0)), ((x1, y0), (x1, y1)), ((x1, y1), (x0, y1)), ((x0, y1), (x0, y0))):
+        n = max(2, math.ceil(math.dist(a, b) / fine) + 1)
+        edges.append(np.linspace(a, b, n))
+    return np.concatenate([grid] + edges)
+
+
+def _rows_seen_from(points: np.ndarray, epsilons: np.ndarray, entries: np.ndarray, samples: np.ndarray,
+                    force_epsilon: float, mu: float, shared: bool) -> np.ndarray:
+    """The kernel's rows of the ``entries`` (``2 p + c``: component ``c`` of point ``p``) seen from
+    ``samples``: the samples' forces' flow there and, unless one ε serves both, the transpose of
+    their flow at the samples (the entries' own ε), side by side."""
+    from lagrangian.stokeslets import velocity_matrix
+
+    used, inverse = np.unique(entries // 2, return_inverse=True)
+    rows = 2 * inverse + entries % 2
+    seen = velocity_matrix(points[used], samples, force_epsilon, mu)[rows]
+    if shared:
+        return seen
+    back = velocity_matrix(samples, points[used], epsilons[used], mu).T[rows]
+    return np.hstack([seen, back])
+
+
+def _skeleton(rows: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(skeleton, interpolation)`` with ``rows ≈ interpolation @ rows[skeleton]`` to a relative
+    ``tolerance``: scipy's randomized interpolative decomposition, seeded (the unseeded default
+    moved the transit time by 1e-3 relative from run to run; the deterministic one, ``rand=False``,
+    cost five seconds more per channel and a larger rank)."""
+    import scipy.linalg.interpolative as sli
+
+    k, idx, proj = sli.interp_decomp(np.asfortranarray(rows.T), tolerance,
+                                     rng=np.random.default_rng(DECOMPOSITION_SEED))
+    return idx[:k], sli.reconstruct_interp_matrix(idx, proj).T
+
+
+def _reduced_matrix(Z: np.ndarray, near: np.ndarray, far: np.ndarray, interpolation: np.ndarray) -> np.ndarray:
+    """``T = Vᵀ Z``: the near outputs as they are, the far ones through the interpolation's
+    transpose, the amplitude ``u_max`` last."""
+    T = np.empty((len(near) + interpolation.shape[1] + 1, Z.shape[1]))
+    T[:len(near)] = Z[near]
+    T[len(near):-1] = interpolation.T @ Z[far]
+    T[-1] = Z[-1]
+    return np.ascontiguousarray(T)
+
+
+class FarFieldExchange:
+    r"""The channel's response at forces inside a corridor, with the far points compressed.
+
+    The exchange of :meth:`lagrangian.stokeslets.ChannelStokeslets.velocity_at_forces`
+    is, for forces ``F`` at points ``X``,
+
+    .. math:: U = K(X, P)\,A^{-1} b + K(X, X) F, \qquad
+              b = \begin{pmatrix} -K(P, X) F \\ \Delta P - S\Pi(X) F \end{pmatrix},
+
+    with ``A`` the system of Eq. 65 and ``P`` all its points.  Split ``P``
+    into near points and **far** points, those at least a distance ``D``
+    from a corridor ``Ω`` that holds every ``X``.  Seen from the far points,
+    every force in ``Ω`` makes a field that is smooth on the scale ``D``: the
+    rows of ``K(P_far, Y)`` for all ``Y ∈ Ω`` span a space of small dimension
+    ``k``, and an interpolative decomposition (Cheng, Gimbutas, Martinsson &
+    Rokhlin, SIAM J. Sci. Comput. 26, 2005; ``scipy.linalg.interpolative``)
+    picks ``k`` skeleton rows with ``K(P_far, Y) ≈ I K(Q, Y)`` to a relative
+    ``tolerance``.  The kernel is even in the offset with symmetric 2x2
+    blocks, so the far points' flow back at ``X`` is the transpose,
+    ``K(X, P_far) z_far ≈ K(X, Q) I^T z_far`` (the decomposition is of the
+    rows for both blob sizes, the cell's and the walls', stacked).  With
+    ``W`` the map from ``(b_near, b_Q, ΔP - SΠF)`` to ``b`` and ``V^T`` the
+    map from ``z`` to ``(z_near, I^T z_far, u_max)``, the matrix
+
+    .. math:: T = V^T A^{-1} W
+
+    is computed once (one multi-right-hand-side solve), and then every
+    right-hand side costs the Stokeslet sums at the near and skeleton
+    points only and one product with ``T``, of order
+    ``(2 n_near + k)^2`` instead of ``(2 n)^2``; the mobility likewise.
+    This is the far walls' Schur complement, eliminated once, with their
+    coupling to the corridor written in its low-rank form.
+
+    A **window** (:meth:`window`) repeats the construction inside this one:
+    its entries (the components of :attr:`points` that :attr:`take` picks)
+    play the part of the channel's unknowns and ``T`` that of ``A^{-1}``, so
+    that ``T_w = V_w^T T W_w`` needs two products and no solve (module doc).
+
+    ``Ω`` is sampled by a grid (the interior) and a finer line of points (its
+    boundary, nearest the far points); the tests hold the exchange to the
+    exact one to ``1e-8`` of the velocity's size, and a set of forces outside
+    ``Ω`` falls back to the exact exchange.
+
+    Attributes
+    ----------
+    corridor : tuple of float
+        ``(x0, x1, y0, y1)``: the box ``Ω``.
+    points, epsilons : ndarray
+        The points the sums run over (the near ones, then the skeleton's) and their ε.
+    take : ndarray of int
+        The reduced system's entries among the sums' outputs (two per point, raveled).
+    T : ndarray
+        The reduced system's matrix, the amplitude ``u_max`` its last row and ``ΔP`` its last column.
+    n_near, rank, n_far : int
+        Near points (entries, for a window), skeleton rows and far points (entries).
+    setup_s : float
+        Seconds it took to build.
+    """
+
+    def __init__(self, corridor: tuple[float, float, float, float], points: np.ndarray, epsilons: np.ndarray,
+                 take: np.ndarray, T: np.ndarray, counts: tuple[int, int, int], kernel: tuple[float, float, bool],
+                 tolerance: float, setup_s: float) -> None:
+        self.corridor = tuple(float(c) for c in corridor)
+        self.points, self.epsilons = np.ascontiguousarray(points), np.ascontiguousarray(epsilons)
+        self.take, self.T = take.astype(np.intp), T
+        self.n_near, self.rank, self.n_far = counts
+        self._kernel, self.tolerance, self.setup_s = kernel, float(tolerance), setup_s
+
+    @classmethod
+    def of_channel(cls, channel: "ChannelStokeslets", corridor: tuple[float, float, float, float],
+                   distance: float, tolerance: float) -> "FarFieldExchange":
+        """The corridor's exchange: the far points of ``channel`` at least ``distance`` from
+        ``corridor`` eliminated with one solve of its whole system (class doc)."""
+        start = time.perf_counter()
+        P = channel.points
+        gap = corridor_gap(P, corridor)
+        far, near = np.flatnonzero(gap >= distance), np.flatnonzero(gap < distance)
+        near_rows = (2 * near[:, None] + np.arange(2)).ravel()
+        far_rows = (2 * far[:, None] + np.arange(2)).ravel()
+        # The far rows seen from Ω, for both blob sizes: the cell's forces' flow at the far
+        # points and (transposed, by symmetry) the far points' flow at the cell.
+        rows = _rows_seen_from(P, channel.epsilons, far_rows, _box_samples(corridor, distance),
+                               channel.force_epsilon, channel.mu, channel._shared)
+        skeleton, interpolation = _skeleton(rows, tolerance)
+        m = len(near_rows) + len(skeleton) + 1
+        W = np.zeros((channel.n_unknowns, m))
+        W[near_rows, np.arange(len(near_rows))] = 1.0
+        W[far_rows, len(near_rows):-1] = interpolation
+        W[-1, -1] = 1.0
+        T = _reduced_matrix(scipy.linalg.lu_solve(channel._lu, W, check_finite=False), near_rows, far_rows,
+                            interpolation)
+        # The points the sums run over: the near ones and the skeleton rows' points.
+        skeleton_points = np.unique(far[skeleton // 2])
+        position = {int(p): len(near) + j for j, p in enumerate(skeleton_points)}
+        take = np.concatenate([np.arange(2 * len(near)),
+                               [2 * position[int(far[r // 2])] + r % 2 for r in skeleton]])
+        return cls(corridor, np.concatenate([P[near], P[skeleton_points]]),
+                   np.concatenate([channel.epsilons[near], channel.epsilons[skeleton_points]]), take, T,
+                   (len(near), len(skeleton), len(far)), (channel.force_epsilon, channel.mu, channel._shared),
+                   tolerance, time.perf_counter() - start)
+
+    def covers(self, X: np.ndarray) -> bool:
+        """Whether every point of ``X`` lies in the corridor."""
+        x0, x1, y0, y1 = self.corridor
+        return bool(np.all((X[:, 0] >= x0) & (X[:, 0] <= x1) & (X[:, 1] >= y0) & (X[:, 1] <= y1)))
+
+    def window_pays(self, rows: int) -> bool:
+        """Whether a window is worth its build for a Jacobian of ``rows`` gathered rows
+        (:data:`WINDOW_MIN_FLOP`)."""
+        return 2.0 * rows * len(self.take) ** 2 >= WINDOW_MIN_FLOP
+
+    def window(self, X: np.ndarray, pad: float) -> "FarFieldExchange":
+        """The exchange of the box around ``X`` widened by ``pad`` on every side (within the
+        corridor), its entries at least :data:`WINDOW_DISTANCE` from the box eliminated (module
+        doc); this one itself where no entry is that far.  ``X`` must lie in the corridor."""
+        lo, hi = X.min(axis=0) - pad, X.max(axis=0) + pad
+        x0, x1, y0, y1 = self.corridor
+        return self._nested((max(x0, lo[0]), min(x1, hi[0]), max(y0, lo[1]), min(y1, hi[1])), WINDOW_DISTANCE)
+
+    def _nested(self, box: tuple[float, float, float, float], distance: float) -> "FarFieldExchange":
+        """This exchange with its entries at least ``distance`` from ``box`` eliminated: ``T``
+        stands for the whole system's inverse (class doc)."""
+        start = time.perf_counter()
+        entries = np.arange(len(self.take))
+        gap = corridor_gap(self.points[self.take // 2], box)
+        far, near = entries[gap >= distance], entries[gap < distance]
+        if not len(far):
+            return self
+        force_epsilon, mu, shared = self._kernel
+        rows = _rows_seen_from(self.points, self.epsilons, self.take[far], _box_samples(box, distance),
+                               force_epsilon, mu, shared)
+        skeleton, interpolation = _skeleton(rows, self.tolerance)
+        # Z = T W_w, column block by column block: W_w is the identity on the near entries, the
+        # interpolation on the far ones and 1 on the pressure drop.  (np.take gathers the columns
+        # of the C-ordered T about four times faster than fancy indexing does.)
+        Z = np.empty((len(self.T), len(near) + len(skeleton) + 1))
+        Z[:, :len(near)] = np.take(self.T, near, axis=1)
+        Z[:, len(near):-1] = np.take(self.T, far, axis=1) @ interpolation
+        Z[:, -1] = self.T[:, -1]
+        T = _reduced_matrix(Z, near, far, interpolation)
+        used = self.take[np.concatenate([near, far[skeleton]])]  # the kept entries among the sums' outputs
+        points, inverse = np.unique(used // 2, return_inverse=True)
+        return FarFieldExchange(box, self.points[points], self.epsilons[points], 2 * inverse + used % 2, T,
+                                (len(near), len(skeleton), len(far)), self._kernel, self.tolerance,
+                                time.perf_counter() - start)

@@ -1,0 +1,105 @@
+"""The far field's window around the cell (lagrangian.far_field): the corridor's exchange to the
+decomposition's tolerance, kept by the cell while its sources stay inside."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lagrangian.far_field import WINDOW_DISTANCE, FarFieldExchange
+from lagrangian.stokeslets import ChannelStokeslets
+
+
+def _channel(force_epsilon: float) -> ChannelStokeslets:
+    """A straight channel 2R = 10, length 30, its walls near a corridor |y| <= 4.5 and its inlet
+    and outlet lines far from it."""
+    R = 5.0
+    walls = np.array([[[0.0, -R], [30.0, -R]], [[30.0, R], [0.0, R]]])
+    channel = ChannelStokeslets.from_walls(walls, 0.0, 30.0, R, wall_spacing=0.25, epsilon=0.125, mu=0.5,
+                                           pressure_inset=R / 2, force_epsilon=force_epsilon)
+    channel.compress_far_field((2.0, 28.0, -4.5, 4.5), 1.0, 1e-10)
+    return channel
+
+
+def _cluster(rng: np.random.Generator, n: int = 9) -> tuple[np.ndarray, np.ndarray]:
+    """Forces in a box 4 µm long at the corridor's upstream end: the walls past x = 14 are more
+    than WINDOW_DISTANCE from its window."""
+    X = np.column_stack([rng.uniform(4.0, 8.0, n), rng.uniform(-3.0, 3.0, n)])
+    return X, rng.normal(size=X.shape)
+
+
+@pytest.mark.parametrize("force_epsilon", [0.125, 0.3])  # one ε for all, and the cell's own
+def test_a_window_s_flow_jacobian_is_the_corridor_s_to_the_decomposition_s_tolerance(force_epsilon):
+    import scipy.sparse as sp
+
+    channel = _channel(force_epsilon)
+    X, F = _cluster(np.random.default_rng(3))
+    gather = sp.random(10, X.size, density=0.3, random_state=1, format="csr")
+    corridor = channel.flow_jacobian_parts(40.0, X, F, gather)
+    parent = channel.far_field_for(X)
+    inner = parent.window(X, 1.0)
+    window = channel.flow_jacobian_parts(40.0, X, F, gather, inner)
+    # The window is smaller: most of the corridor's entries are its far ones (measured: 325 entries
+    # of the corridor's 604 remain, the skeleton of so short a channel being a large share).
+    assert inner is not parent and inner.covers(X) and inner.n_far > inner.n_near
+    assert len(inner.take) < 0.6 * len(parent.take) and window.walls.shape[1] == len(inner.take) + 1
+    for a, b in ((corridor.mobility_times(), window.mobility_times()),
+                 (corridor.derivative_times(), window.derivative_times()), (corridor.velocity, window.velocity)):
+        # The decomposition's 1e-10 on the kernel's rows, amplified by the corridor's T (measured
+        # 2e-11 to 3e-10 of the largest entry; the stokeslets tests hold the corridor's exchange
+        # to 1e-8 of the exact one).
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-8 * np.abs(a).max())
+        # And not the same matrix by accident: the window's products do differ in the last digits.
+        assert np.abs(b - a).max() > 0.0
+
+
+def test_a_window_with_no_entry_far_from_it_is_the_corridor_itself():
+    channel = _channel(0.125)
+    rng = np.random.default_rng(5)
+    # Forces spread over the whole corridor: no entry is WINDOW_DISTANCE from their box.
+    assert WINDOW_DISTANCE > 2.0  # the inlet and outlet lines' gap to the corridor
+    X = np.column_stack([np.linspace(2.5, 27.5, 12), rng.uniform(-3.0, 3.0, 12)])
+    far = channel.far_field_for(X)
+    assert isinstance(far, FarFieldExchange) and far.window(X, 1.0) is far
+
+
+def test_the_cell_keeps_its_window_while_its_sources_stay_inside_and_its_jacobian_is_the_corridor_s(
+        monkeypatch):
+    from dataclasses import replace
+
+    from comparisons.scenes.channel import CellChannelParams, build
+
+    # So coarse a cell would not pay for a window (WINDOW_MIN_FLOP): make one all the same.
+    monkeypatch.setattr("lagrangian.far_field.WINDOW_MIN_FLOP", 0.0)
+
+    p = CellChannelParams(mesh_size=3.0, wall_spacing=1.6)
+    setup = build(p)
+    model, y = setup.model, setup.y0
+    J = model.jacobian(0.0, y)
+    assert model.n_windows == 1
+    model.jacobian(0.0, y)
+    assert model.n_windows == 1  # the same sources: the same window
+    relaxation = model.rates.relaxation
+    X, reference = relaxation.unpack(y)
+    moved = relaxation.pack(X + np.array([0.5 * p.jacobian_window, 0.0]), reference)
+    model.jacobian(0.0, moved)
+    assert model.n_windows == 1  # moved less than the pad: still inside
+    model.jacobian(0.0, relaxation.pack(X + np.array([3.0 * p.jacobian_window, 0.0]), reference))
+    assert model.n_windows == 2
+    corridor = build(replace(p, jacobian_window=0.0)).model
+    K = corridor.jacobian(0.0, y)
+    assert corridor.n_windows == 0
+    # The decomposition's tolerance on the flow part; the rest of the Jacobian is the same code.
+    np.testing.assert_allclose(J.dense, K.dense, rtol=0, atol=1e-8 * np.abs(K.dense).max())
+    assert (J.sparse != K.sparse).nnz == 0
+
+
+def test_the_paper_s_cell_makes_no_window_its_jacobian_s_products_being_too_small_to_pay_for_one():
+    from comparisons.scenes.channel import CellChannelParams, build
+
+    setup = build(CellChannelParams())
+    model = setup.model
+    model.jacobian(0.0, setup.y0)
+    far = model.channel.far_field_for(model.membrane.sources(model.rates.relaxation.unpack(setup.y0)[0]))
+    assert far is not None and model.jacobian_window > 0.0 and model.n_windows == 0
+    assert not far.window_pays(2 * model.rates.relaxation.n_nodes)
