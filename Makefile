@@ -23,7 +23,7 @@ $(VENV)/.setup-test-stamp: $(VENV)/.setup-stamp
 	touch $@
 
 test: setup-test
-	$(BIN)/python -m pytest -n 2 --dist loadgroup -q
+	$(BIN)/python -m pytest -n 2 --dist loadgroup -q --durations=15
 
 report: setup
 	$(BIN)/pvcell report --out $(REPORT) --readme README.md

@@ -36,13 +36,15 @@ from __future__ import annotations
 
 import math
 import time
-from typing import TYPE_CHECKING
+from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg
 
-if TYPE_CHECKING:
-    from lagrangian.stokeslets import ChannelStokeslets
+#: ``(targets, sources, epsilon) -> matrix``: the channel's regularized kernel as a matrix
+#: (:meth:`lagrangian.stokeslets.ChannelStokeslets.kernel_matrix`), so that this module needs
+#: nothing of the channel's but what it is given.
+KernelMatrix = Callable[[np.ndarray, np.ndarray, "float | np.ndarray"], np.ndarray]
 
 #: Seed of the randomized interpolative decompositions: the same skeleton in every process.
 DECOMPOSITION_SEED = 20_240_229
@@ -84,19 +86,17 @@ def _box_samples(corridor: tuple[float, float, float, float], distance: float) -
     return np.concatenate([grid] + edges)
 
 
-def _rows_seen_from(points: np.ndarray, epsilons: np.ndarray, entries: np.ndarray, samples: np.ndarray,
-                    force_epsilon: float, mu: float, shared: bool) -> np.ndarray:
+def _rows_seen_from(kernel: KernelMatrix, points: np.ndarray, epsilons: np.ndarray, entries: np.ndarray,
+                    samples: np.ndarray, force_epsilon: float, shared: bool) -> np.ndarray:
     """The kernel's rows of the ``entries`` (``2 p + c``: component ``c`` of point ``p``) seen from
     ``samples``: the samples' forces' flow there and, unless one ε serves both, the transpose of
     their flow at the samples (the entries' own ε), side by side."""
-    from lagrangian.stokeslets import velocity_matrix
-
     used, inverse = np.unique(entries // 2, return_inverse=True)
     rows = 2 * inverse + entries % 2
-    seen = velocity_matrix(points[used], samples, force_epsilon, mu)[rows]
+    seen = kernel(points[used], samples, force_epsilon)[rows]
     if shared:
         return seen
-    back = velocity_matrix(samples, points[used], epsilons[used], mu).T[rows]
+    back = kernel(samples, points[used], epsilons[used]).T[rows]
     return np.hstack([seen, back])
 
 
@@ -182,7 +182,8 @@ class FarFieldExchange:
     """
 
     def __init__(self, corridor: tuple[float, float, float, float], points: np.ndarray, epsilons: np.ndarray,
-                 take: np.ndarray, T: np.ndarray, counts: tuple[int, int, int], kernel: tuple[float, float, bool],
+                 take: np.ndarray, T: np.ndarray, counts: tuple[int, int, int],
+                 kernel: tuple[KernelMatrix, float, bool],
                  tolerance: float, setup_s: float) -> None:
         self.corridor = tuple(float(c) for c in corridor)
         self.points, self.epsilons = np.ascontiguousarray(points), np.ascontiguousarray(epsilons)
@@ -203,8 +204,9 @@ class FarFieldExchange:
         far_rows = (2 * far[:, None] + np.arange(2)).ravel()
         # The far rows seen from Ω, for both blob sizes: the cell's forces' flow at the far
         # points and (transposed, by symmetry) the far points' flow at the cell.
-        rows = _rows_seen_from(P, channel.epsilons, far_rows, _box_samples(corridor, distance),
-                               channel.force_epsilon, channel.mu, channel._shared)
+        kernel = (channel.kernel_matrix, channel.force_epsilon, channel._shared)
+        rows = _rows_seen_from(kernel[0], P, channel.epsilons, far_rows, _box_samples(corridor, distance),
+                               *kernel[1:])
         skeleton, interpolation = _skeleton(rows, tolerance)
         m = len(near_rows) + len(skeleton) + 1
         W = np.zeros((channel.n_unknowns, m))
@@ -220,8 +222,7 @@ class FarFieldExchange:
                                [2 * position[int(far[r // 2])] + r % 2 for r in skeleton]])
         return cls(corridor, np.concatenate([P[near], P[skeleton_points]]),
                    np.concatenate([channel.epsilons[near], channel.epsilons[skeleton_points]]), take, T,
-                   (len(near), len(skeleton), len(far)), (channel.force_epsilon, channel.mu, channel._shared),
-                   tolerance, time.perf_counter() - start)
+                   (len(near), len(skeleton), len(far)), kernel, tolerance, time.perf_counter() - start)
 
     def covers(self, X: np.ndarray) -> bool:
         """Whether every point of ``X`` lies in the corridor."""
@@ -250,9 +251,9 @@ class FarFieldExchange:
         far, near = entries[gap >= distance], entries[gap < distance]
         if not len(far):
             return self
-        force_epsilon, mu, shared = self._kernel
-        rows = _rows_seen_from(self.points, self.epsilons, self.take[far], _box_samples(box, distance),
-                               force_epsilon, mu, shared)
+        kernel, force_epsilon, shared = self._kernel
+        rows = _rows_seen_from(kernel, self.points, self.epsilons, self.take[far], _box_samples(box, distance),
+                               force_epsilon, shared)
         skeleton, interpolation = _skeleton(rows, self.tolerance)
         # Z = T W_w, column block by column block: W_w is the identity on the near entries, the
         # interpolation on the far ones and 1 on the pressure drop.  (np.take gathers the columns

@@ -501,6 +501,11 @@ class ChannelStokeslets:
         usable = x0 < x1 and y0 < y1 and far.any() and tolerance > 0.0
         self.far_field, self._far_field_settings = None, (corridor, distance, tolerance) if usable else None
 
+    def kernel_matrix(self, targets: np.ndarray, sources: np.ndarray, epsilon: float | np.ndarray) -> np.ndarray:
+        """:func:`velocity_matrix` in this channel's fluid (its ``μ``): the kernel the far field's
+        decompositions read (:mod:`lagrangian.far_field`)."""
+        return velocity_matrix(targets, sources, epsilon, self.mu)
+
     def far_field_for(self, X: np.ndarray) -> "FarFieldExchange | None":
         """The far field's exchange (built on first use) if it covers the points ``X``, else ``None``."""
         return self._far_field_for(np.ascontiguousarray(np.atleast_2d(X), dtype=float))

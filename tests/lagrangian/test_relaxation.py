@@ -104,6 +104,12 @@ def _motion(X0: np.ndarray, t: float) -> np.ndarray:
                             y + 0.2 * t * x * y - 0.15 * t * y])
 
 
+def _motion_velocity(X0: np.ndarray, t: float) -> np.ndarray:
+    """``d/dt`` of :func:`_motion`."""
+    x, y = X0[:, 0], X0[:, 1]
+    return np.column_stack([0.3 * y * y + 0.1 * math.cos(t) * x, 0.2 * x * y - 0.15 * y])
+
+
 def _edges(X: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     from lagrangian.elasticity import edge_matrices
 
@@ -112,13 +118,14 @@ def _edges(X: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 
 def _exact_per_triangle(mesh, law_rate, A0, t_end):
     """Integrate, for every triangle at once, an ODE in ``A`` driven by that triangle's own
-    ``L_T = dE/dt E^{-1}`` (the piecewise-linear motion), to 1e-12."""
-    h, n = 1e-6, len(mesh.triangles)
+    ``L_T = dE/dt E^{-1}`` (the piecewise-linear motion), to 1e-12.  The edges are linear in the
+    nodes, so ``dE/dt`` is the edges of the nodes' velocities, exactly (a central difference's
+    round-off, about 1e-10, made DOP853 take ten thousand steps at this tolerance)."""
+    n = len(mesh.triangles)
 
     def rhs(t, a):
         E = _edges(_motion(mesh.points, t), mesh.triangles)
-        dE = (_edges(_motion(mesh.points, t + h), mesh.triangles)
-              - _edges(_motion(mesh.points, t - h), mesh.triangles)) / (2 * h)
+        dE = _edges(_motion_velocity(mesh.points, t), mesh.triangles)
         return law_rate(a.reshape(n, 2, 2), dE @ np.linalg.inv(E)).ravel()
 
     start = np.broadcast_to(A0, (n, 2, 2)).ravel()
@@ -142,8 +149,8 @@ def test_element_relaxation_is_eq22_on_every_triangle_of_a_non_uniform_motion():
     relaxation, S = _run(mesh, "element", lambda t: _motion(mesh.points, t), t_end)
     A = relaxation.deformation_gradient(_motion(mesh.points, t_end), S)
     exact = _exact_per_triangle(mesh, lambda A, L: L @ A + (np.eye(2) - A) / LAMBDA, np.eye(2), t_end)
-    # Exact per triangle: only RK4's error at dt = 1e-3 (~1e-12) and the central
-    # difference for L_T (~1e-10) remain.  The node-level Eq. 35 misses by ~1e-2 here.
+    # Exact per triangle: only RK4's error at dt = 1e-3 (~1e-12) and the reference's
+    # tolerance (1e-12) remain.  The node-level Eq. 35 misses by ~1e-2 here.
     np.testing.assert_allclose(A, exact, atol=1e-8)
     assert np.abs(exact - np.eye(2)).max() > 0.1  # a real, non-uniform deformation
     assert np.ptp(exact[:, 0, 1]) > 0.05
