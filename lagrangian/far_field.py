@@ -50,8 +50,10 @@ KernelMatrix = Callable[[np.ndarray, np.ndarray, "float | np.ndarray"], np.ndarr
 DECOMPOSITION_SEED = 20_240_229
 
 #: A corridor entry is far from a window when at least this far from its box (µm).  On the converged
-#: ladder's finest cell at its start it leaves 432 near entries and a skeleton of 114 of the
-#: corridor's 3,577 (``docs/benchmarks.md``, the converged transit).
+#: ladder's finest cell at its start, with the scene's 2 µm pad, it leaves 432 near entries and a
+#: skeleton of 114 of the corridor's 3,577 (``docs/benchmarks.md``, the converged transit).  Half the
+#: corridor's own 8 µm, chosen and not tuned: a shorter distance leaves fewer near entries and a
+#: larger skeleton.
 WINDOW_DISTANCE = 4.0
 #: A window is made only for a Jacobian whose dense products through the corridor, about
 #: ``2 rows m²`` flop for ``rows`` gathered rows and the corridor's ``m`` entries, reach this
