@@ -207,8 +207,8 @@ class FarFieldExchange:
         # The far rows seen from Ω, for both blob sizes: the cell's forces' flow at the far
         # points and (transposed, by symmetry) the far points' flow at the cell.
         kernel = (channel.kernel_matrix, channel.force_epsilon, channel._shared)
-        rows = _rows_seen_from(kernel[0], P, channel.epsilons, far_rows, _box_samples(corridor, distance),
-                               *kernel[1:])
+        rows = _rows_seen_from(channel.kernel_matrix, P, channel.epsilons, far_rows, _box_samples(corridor, distance),
+                               channel.force_epsilon, channel._shared)
         skeleton, interpolation = _skeleton(rows, tolerance)
         m = len(near_rows) + len(skeleton) + 1
         W = np.zeros((channel.n_unknowns, m))
