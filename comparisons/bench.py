@@ -10,6 +10,7 @@ a speed-up is the ratio of two medians measured in the same invocation.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import statistics
 import tempfile
@@ -140,23 +141,21 @@ def _cell(call: str, backend: str = "numba", overrides: dict[str, Any] | None = 
 
         p = CellChannelParams(**(overrides or {}))
         p.validate("lagrangian")
-        built: list = []
 
-        def evaluate() -> Any:
-            # Built on the first call, the bench's untimed warm-up (the walls' LU and far field of
-            # the finest cell take most of a minute): make() itself only checks the settings.
-            if not built:
-                setup = build(p)
-                model, y = setup.model, setup.y0
-                model.channel = copy.copy(model.channel)  # not the shared one: its backend is set here
-                model.channel.backend = backend
-                model(0.0, y)  # the far field's exchange is built on first use
-                built.append((model.jacobian if call == "jacobian" else model, y))
-            function, y = built[0]
-            return function(0.0, y)
+        @functools.cache
+        def built() -> tuple[Callable, np.ndarray]:
+            # On the first call, the bench's untimed warm-up (the finest cell's walls, their LU and
+            # far field, take most of a minute): make() itself only checks the settings.
+            setup = build(p)
+            model, y = setup.model, setup.y0
+            model.channel = copy.copy(model.channel)  # not the shared one: its backend is set here
+            model.channel.backend = backend
+            model(0.0, y)  # the far field's exchange is built on first use
+            return (model.jacobian if call == "jacobian" else model), y
 
         def run() -> tuple[float, int]:
-            result = evaluate()
+            function, y = built()
+            result = function(0.0, y)
             if call == "jacobian":  # a SplitJacobian: its dense rows and its sparse ones
                 return float(max(np.abs(result.dense).max(), abs(result.sparse).max())), 1
             return float(np.abs(result).max()), 1
@@ -185,20 +184,26 @@ def _cell_part(part: str, overrides: dict[str, Any] | None = None) -> Callable[[
         from lagrangian.compiled import stokeslet_sum, stokeslet_sum_back, stokeslet_sum_libm
 
         p = CellChannelParams(**(overrides or {}))
-        model, y = (setup := build(p)).model, setup.y0
-        nodes, s = y[0], y[1]
-        channel = model.channel
-        forces = model.fluid_forces(nodes, s)[0]
-        X = model.membrane.sources(nodes)  # where the forces sit (the membrane's segments)
-        far = channel._far_field_for(X)
-        points = far.points if far is not None else channel.points
-        n_unknowns = len(far.take) + 1 if far is not None else channel.n_unknowns
-        shape = (len(points), len(X))
-        iso, dyad, out, back = np.empty(shape), np.empty(shape), np.empty((len(points), 2)), np.empty_like(X)
-        rhs = np.random.default_rng(0).normal(size=n_unknowns)
+        p.validate("lagrangian")
         states = iter(np.resize([0.0, 1e-9], 10**7))
 
+        @functools.cache
+        def built() -> tuple:
+            # On the first call, the bench's untimed warm-up, as for _cell.
+            model, y = (setup := build(p)).model, setup.y0
+            nodes, s = y[0], y[1]
+            channel = model.channel
+            X = model.membrane.sources(nodes)  # where the forces sit (the membrane's segments)
+            far = channel._far_field_for(X)
+            points = far.points if far is not None else channel.points
+            n_unknowns = len(far.take) + 1 if far is not None else channel.n_unknowns
+            shape = (len(points), len(X))
+            buffers = np.empty(shape), np.empty(shape), np.empty((len(points), 2)), np.empty_like(X)
+            return (model, nodes, s, channel, model.fluid_forces(nodes, s)[0], X, far, points,
+                    np.random.default_rng(0).normal(size=n_unknowns), buffers)
+
         def run() -> tuple[float, int]:
+            model, nodes, s, channel, forces, X, far, points, rhs, (iso, dyad, out, back) = built()
             if part == "local":
                 value = model.fluid_forces(nodes + next(states), s)[0]
             elif part in ("sums", "sums-libm-log"):
