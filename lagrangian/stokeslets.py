@@ -508,9 +508,6 @@ class ChannelStokeslets:
 
     def far_field_for(self, X: np.ndarray) -> "FarFieldExchange | None":
         """The far field's exchange (built on first use) if it covers the points ``X``, else ``None``."""
-        return self._far_field_for(np.ascontiguousarray(np.atleast_2d(X), dtype=float))
-
-    def _far_field_for(self, X: np.ndarray) -> "FarFieldExchange | None":
         if self._far_field_settings is None or self.backend != "numba":
             return None
         if self.far_field is None:
@@ -584,7 +581,7 @@ class ChannelStokeslets:
         """Velocities ``(k, n, 2)``, amplitudes ``(k,)`` and the channel's forces ``(k, n_points, 2)``
         of the force sets ``F`` ``(k, n, 2)`` at ``X``, set ``j`` with ``pressure_drops[j]``."""
         scale = 1.0 / (4.0 * math.pi * self.mu)
-        far = self._far_field_for(X)
+        far = self.far_field_for(X)
         if far is not None:
             return self._compressed_exchange(far, pressure_drops, X, F, scale)
         k = len(F)
@@ -704,7 +701,7 @@ class ChannelStokeslets:
         left), so its cost is that of a mobility of ``m`` points, not ``n``.
         """
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
-        far = self._far_field_for(X)
+        far = self.far_field_for(X)
         if far is not None:
             return self._compressed_mobility(far, X, gather)
         rhs = np.empty((self.n_unknowns, 2 * len(X)), dtype=np.float32 if single else float)
@@ -820,7 +817,7 @@ class ChannelStokeslets:
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
         F = np.ascontiguousarray(forces, dtype=float).reshape(-1, 2)
         if far is None:
-            far = self._far_field_for(X) if self.backend == "numba" else None
+            far = self.far_field_for(X) if self.backend == "numba" else None
         points, epsilons = (far.points, far.epsilons) if far is not None else (self.points, self.epsilons)
         rows = far.take if far is not None else np.arange(2 * len(points))
         scale = 1.0 / (4.0 * math.pi * self.mu)
@@ -932,7 +929,7 @@ class ChannelStokeslets:
         """
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
         F = np.ascontiguousarray(forces, dtype=float).reshape(-1, 2)
-        far = self._far_field_for(X)
+        far = self.far_field_for(X)
         if far is None:
             solution = self.solve(pressure_drop, X, F)
             return lambda targets: self.velocity(solution, targets)
