@@ -214,7 +214,7 @@ def _cell_part(part: str, overrides: dict[str, Any] | None = None) -> Callable[[
             elif far is not None:
                 value = far.T @ rhs
             else:
-                value = scipy.linalg.lu_solve(channel._lu, rhs, check_finite=False)
+                value = channel._factor.solve(rhs)
             return float(np.abs(value).max()), 1
 
         return run
@@ -255,6 +255,9 @@ _BEFORE_INTEGRATOR = {"integrator": "bdf-scipy", "jacobian": "forces"}
 """The Newton test and Jacobian of 9b6ab43 (before lagrangian.bdf's cvode test and the flow's Jacobian); the
 contact is today's, so that both rows integrate the same model."""
 
+_BEFORE_MIRROR = {"mirror_solve": False}
+"""The walls' system as one LU of the whole, as before lagrangian.mirror's halves."""
+
 _BEFORE_CONTACT = {"contact": "paper", **_BEFORE_INTEGRATOR}
 """The contact, Newton test and Jacobian of 9b6ab43 (before lagrangian.contact and lagrangian.bdf)."""
 
@@ -266,7 +269,8 @@ barrier's friction held it: frictionless, it passes in about half a minute, a ch
 speed-up, so the row times a transit that creeps under today's contact."""
 
 _TRANSIT_896D8CA = {"relaxation_time": 2.0, "far_field_tolerance": 0.0, "mobility_refresh_ratio": 0.0,
-                    "blas_threads": 0, "newton_elimination": False, "membrane": "nodes", **_BEFORE_CONTACT}
+                    "blas_threads": 0, "newton_elimination": False, "membrane": "nodes", **_BEFORE_CONTACT,
+                    **_BEFORE_MIRROR}
 """The λ_T = 2 min transit with the design choices of 896d8ca (the baseline of the speed issue)."""
 
 BENCHMARKS: dict[str, Benchmark] = {
@@ -305,11 +309,13 @@ BENCHMARKS: dict[str, Benchmark] = {
                       "entrance until its network relaxes, then through (about 3 min of its time); target: 8 times "
                       "as fast as 9b6ab43's integrator on the same model, timed in turns"),
         Benchmark("channel-transit-creeping-baseline",
-                  scene_run("channel", "lagrangian", {**_CREEPING, **_BEFORE_INTEGRATOR}, "transit_time_min"),
+                  scene_run("channel", "lagrangian", {**_CREEPING, **_BEFORE_INTEGRATOR, **_BEFORE_MIRROR},
+                            "transit_time_min"),
                   error="transit_time_min",
                   doc="the same creeping transit with 9b6ab43's integrator: scipy's Newton test and the Jacobian of "
-                      "the forces alone (the flow frozen where it is), on today's frictionless contact (9b6ab43's "
-                      "Eq. 60 holds the cell by friction: another model, another transit)"),
+                      "the forces alone (the flow frozen where it is), and its walls' system as one LU, on today's "
+                      "frictionless contact (9b6ab43's Eq. 60 holds the cell by friction: another model, another "
+                      "transit)"),
         Benchmark("channel-transit-2min-baseline",
                   scene_run("channel", "lagrangian", _TRANSIT_896D8CA, "transit_time_min"),
                   error="transit_time_min",
@@ -369,13 +375,20 @@ BENCHMARKS: dict[str, Benchmark] = {
                                                       "jacobian_window": 0.0}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-2min-resolved-baseline",
                   doc="the resolved transit with the flow Jacobian through the far field's corridor, not a window "
-                      "around the cell (jacobian_window = 0): the design before lagrangian.far_field's windows"),
+                      "around the cell (jacobian_window = 0): what lagrangian.far_field's windows save"),
+        Benchmark("channel-transit-2min-resolved-dense-walls",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1,
+                                                      **_BEFORE_MIRROR}, "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-2min-resolved-baseline",
+                  doc="the resolved transit with its walls' system as one LU of the whole (mirror_solve = false): "
+                      "what lagrangian.mirror's halves save on the walls' set-up"),
         Benchmark("channel-transit-2min-resolved-baseline",
                   scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1,
-                                                      **_BEFORE_INTEGRATOR}, "transit_time_min"),
+                                                      **_BEFORE_INTEGRATOR, **_BEFORE_MIRROR}, "transit_time_min"),
                   error="transit_time_min",
-                  doc="the resolved transit with 9b6ab43's integrator (scipy's Newton test, the forces' Jacobian) on "
-                      "today's contact and exchange: the speed issue's baseline of the converged transit"),
+                  doc="the resolved transit with 9b6ab43's integrator (scipy's Newton test, the forces' Jacobian) and "
+                      "its walls' system as one LU, on today's contact and far-field exchange: the speed issue's "
+                      "baseline of the converged transit"),
         Benchmark("channel-transit-2min-resolved-shared-walls",
                   scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1},
                             "transit_time_min", shared_walls=True),

@@ -39,7 +39,6 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-import scipy.linalg
 
 #: ``(targets, sources, epsilon) -> matrix``: the channel's regularized kernel as a matrix
 #: (:meth:`lagrangian.stokeslets.ChannelStokeslets.kernel_matrix`), so that this module needs
@@ -210,13 +209,17 @@ class FarFieldExchange:
         rows = _rows_seen_from(channel.kernel_matrix, P, channel.epsilons, far_rows, _box_samples(corridor, distance),
                                channel.force_epsilon, channel._shared)
         skeleton, interpolation = _skeleton(rows, tolerance)
+        # Z = A⁻¹ W: W is the identity on the near rows (their columns of A⁻¹, which the mirror
+        # factor takes a pair at a time: lagrangian.mirror), the interpolation on the far ones, and
+        # 1 on the pressure condition.
         m = len(near_rows) + len(skeleton) + 1
-        W = np.zeros((channel.n_unknowns, m))
-        W[near_rows, np.arange(len(near_rows))] = 1.0
-        W[far_rows, len(near_rows):-1] = interpolation
+        Z = np.empty((channel.n_unknowns, m))
+        Z[:, :len(near_rows)] = channel._factor.columns(near_rows)
+        W = np.zeros((channel.n_unknowns, len(skeleton) + 1))
+        W[far_rows, :-1] = interpolation
         W[-1, -1] = 1.0
-        T = _reduced_matrix(scipy.linalg.lu_solve(channel._lu, W, check_finite=False), near_rows, far_rows,
-                            interpolation)
+        Z[:, len(near_rows):] = channel._factor.solve(W)
+        T = _reduced_matrix(Z, near_rows, far_rows, interpolation)
         # The points the sums run over: the near ones and the skeleton rows' points.
         skeleton_points = np.unique(far[skeleton // 2])
         position = {int(p): len(near) + j for j, p in enumerate(skeleton_points)}

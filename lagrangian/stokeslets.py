@@ -49,8 +49,11 @@ the physical pressure drop that pushes fluid toward the outlet.  (Eq. 67 writes
 ΔP that would drive the flow backwards, so the sign is read as the text means
 it.)  Velocities induced by any other regularized forces (the cell) go to the
 right-hand side, as does their pressure.  The geometry-only matrix is
-factorised once (LU) and every new force set costs one pair of triangular
-solves.
+factorised once and every new force set costs triangular solves: a channel
+symmetric about its axis (the scenes' stepped one) as two LUs of half the
+size, its symmetric and antisymmetric halves, a quarter of the whole LU's
+work and half a solve's (:mod:`lagrangian.mirror`; ``mirror=False`` keeps one
+LU of the whole).
 
 For an immersed structure that moves with the fluid (the cell), the velocity
 at its own points is all that is wanted:
@@ -91,10 +94,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 import scipy.sparse as sp
 
 from lagrangian.far_field import FarFieldExchange, corridor_gap
+from lagrangian.mirror import DenseFactor, MirrorFactor, MirrorSymmetry, mirror_pairing
 
 BACKENDS = ("numba", "numpy")
 
@@ -394,13 +397,18 @@ class ChannelStokeslets:
     backend : {"numba", "numpy"}
         How :meth:`velocity_at_forces` and :meth:`mobility` sum the kernel
         (:mod:`lagrangian.compiled`, or the numpy functions of this module).
+    mirror : bool
+        Factorise the system as its halves symmetric and antisymmetric about ``y = 0`` where the
+        points are mirror images (:class:`lagrangian.mirror.MirrorFactor`; they are snapped to
+        exact ones, a change of their round-off), else and when false as one LU of the whole
+        (:class:`lagrangian.mirror.DenseFactor`).
     """
 
     @classmethod
     def from_walls(cls, wall_segments: np.ndarray, x_inlet: float, x_outlet: float, half_height: float, *,
                    wall_spacing: float, epsilon: float, mu: float, pressure_inset: float,
                    wall_offset: float = 0.0, force_epsilon: float | None = None,
-                   backend: str = "numba") -> "ChannelStokeslets":
+                   backend: str = "numba", mirror: bool = True) -> "ChannelStokeslets":
         """The channel with points every ``wall_spacing`` (at most) on each wall segment,
         moved ``wall_offset`` outward (:func:`offset_segments`), and across the inlet and
         outlet lines strictly inside ``|y| < R``; the mean pressures on Gauss lines
@@ -414,14 +422,14 @@ class ChannelStokeslets:
         return cls(wall, inlet, outlet, half_height=R, epsilon=epsilon, mu=mu,
                    inlet_line=gauss_line(x_inlet, R, pressure_inset),
                    outlet_line=gauss_line(x_outlet, R, -pressure_inset), force_epsilon=force_epsilon,
-                   backend=backend)
+                   backend=backend, mirror=mirror)
 
     @classmethod
     def from_graded_walls(cls, wall_segments: np.ndarray, x_inlet: float, x_outlet: float, half_height: float, *,
                           spacing: Callable[[np.ndarray], np.ndarray], fine_spacing: float,
                           epsilon_ratio: float, epsilon_slope: float, mu: float, pressure_inset: float,
                           offset_ratio: float = 0.0, force_epsilon: float,
-                          backend: str = "numba") -> "ChannelStokeslets":
+                          backend: str = "numba", mirror: bool = True) -> "ChannelStokeslets":
         """The channel with points spaced by the field ``spacing(x)`` (at least ``fine_spacing``)
         on the walls and across the inlet and outlet lines
         (:func:`graded_points_on_segments`), each point's blob ``ε = epsilon_ratio h_f +
@@ -444,12 +452,12 @@ class ChannelStokeslets:
         return cls(wall, inlet, outlet, half_height=R, epsilon=epsilon, mu=mu,
                    inlet_line=gauss_line(x_inlet, R, pressure_inset),
                    outlet_line=gauss_line(x_outlet, R, -pressure_inset), force_epsilon=force_epsilon,
-                   backend=backend)
+                   backend=backend, mirror=mirror)
 
     def __init__(self, wall_points: np.ndarray, inlet_points: np.ndarray, outlet_points: np.ndarray, *,
                  half_height: float, epsilon: float, mu: float,
                  inlet_line: PressureLine, outlet_line: PressureLine, force_epsilon: float | None = None,
-                 backend: str = "numba") -> None:
+                 backend: str = "numba", mirror: bool = True) -> None:
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend '{backend}'; expected one of {', '.join(BACKENDS)}")
         self.backend = backend
@@ -458,6 +466,10 @@ class ChannelStokeslets:
         self.n_wall, self.n_inlet, self.n_outlet = len(wall_points), len(inlet_points), len(outlet_points)
         self.half_height, self.mu = float(half_height), float(mu)
         self.epsilons = np.broadcast_to(np.asarray(epsilon, dtype=float), len(self.points)).copy()
+        sigma = mirror_pairing(self.points, self.epsilons) if mirror else None
+        symmetry = MirrorSymmetry(sigma, self.points, self.epsilons) if sigma is not None else None
+        if symmetry is not None:  # exact mirror images (lagrangian.mirror: exactness)
+            self.points, self.epsilons = symmetry.points, symmetry.epsilons
         # A scalar where one ε serves every point (the kernels' fast paths), else the array.
         uniform = bool(np.all(self.epsilons == self.epsilons[0]))
         self.epsilon = float(self.epsilons[0]) if uniform else self.epsilons
@@ -471,23 +483,37 @@ class ChannelStokeslets:
         self._shared = uniform and self.epsilon == self.force_epsilon
         self.inlet_line, self.outlet_line = inlet_line, outlet_line
         n = 2 * len(self.points)
-        A = np.zeros((n + 1, n + 1))
-        A[:n, :n] = velocity_matrix(self.points, self.points, self.epsilon, mu)
         # u = u_max v(y) at the inlet and outlet points: -v in the u_max column (Eq. 66).
         self._profile = np.zeros(n)
         io = np.arange(self.n_wall, len(self.points))
         self._profile[2 * io] = 1.0 - (self.points[io, 1] / half_height) ** 2
-        A[:n, n] = -self._profile
-        A[n, :n] = self._pressure_row(self.points, self.epsilon)
-        # Carry the inset lines' means back to the inlet and outlet (PressureLine).
-        A[n, n] = 2.0 * mu / half_height**2 * (inlet_line.inset + outlet_line.inset)
-        self.assembly_s = time.perf_counter() - start
-        start = time.perf_counter()
-        self._lu = scipy.linalg.lu_factor(A, overwrite_a=True, check_finite=False)
-        self._lu_single = None  # the factors rounded to single precision, on first use (mobility)
-        self.factorisation_s = time.perf_counter() - start
+        if symmetry is None:
+            rows = self._system_rows(np.arange(len(self.points)))
+            self.assembly_s = time.perf_counter() - start
+            self._factor: DenseFactor | MirrorFactor = DenseFactor(rows)
+        else:
+            rows = self._system_rows(symmetry.row_points)
+            self.assembly_s = time.perf_counter() - start
+            self._factor = symmetry.factor(rows)
+        del rows
+        self.factorisation_s = self._factor.factorisation_s
         self.far_field: FarFieldExchange | None = None
         self._far_field_settings: tuple | None = None
+
+    def _system_rows(self, targets: np.ndarray) -> np.ndarray:
+        """The rows of the system of Eq. 65 at the points ``targets`` (two each: zero velocity, or
+        the Poiseuille profile, in ``x`` and ``y``) and the mean-pressure condition last: the whole
+        system when ``targets`` are all the points, the rows :class:`lagrangian.mirror.MirrorSymmetry`
+        asks for otherwise."""
+        n = 2 * len(self.points)
+        rows = (2 * targets[:, None] + np.arange(2)).ravel()
+        A = np.zeros((len(rows) + 1, n + 1))
+        A[:-1, :n] = velocity_matrix(self.points[targets], self.points, self.epsilon, self.mu)
+        A[:-1, n] = -self._profile[rows]
+        A[-1, :n] = self._pressure_row(self.points, self.epsilon)
+        # Carry the inset lines' means back to the inlet and outlet (PressureLine).
+        A[-1, n] = 2.0 * self.mu / self.half_height**2 * (self.inlet_line.inset + self.outlet_line.inset)
+        return A
 
     def compress_far_field(self, corridor: tuple[float, float, float, float], distance: float,
                            tolerance: float) -> None:
@@ -535,7 +561,7 @@ class ChannelStokeslets:
         if len(force_points):
             rhs[:-1] = -self._field(self.points, force_points, forces, self.force_epsilon).ravel()
             rhs[-1] -= self._pressure_row(force_points, self.force_epsilon) @ forces.ravel()
-        z = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)
+        z = self._factor.solve(rhs)
         return ChannelSolution(u_max=float(z[-1]), forces=z[:-1].reshape(-1, 2), force_points=force_points,
                                external_forces=forces, solve_s=time.perf_counter() - start)
 
@@ -610,7 +636,7 @@ class ChannelStokeslets:
         for j in range(k):
             rhs[:-1, j] = -scale * at_points[j].ravel()
             rhs[-1, j] = pressure_drops[j] - row @ F[j].ravel()
-        z = scipy.linalg.lu_solve(self._lu, rhs[:, 0] if k == 1 else rhs, check_finite=False).reshape(len(rhs), k)
+        z = self._factor.solve(rhs[:, 0] if k == 1 else rhs).reshape(len(rhs), k)
         wall_forces = np.ascontiguousarray(z[:-1].T).reshape(k, -1, 2)
         if self.backend == "numba":
             # The forces' own flow at X by the compiled loops too: at the film benchmark's 900
@@ -722,9 +748,6 @@ class ChannelStokeslets:
             to_channel = velocity_matrix(self.points, X, self.force_epsilon, self.mu)
         rhs[:-1] = -to_channel
         rhs[-1] = -self._pressure_row(X, self.force_epsilon)
-        if single and self._lu_single is None:
-            self._lu_single = (self._lu[0].astype(np.float32), self._lu[1])
-        lu = self._lu_single if single else self._lu
         # The kernel is even in the offset and its 2x2 blocks symmetric: with one ε the
         # matrix back from the channel's points is the transpose of the one to them.
         if back is None:
@@ -733,9 +756,9 @@ class ChannelStokeslets:
         if gather is not None:
             left = np.zeros((self.n_unknowns, gather.shape[0]), dtype=rhs.dtype)
             left[:-1] = (gather @ back).T
-            adjoint = scipy.linalg.lu_solve(lu, left, trans=1, check_finite=False).astype(float)
+            adjoint = self._factor.solve(left, trans=True, single=single).astype(float)
             return adjoint.T @ rhs + gather @ own
-        response = scipy.linalg.lu_solve(lu, rhs, check_finite=False)[:-1].astype(float)
+        response = self._factor.solve(rhs, single=single)[:-1].astype(float)
         return back @ response + own
 
     def flow_jacobian(self, pressure_drop: float, force_points: np.ndarray, forces: np.ndarray, gather=None
@@ -850,8 +873,8 @@ class ChannelStokeslets:
         else:
             padded = np.zeros((self.n_unknowns, left.shape[0]))
             padded[:-1] = left.T
-            adjoint = scipy.linalg.lu_solve(self._lu, padded, trans=1, check_finite=False).T
-            wall_forces = scipy.linalg.lu_solve(self._lu, rhs, check_finite=False)[:-1]
+            adjoint = self._factor.solve(padded, trans=True).T
+            wall_forces = self._factor.solve(rhs)[:-1]
         own = np.empty((n, n))
         stokeslet_matrix(X, X, self.force_epsilon, scale, own)
         own_t = own if gather is None else np.ascontiguousarray(np.asarray(gather @ own).T)  # own is symmetric

@@ -55,6 +55,20 @@ Methods
       system points cost less than the LU solve, so a compiled kernel could
       save at most about a third of a solve (``pvcell bench --only
       channel-solve`` times the whole solve).
+    * ``mirror_solve = true``: the channel is symmetric about its axis, and
+      its system splits into a symmetric and an antisymmetric half of half
+      the unknowns each, factorised apart (:mod:`lagrangian.mirror`): a
+      quarter of the whole LU's work, half of each solve's, and a quarter of
+      the far field's solve with its corridor's near points (a pair of
+      mirror points' columns come from the same two half solves).  Exact to
+      round-off: the points are snapped to exact mirror images (they were
+      to 1e-14 µm), and a solve agrees with the whole LU's to 1e-11 of its
+      size (``tests/lagrangian/test_mirror.py``).  On the converged ladder's
+      finest walls (8,517 unknowns) the walls' set-up was half of a
+      transit (``docs/benchmarks.md``); ``pvcell bench --only
+      channel-transit-2min-resolved-dense-walls --only
+      channel-transit-2min-resolved`` measures what the halves save.
+      ``false``: one LU of the whole, the design before.
     * ``far_field_tolerance = 1e-10``, ``far_field_distance = 8``: the
       exchange with immersed forces (the cell's right-hand side and its
       Jacobian's mobility, :meth:`ChannelStokeslets.velocity_at_forces` and
@@ -163,6 +177,9 @@ class ChannelParams:
     # fem ignores them, as it has no moving forces).
     far_field_tolerance: float = param(1e-10, doc="relative accuracy of the compressed far walls in the exchange "
                                                   "with moving forces (0: exact; module doc)")
+    mirror_solve: bool = param(True, doc="factorise the walls' system as its halves symmetric and antisymmetric "
+                                         "about the axis (lagrangian.mirror); false: one LU of the whole system",
+                               methods=("lagrangian",))
     far_field_distance: float = param(8.0, unit="µm", doc="a channel point is far when this far from the "
                                                           "corridor of the forces (module doc)", positive=True)
     far_epsilon_ratio: float = param(2.0, doc="graded walls: ε grows this much per µm of spacing beyond "
@@ -230,12 +247,13 @@ class ChannelParams:
                 g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, spacing=self.wall_spacing_at,
                 fine_spacing=self.wall_spacing, epsilon_ratio=self.epsilon_ratio, mu=self.mu, pressure_inset=self.pressure_inset,
                 offset_ratio=self.wall_offset_ratio, epsilon_slope=self.far_epsilon_ratio,
-                force_epsilon=self.epsilon if force_epsilon is None else force_epsilon,
+                force_epsilon=self.epsilon if force_epsilon is None else force_epsilon, mirror=self.mirror_solve,
             )
         return ChannelStokeslets.from_walls(
             g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, wall_spacing=self.wall_spacing,
             epsilon=self.epsilon, mu=self.mu, pressure_inset=self.pressure_inset,
             wall_offset=self.wall_offset_ratio * self.epsilon, force_epsilon=force_epsilon,
+            mirror=self.mirror_solve,
         )
 
 
@@ -265,7 +283,8 @@ def shared_stokeslets(p: ChannelParams, force_epsilon: float | None = None) -> C
     decomposition's seed is fixed: :class:`lagrangian.stokeslets.FarFieldExchange`).
     So a run on a kept channel gives the same numbers, to the bit, as one on
     a new channel (``tests/comparisons/test_channel.py``).  One channel is
-    kept, the last asked for: at the finest walls its factors take 0.6 GB.
+    kept, the last asked for: at the finest walls its factors take 0.3 GB (0.6 GB as one
+    LU of the whole, ``mirror_solve = false``).
     """
     key = (p.walls_key(), force_epsilon)
     if key not in _SHARED:

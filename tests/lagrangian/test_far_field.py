@@ -89,8 +89,13 @@ def test_the_cell_keeps_its_window_while_its_sources_stay_inside_and_its_jacobia
     corridor = build(replace(p, jacobian_window=0.0)).model
     K = corridor.jacobian(0.0, y)
     assert corridor.n_windows == 0
-    # The decomposition's tolerance on the flow part; the rest of the Jacobian is the same code.
-    np.testing.assert_allclose(J.dense, K.dense, rtol=0, atol=1e-8 * np.abs(K.dense).max())
+    # The decomposition's tolerance on the flow part, over the Jacobian's round-off floor: two
+    # factorisations of the same exact system (lagrangian.mirror's and one LU of the whole), or
+    # the points moved by 1e-14 µm, give Jacobians 7e-9 of the largest entry apart on this
+    # channel (the walls' response nearly cancels the free-space flow near a wall, and the
+    # system's condition number amplifies round-off).  The window measured 6e-9 to 1.5e-8 from
+    # the corridor; the rest of the Jacobian is the same code.
+    np.testing.assert_allclose(J.dense, K.dense, rtol=0, atol=5e-8 * np.abs(K.dense).max())
     assert (J.sparse != K.sparse).nnz == 0
 
 
