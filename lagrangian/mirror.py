@@ -32,7 +32,11 @@ symmetric),
 .. math:: Q^T A Q = \begin{pmatrix} B_s & 0 \\ 0 & B_a \end{pmatrix}, \qquad
           A^{-1} = Q_s B_s^{-1} Q_s^T + Q_a B_a^{-1} Q_a^T,
 
-and ``A^T`` likewise with the blocks transposed.  Each block has half the
+and ``A^T`` likewise with the blocks transposed: the even and odd parts of
+one reflection, the simplest case of the reduction of a boundary-element
+system by its geometry's symmetry group (Lobry & Broche, Eng. Anal. Bound.
+Elem. 14, 229-238, 1994; Bonnet, Int. J. Numer. Meth. Eng. 57, 1053-1083,
+2003, for a plane of symmetry and partial symmetry).  Each block has half the
 unknowns: the two LUs cost a quarter of the whole one (``2 (n/2)^3`` against
 ``n^3``), a solve half.  Only the rows of one point of each pair (and of the
 axis points and the pressure condition) are assembled: a row of a symmetric
@@ -73,8 +77,8 @@ from scipy.spatial import cKDTree
 __all__ = ["DenseFactor", "MirrorFactor", "MirrorSymmetry", "mirror_pairing"]
 
 #: Two points are mirror images when ``(x, -y)`` of one is within this fraction of the points'
-#: extent of the other: 1e-12 of a 140 µm channel is 1e-10 µm, four orders above the 1e-14 µm of
-#: the points' construction and far below any spacing the channel has.
+#: largest coordinate of the other: in the scenes' channel (70 µm) 7e-11 µm, over three orders above
+#: the 1e-14 µm of the points' construction and far below any spacing a channel has.
 MIRROR_TOLERANCE = 1e-12
 
 
@@ -82,9 +86,10 @@ def mirror_pairing(points: np.ndarray, epsilons: np.ndarray) -> np.ndarray | Non
     """``σ``: the index of each point's mirror image ``(x, -y)``, or ``None`` if some point has none
     within :data:`MIRROR_TOLERANCE` of the points' extent, or a blob size other than its image's
     (to ``1e-12`` relative)."""
-    extent = float(np.abs(points).max()) if len(points) else 0.0
+    if not len(points):
+        return None
     distance, sigma = cKDTree(points).query(points * [1.0, -1.0])
-    if not len(points) or distance.max() > MIRROR_TOLERANCE * max(extent, 1.0):
+    if distance.max() > MIRROR_TOLERANCE * max(float(np.abs(points).max()), 1.0):
         return None
     if not np.array_equal(sigma[sigma], np.arange(len(points))):
         return None

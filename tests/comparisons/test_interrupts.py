@@ -242,15 +242,16 @@ def test_a_report_interrupted_anywhere_in_its_run_exits_130_and_keeps_the_older_
 
 
 #: Where in a cold quick report the in-suite whole-run test sends SIGINT: at the start of the
-#: section 0.1, 0.3 and 0.5 of the way through the report's sections in order (shear, the three
-#: relaxations, the film), recognised by that section's progress bar appearing on stderr
+#: section 0.1 and 0.3 of the way through the report's sections in order (shear, the three
+#: relaxations), recognised by that section's progress bar appearing on stderr
 #: (:meth:`comparisons.progress.ReportProgress.begin`).  An event of the report's own, not a
 #: time: the timed fractions above need two timing runs first, and a loaded machine stretched a
 #: report from 60 s to 190 s, so a fraction of one run's length can land after another's end.
 #: Not later: at 0.875 (the converged section) the last start alone took 129 s and the suite
 #: 14:24 of its 15 min on a fresh clone; at 0.7 (the free cell) 127-150 s on a machine that ran
-#: the suite in 15:02-15:31 with it.  The opt-in timed fractions reach the end.
-SECTION_POINTS = (0.1, 0.3, 0.5)
+#: the suite in 15:02-15:31 with it; at 0.5 (the film) 107-117 s, the suite 15:45 with it on a
+#: fresh clone.  The opt-in timed fractions reach the end.
+SECTION_POINTS = (0.1, 0.3)
 
 
 def _section_at(fraction: float) -> str:

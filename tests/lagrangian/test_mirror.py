@@ -110,6 +110,7 @@ def test_a_channel_without_the_symmetry_takes_one_lu_of_the_whole_system():
     assert mirror_pairing(points, np.array([0.1, 0.1, 0.2])) is not None
     assert mirror_pairing(points, np.array([0.1, 0.2, 0.2])) is None
     assert mirror_pairing(points + [0.0, 1e-6], np.full(3, 0.1)) is None
+    assert mirror_pairing(np.zeros((0, 2)), np.zeros(0)) is None
 
 
 def test_the_symmetric_and_antisymmetric_bases_split_the_unknowns_orthonormally(pair):
