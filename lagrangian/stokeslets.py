@@ -487,15 +487,9 @@ class ChannelStokeslets:
         self._profile = np.zeros(n)
         io = np.arange(self.n_wall, len(self.points))
         self._profile[2 * io] = 1.0 - (self.points[io, 1] / half_height) ** 2
-        if symmetry is None:
-            rows = self._system_rows(np.arange(len(self.points)))
-            self.assembly_s = time.perf_counter() - start
-            self._factor: DenseFactor | MirrorFactor = DenseFactor(rows)
-        else:
-            rows = self._system_rows(symmetry.row_points)
-            self.assembly_s = time.perf_counter() - start
-            self._factor = symmetry.factor(rows)
-        del rows
+        rows = self._system_rows(np.arange(len(self.points)) if symmetry is None else symmetry.row_points)
+        self.assembly_s = time.perf_counter() - start
+        self._factor: DenseFactor | MirrorFactor = DenseFactor(rows) if symmetry is None else symmetry.factor(rows)
         self.factorisation_s = self._factor.factorisation_s
         self.far_field: FarFieldExchange | None = None
         self._far_field_settings: tuple | None = None
