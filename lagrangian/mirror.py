@@ -153,7 +153,6 @@ class MirrorSymmetry:
     """
 
     def __init__(self, sigma: np.ndarray, points: np.ndarray, epsilons: np.ndarray) -> None:
-        self.sigma = sigma
         on_axis = sigma == np.arange(len(sigma))
         upper = (~on_axis) & ((points[:, 1] > points[sigma, 1])
                               | ((points[:, 1] == points[sigma, 1]) & (np.arange(len(sigma)) < sigma)))
@@ -181,8 +180,6 @@ class MirrorSymmetry:
         position[(2 * self.row_points[:, None] + np.arange(2)).ravel()] = np.arange(2 * len(self.row_points))
         position[n - 1] = 2 * len(self.row_points)
         self.lead_rows_s, self.lead_rows_a = position[lead_s], position[lead_a]
-        self.norm_s = np.where(np.arange(len(lead_s)) < len(partner), math.sqrt(2.0), 1.0)
-        self.norm_a = np.where(np.arange(len(lead_a)) < len(partner), math.sqrt(2.0), 1.0)
 
     @staticmethod
     def _basis(lead: np.ndarray, partner: np.ndarray, coefficient: np.ndarray, n: int) -> sp.csr_matrix:
@@ -228,11 +225,12 @@ class MirrorFactor:
         self._Q = (symmetry.basis_s, symmetry.basis_a)
         self._QT = tuple(Q.T.tocsr() for Q in self._Q)
         self._lu = []
-        for columns, lead, norm in ((symmetry._columns_s, symmetry.lead_rows_s, symmetry.norm_s),
-                                    (symmetry._columns_a, symmetry.lead_rows_a, symmetry.norm_a)):
+        for columns, lead in ((symmetry._columns_s, symmetry.lead_rows_s),
+                              (symmetry._columns_a, symmetry.lead_rows_a)):
             # B = D A[r, :] Q, the columns first: the row gather then copies the smaller matrix.
+            # D is √2 on a mirror pair's rows (the first len(partner) basis vectors), 1 on the axis.
             block = np.take(symmetry._times_basis(rows, columns), lead, axis=0)
-            block *= norm[:, None]
+            block[:len(columns[1])] *= math.sqrt(2.0)
             self._lu.append(scipy.linalg.lu_factor(block, overwrite_a=True, check_finite=False))
         self._single = None
         self.factorisation_s = time.perf_counter() - start
