@@ -258,6 +258,9 @@ contact is today's, so that both rows integrate the same model."""
 _BEFORE_MIRROR = {"mirror_solve": False}
 """The walls' system as one LU of the whole, as before lagrangian.mirror's halves."""
 
+_BEFORE_NEWTON_CAP = {"newton_iterations": 4}
+"""bdf's Newton iteration capped at scipy's four corrections, as before comparisons.scenes.channel.NEWTON_ITERATIONS."""
+
 _BEFORE_CONTACT = {"contact": "paper", **_BEFORE_INTEGRATOR}
 """The contact, Newton test and Jacobian of 9b6ab43 (before lagrangian.contact and lagrangian.bdf)."""
 
@@ -337,6 +340,22 @@ BENCHMARKS: dict[str, Benchmark] = {
                       "x = 51), far walls compressed (lagrangian.stokeslets.FarFieldExchange), the Jacobian's "
                       "mobility kept while the nodes move less than 2.5 ε (lagrangian.cell.CellModel), one BLAS "
                       "thread; target: at most twice the printed membrane's time"),
+        Benchmark("channel-transit-2min-newton-4",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, **_BEFORE_NEWTON_CAP},
+                            "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-2min",
+                  doc="the same transit with scipy's cap of four corrections on bdf's Newton iteration (the design "
+                      "before newton_iterations = 7): the ratio, below 1, is what the longer cap saves "
+                      "(lagrangian.bdf, 'How many iterations')"),
+        Benchmark("channel-transit-creeping-newton-4",
+                  scene_run("channel", "lagrangian", {**_CREEPING, **_BEFORE_NEWTON_CAP}, "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-creeping",
+                  doc="the creeping transit with scipy's cap of four Newton corrections: what the longer cap saves"),
+        Benchmark("channel-transit-2min-resolved-newton-4",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1,
+                                                      **_BEFORE_NEWTON_CAP}, "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-2min-resolved",
+                  doc="the resolved transit with scipy's cap of four Newton corrections: what the longer cap saves"),
         Benchmark("channel-transit-2min-sampled-extremes",
                   scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "step_extremes": False},
                             "transit_time_min"),

@@ -87,7 +87,8 @@ off in the node's position, twenty gaps, where the barrier's force changes
 by orders of magnitude.  Only steps short enough to predict the gap to a
 fraction of itself converge.  Letting the iteration run on (eight
 iterations, no divergence test) took 12 % fewer steps and 40 % fewer
-Jacobians but 10 % more right-hand sides, and no less time.
+Jacobians but 10 % more right-hand sides, and no less time (under the
+frictionless contact a longer cap pays: ``iterations`` below).
 
 That was the barrier, whose friction held the node at the corner.  Under
 the frictionless contact the stale Jacobian is the commoner cause: on the
@@ -120,11 +121,26 @@ of a position, about 0.01 µm at ``rtol = 1e-3``, is ten times the gap at
 which 40 Pa holds the membrane, and the Newton test (a root mean square over
 the whole state) could not see a node's correction of the gap's size.
 
+How many iterations a step's Newton may take (``iterations``)
+------------------------------------------------------------
+scipy stops its iteration after four corrections (``NEWTON_MAXITER``) and
+``bdf-scipy`` keeps that.  Under the ``cvode`` test an iteration that has not
+converged by then is still contracting (a diverging one has stopped already,
+at a correction twice the last), and giving up costs the iteration's
+right-hand sides, a new Jacobian and the step again.  On the channel's cell a
+Jacobian costs about twenty right-hand sides, on the paper's mesh and on the
+converged ladder's finest alike (their profiles in ``docs/benchmarks.md``), so a
+few more corrections pay wherever they save one Jacobian in five.  The cap is
+the scheme's ``iterations`` (:class:`BDFScheme`; the channel's
+``newton_iterations`` sets it, ``docs/benchmarks.md`` has the measurement).
+The step-size safety factor stays scipy's, ``0.9 (2·4 + 1)/(2·4 + k)`` after
+``k`` iterations: a step that needed many iterations is followed by a shorter one.
+
 Counting the failures
 ---------------------
 :attr:`FilteredBDF.newton_failures` counts the iterations that failed by
 cause: ``diverged`` (a correction larger than the last, or twice it for
-``cvode``), ``slow`` (not converged in scipy's four iterations),
+``cvode``), ``slow`` (not converged in ``iterations`` corrections),
 ``not_finite`` (the right-hand side was not finite) and ``inadmissible``,
 and the ``damped`` corrections beside them;
 :class:`lagrangian.adaptive.AdaptiveStats` reports both.
@@ -207,19 +223,22 @@ class FilteredBDF(scipy.integrate.BDF):
     resolution : callable, optional
         ``resolution(y) -> ndarray`` on the flat state: a cap on each component's error scale
         ``atol + rtol |y|`` for the steps from ``y`` (``inf`` where there is none; module doc).
+    iterations : int
+        The most Newton corrections a step's iteration takes before it fails as ``slow`` (module
+        doc); scipy's 4 by default.
     """
 
-    def __init__(self, fun, t0, y0, t_bound, *, newton: str = "cvode",
+    def __init__(self, fun, t0, y0, t_bound, *, newton: str = "cvode", iterations: int = _scipy_bdf.NEWTON_MAXITER,
                  admissible: Callable[[np.ndarray, np.ndarray | None], bool] | None = None,
                  schur: BlockSchurLU | None = None, resolution: Callable[[np.ndarray], np.ndarray] | None = None,
                  jac=None, **options) -> None:
         if newton not in NEWTON_TESTS:
             raise ValueError(f"unknown Newton test '{newton}'; expected one of {', '.join(NEWTON_TESTS)}")
         self.newton, self.admissible, self.schur, self.resolution = newton, admissible, schur, resolution
+        if not iterations >= 1:
+            raise ValueError(f"iterations = {iterations} must be 1 or more")
         self.newton_failures: Counter[str] = Counter()
-        # scipy's 4 for both tests: 7 for cvode's took 10 % fewer steps on the 40 Pa creeping transit and
-        # no less time (fewer Jacobians, more right-hand sides).
-        self.max_iterations = _scipy_bdf.NEWTON_MAXITER
+        self.max_iterations = int(iterations)
         self._rate = 1.0  # cvode's carried rate estimate
         self._lu_c = math.nan  # the c of the factorised Newton matrix I - cJ
         super().__init__(fun, t0, y0, t_bound, jac=jac, **options)
@@ -286,7 +305,7 @@ class FilteredBDF(scipy.integrate.BDF):
                 rate = None if dy_norm_old is None else dy_norm / dy_norm_old
                 if rate is not None and rate >= 1:
                     return "diverged", k, y, d
-                if rate is not None and rate ** (_scipy_bdf.NEWTON_MAXITER - k + 1) / (1 - rate) * dy_norm > tol:
+                if rate is not None and rate ** (self.max_iterations - k + 1) / (1 - rate) * dy_norm > tol:
                     return "slow", k, y, d
                 converged = dy_norm == 0 or rate is not None and rate / (1 - rate) * dy_norm < tol
             else:
@@ -432,6 +451,7 @@ class BDFScheme:
 
     name: str = "bdf"
     newton: str = "cvode"
+    iterations: int = _scipy_bdf.NEWTON_MAXITER  # the Newton iteration's cap (module doc)
     order: int = 5  # the highest order it uses
     needs_jacobian: ClassVar[bool] = True  # it uses one: scipy's differences, or the caller's
 
@@ -442,15 +462,16 @@ class BDFScheme:
 
     def run(self, f, y, fy, t_out, sampler, *, rtol, atol, dt, dt_min, dt_max, jacobian, check, max_steps,
             likely_cause, newton_blocks, admissible, steps, times, resolution=None, **_) -> tuple[int, int, dict]:
-        """:func:`run` with this scheme's Newton test."""
-        return run(f, y, t_out, sampler, name=self.name, newton=self.newton, rtol=rtol, atol=atol, dt=dt, dt_min=dt_min,
-                   dt_max=dt_max, jacobian=jacobian, check=check, max_steps=max_steps, likely_cause=likely_cause,
-                   newton_blocks=newton_blocks, admissible=admissible, steps=steps, times=times,
-                   resolution=resolution)
+        """:func:`run` with this scheme's Newton test and cap."""
+        return run(f, y, t_out, sampler, name=self.name, newton=self.newton, iterations=self.iterations, rtol=rtol,
+                   atol=atol, dt=dt, dt_min=dt_min, dt_max=dt_max, jacobian=jacobian, check=check, max_steps=max_steps,
+                   likely_cause=likely_cause, newton_blocks=newton_blocks, admissible=admissible, steps=steps,
+                   times=times, resolution=resolution)
 
 
-def run(f, y, t_out, sampler, *, name="bdf", newton="cvode", rtol, atol, dt, dt_min, dt_max, jacobian, check, max_steps,
-        likely_cause, newton_blocks, admissible, steps, times, resolution=None) -> tuple[int, int, dict]:
+def run(f, y, t_out, sampler, *, name="bdf", newton="cvode", iterations=_scipy_bdf.NEWTON_MAXITER, rtol, atol, dt,
+        dt_min, dt_max, jacobian, check, max_steps, likely_cause, newton_blocks, admissible, steps, times,
+        resolution=None) -> tuple[int, int, dict]:
     """One :class:`FilteredBDF` from the first time of ``t_out`` to its last, the outputs from its dense
     output; returns ``(n_jacobian, -1, newton_failures)``.
 
@@ -480,7 +501,7 @@ def run(f, y, t_out, sampler, *, name="bdf", newton="cvode", rtol, atol, dt, dt_
         lambda v, v_from=None: bool(admissible(v.reshape(shape), None if v_from is None else v_from.reshape(shape))))
     solver = FilteredBDF(flat_rhs, t, y.ravel(), t_end, rtol=rtol, atol=atol_flat, first_step=min(dt, t_end - t),
                          max_step=dt_max, jac=watched if callable(jacobian) else jacobian, newton=newton,
-                         admissible=domain, schur=schur,
+                         iterations=iterations, admissible=domain, schur=schur,
                          resolution=None if resolution is None else (lambda v: np.ravel(resolution(v.reshape(shape)))))
     while solver.status == "running":
         if max_steps is not None and len(steps) >= max_steps:

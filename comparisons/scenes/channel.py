@@ -200,7 +200,7 @@ import functools
 import math
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -221,6 +221,12 @@ from lagrangian.spreading import (MEMBRANE_DOC, MEMBRANES, AreaRange, make_membr
                                   polygon_area)
 
 INTEGRATORS = ("bdf", "bdf-scipy", "rkf45", "dopri54", "ros34pw2")
+#: The ``bdf`` Newton iteration's cap on the cell (``newton_iterations``; lagrangian.bdf's module doc): scipy's 4
+#: gave up on iterations that were still contracting, each a new Jacobian of about twenty right-hand sides'
+#: cost.  7 took the fewest Jacobians per right-hand side added on the paper's default, 30 Pa creeping, 40 Pa
+#: lodged and 5x stiffer cells and the converged ladder's finest (docs/benchmarks.md, "The Newton
+#: iteration's cap"); 6 to 10 were within the machine's spread of it.
+NEWTON_ITERATIONS = 7
 SECONDS_PER_MINUTE = 60.0
 
 
@@ -300,6 +306,9 @@ class CellChannelParams(ChannelParams):
                               "is: the design before, lagrangian.cell.CellModel.jacobian)")
     integrator: str = param("bdf", doc="adaptive scheme (lagrangian.adaptive; bdf-scipy: scipy's Newton test, the "
                                        "design before, lagrangian.bdf)", choices=INTEGRATORS)
+    newton_iterations: int = param(NEWTON_ITERATIONS, doc="the most corrections a bdf step's Newton iteration takes "
+                                   "before it fails and asks for a new Jacobian (lagrangian.bdf; 4: scipy's, the "
+                                   "design before; bdf-scipy keeps scipy's 4)", positive=True)
     rtol: float = param(1e-3, doc="relative tolerance of the error control (Section 4.3)", positive=True)
     atol: float = param(1e-4, unit="µm", doc="absolute tolerance on positions (module doc)", positive=True)
     dt_min: float = param(1e-7, unit="s", doc="step floor: a smaller step stops the run", positive=True)
@@ -356,6 +365,10 @@ class CellChannelParams(ChannelParams):
         if self.mobility_refresh_ratio < 0.0:
             raise InputError(f"mobility_refresh_ratio = {self.mobility_refresh_ratio} must be 0 (every Jacobian) "
                              f"or more")
+        if self.newton_iterations != NEWTON_ITERATIONS and self.integrator != "bdf":
+            raise InputError(f"newton_iterations = {self.newton_iterations} sets the Newton iteration of "
+                             f"integrator=bdf; integrator={self.integrator} has "
+                             + ("scipy's own cap of 4" if self.integrator == "bdf-scipy" else "no Newton iteration"))
         if not self.jacobian_window >= 0.0:
             raise InputError(f"jacobian_window = {self.jacobian_window} µm must be 0 (the corridor's exchange) "
                              f"or more")
@@ -557,6 +570,12 @@ class StepExtremes:
         self.add_values(leak_speed(flux, X[model.loop]), evaluation.correction_speed)
 
 
+def _scheme(p: CellChannelParams):
+    """The integrator ``p`` names, ``bdf`` with its Newton iteration's cap ``p.newton_iterations``."""
+    scheme = ADAPTIVE[p.integrator]
+    return replace(scheme, iterations=p.newton_iterations) if p.integrator == "bdf" else scheme
+
+
 def leak_speed(flux: np.ndarray, boundary: np.ndarray) -> float:
     """``Σ_j |q_j|`` over the perimeter of ``boundary`` (µm/s): the trajectory's and the result's leak speed."""
     return float(np.abs(flux).sum() / membrane.segment_lengths(boundary).sum())
@@ -717,7 +736,7 @@ def transit(p: CellChannelParams, *, frames: bool = False, progress=None, snapsh
     try:
         with threadpool_limits(p.blas_threads or None, user_api="blas"):
             stats = integrate_adaptive(
-                model, setup.y0, t_out, scheme=p.integrator, rtol=p.rtol, atol=p.atol, dt_min=p.dt_min,
+                model, setup.y0, t_out, scheme=_scheme(p), rtol=p.rtol, atol=p.atol, dt_min=p.dt_min,
                 on_output=record, check=check, event=rear_past_the_line, crossings=crossings,
                 likely_cause=model.likely_cause,
                 jacobian=model.jacobian if ADAPTIVE[p.integrator].needs_jacobian else None,

@@ -188,6 +188,10 @@ def test_a_failed_run_saves_its_last_state_beside_the_output(tmp_path, capsys):
     ({"output_interval": 90.0}, "longer than t_end"),
     # The CLI's fuzz test: 1e300 threads overflowed threadpoolctl's C call (exit 3).
     ({"blas_threads": 10**300}, "more than this machine's"),
+    # The cap is bdf's: the explicit schemes have no Newton iteration, bdf-scipy keeps scipy's.
+    ({"integrator": "rkf45", "newton_iterations": 4}, "has no Newton iteration"),
+    ({"integrator": "bdf-scipy", "newton_iterations": 9}, "scipy's own cap of 4"),
+    ({"newton_iterations": 0}, "must be positive"),
 ])
 def test_bad_cell_parameters_are_rejected_before_any_work(values, message):
     with pytest.raises(InputError, match=message):

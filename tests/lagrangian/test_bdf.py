@@ -121,3 +121,42 @@ def test_a_step_the_error_test_shortened_is_solved_with_its_own_newton_matrix(ne
         assert stale > 0  # scipy keeps the factors of the rejected step (the module doc)
     else:
         assert stale == 0
+
+
+class Counted(FilteredBDF):
+    """FilteredBDF noting each Newton iteration's outcome and corrections."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self.iterations = []
+        super().__init__(*args, **kwargs)
+
+    def _newton(self, t_new, y_predict, c, psi, LU, scale):
+        outcome = super()._newton(t_new, y_predict, c, psi, LU, scale)
+        self.iterations.append(outcome[:2])
+        return outcome
+
+
+def test_the_newton_iteration_takes_at_most_its_cap_of_corrections():
+    # The stiff oscillator with a Jacobian that is kept for many steps (scipy's rule): some iterations
+    # need more than scipy's four corrections.  Under a cap of 2 none takes more and some fail as slow;
+    # under a cap of 7 some converge after five or more, the iterations the old cap gave up on, and
+    # fewer Jacobians are formed.
+    jac = lambda t, y: np.array([[0.0, 1.0], [-100.0 * y[0] * y[1] - 1.0, 50.0 * (1.0 - y[0] ** 2)]])
+    runs = {}
+    for cap in (2, 4, 7):
+        solver = Counted(van_der_pol, 0.0, np.array([2.0, 0.0]), 20.0, rtol=1e-4, atol=1e-7, jac=jac,
+                         iterations=cap)
+        step_times(solver)
+        assert solver.status == "finished"
+        assert max(k for _, k in solver.iterations) <= cap
+        runs[cap] = solver
+    assert runs[2].newton_failures["slow"] > 0
+    assert any(outcome == "converged" and k > 4 for outcome, k in runs[7].iterations)
+    assert runs[7].njev < runs[4].njev
+    # The same trajectory to the tolerance whatever the cap (rtol 1e-4 on an O(1) state, 56 steps).
+    assert runs[7].y == pytest.approx(runs[4].y, rel=1e-2, abs=1e-2)
+
+
+def test_a_cap_below_one_correction_is_refused():
+    with pytest.raises(ValueError, match="iterations = 0"):
+        FilteredBDF(van_der_pol, 0.0, np.array([2.0, 0.0]), 1.0, iterations=0)
