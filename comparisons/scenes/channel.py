@@ -123,6 +123,15 @@ Choices the paper leaves open
     spreading's; ``forces`` keeps the flow where it is, the design before.
     On the lodged cell the Newton iteration with ``forces`` diverges for
     steps past about 0.2 s (:mod:`lagrangian.bdf` has the measurements).
+``newton_iterations = 7``
+    The most corrections a ``bdf`` step's Newton iteration takes before it
+    fails and forms a new Jacobian (:mod:`lagrangian.bdf`, "How many
+    iterations").  scipy's 4 gave up on iterations that were still
+    contracting, each failure a Jacobian of about twenty right-hand sides'
+    cost; 7 forms a third to a half fewer Jacobians for a tenth more
+    right-hand sides on the channel's cells (``docs/benchmarks.md``, "The
+    Newton iteration's cap", with its bench commands).  ``bdf-scipy`` keeps
+    scipy's 4, its design.
 ``cell_epsilon_ratio = 1``
     One blob size for every force, the walls' and the cell's.
 ``membrane_relaxes = false``
@@ -221,11 +230,9 @@ from lagrangian.spreading import (MEMBRANE_DOC, MEMBRANES, AreaRange, make_membr
                                   polygon_area)
 
 INTEGRATORS = ("bdf", "bdf-scipy", "rkf45", "dopri54", "ros34pw2")
-#: The ``bdf`` Newton iteration's cap on the cell (``newton_iterations``; lagrangian.bdf's module doc): scipy's 4
-#: gave up on iterations that were still contracting, each a new Jacobian of about twenty right-hand sides'
-#: cost.  7 took the fewest Jacobians per right-hand side added on the paper's default, 30 Pa creeping, 40 Pa
-#: lodged and 5x stiffer cells and the converged ladder's finest (docs/benchmarks.md, "The Newton
-#: iteration's cap"); 6 to 10 were within the machine's spread of it.
+#: The ``bdf`` Newton iteration's cap on the cell (``newton_iterations``, module doc): measured against 4 to 10 on
+#: the paper's default, 30 Pa creeping, 40 Pa lodged and 5x stiffer cells and the converged ladder's finest
+#: (docs/benchmarks.md, "The Newton iteration's cap"), the middle of the caps within the machine's spread.
 NEWTON_ITERATIONS = 7
 SECONDS_PER_MINUTE = 60.0
 
