@@ -128,8 +128,8 @@ Choices the paper leaves open
     fails and forms a new Jacobian (:mod:`lagrangian.bdf`, "How many
     iterations").  scipy's 4 gave up on iterations that were still
     contracting, each failure a Jacobian of about twenty right-hand sides'
-    cost; 7 forms a third to a half fewer Jacobians for a tenth more
-    right-hand sides on the channel's cells (``docs/benchmarks.md``, "The
+    cost; 7 forms a quarter to a half fewer Jacobians for a tenth to a
+    sixth more right-hand sides on the channel's cells (``docs/benchmarks.md``, "The
     Newton iteration's cap", with its bench commands).  ``bdf-scipy`` keeps
     scipy's 4, its design.
 ``cell_epsilon_ratio = 1``
