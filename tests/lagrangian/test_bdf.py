@@ -124,15 +124,15 @@ def test_a_step_the_error_test_shortened_is_solved_with_its_own_newton_matrix(ne
 
 
 class Counted(FilteredBDF):
-    """FilteredBDF noting each Newton iteration's outcome and corrections."""
+    """FilteredBDF noting each Newton iteration's ``(outcome, corrections)``."""
 
     def __init__(self, *args, **kwargs) -> None:
-        self.iterations = []
+        self.outcomes = []
         super().__init__(*args, **kwargs)
 
     def _newton(self, t_new, y_predict, c, psi, LU, scale):
         outcome = super()._newton(t_new, y_predict, c, psi, LU, scale)
-        self.iterations.append(outcome[:2])
+        self.outcomes.append(outcome[:2])
         return outcome
 
 
@@ -148,13 +148,14 @@ def test_the_newton_iteration_takes_at_most_its_cap_of_corrections():
                          iterations=cap)
         step_times(solver)
         assert solver.status == "finished"
-        assert max(k for _, k in solver.iterations) <= cap
+        assert max(k for _, k in solver.outcomes) <= cap
         runs[cap] = solver
     assert runs[2].newton_failures["slow"] > 0
-    assert any(outcome == "converged" and k > 4 for outcome, k in runs[7].iterations)
+    assert any(outcome == "converged" and k > 4 for outcome, k in runs[7].outcomes)
     assert runs[7].njev < runs[4].njev
-    # The same trajectory to the tolerance whatever the cap (rtol 1e-4 on an O(1) state, 56 steps).
-    assert runs[7].y == pytest.approx(runs[4].y, rel=1e-2, abs=1e-2)
+    # The same trajectory whatever the cap: each run's error is its error control's, rtol 1e-4 on an O(1)
+    # state accumulated over about sixty steps, so 1e-3 bounds the two runs' difference (measured 4e-8).
+    assert runs[7].y == pytest.approx(runs[4].y, rel=1e-3, abs=1e-3)
 
 
 def test_a_cap_below_one_correction_is_refused():
