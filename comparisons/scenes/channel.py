@@ -129,9 +129,9 @@ Choices the paper leaves open
     iterations").  scipy's 4 gave up on iterations that were still
     contracting, each failure a Jacobian of about twenty right-hand sides'
     cost; 7 forms a quarter to a half fewer Jacobians for a tenth to a
-    sixth more right-hand sides on the channel's cells (``docs/benchmarks.md``, "The
-    Newton iteration's cap", with its bench commands).  ``bdf-scipy`` keeps
-    scipy's 4, its design.
+    sixth more right-hand sides on the channel's cells
+    (``docs/benchmarks.md``, "The Newton iteration's cap", with its bench
+    commands).  ``bdf-scipy`` keeps scipy's 4, its design.
 ``cell_epsilon_ratio = 1``
     One blob size for every force, the walls' and the cell's.
 ``membrane_relaxes = false``
@@ -220,7 +220,7 @@ from comparisons.params import InputError, param
 from comparisons.registry import Frame, NumericalFailure, RunResult, Scene, register
 from comparisons.scenes.channel_flow import FEM_GRADING_DISTANCE, ChannelParams, shared_stokeslets
 from lagrangian import membrane
-from lagrangian.adaptive import ADAPTIVE, Crossings, integrate_adaptive
+from lagrangian.adaptive import ADAPTIVE, Crossings, Scheme, integrate_adaptive
 from lagrangian.cell import CellModel, boundary_loop
 from lagrangian.contact import CONTACT_DOC, CONTACTS, SegmentPoints, make_contact
 from lagrangian.elasticity import CompressibleNeoHookean, ForceKernel, StandardNeoHookean, jacobians
@@ -577,7 +577,7 @@ class StepExtremes:
         self.add_values(leak_speed(flux, X[model.loop]), evaluation.correction_speed)
 
 
-def _scheme(p: CellChannelParams):
+def _scheme(p: CellChannelParams) -> Scheme:
     """The integrator ``p`` names, ``bdf`` with its Newton iteration's cap ``p.newton_iterations``."""
     scheme = ADAPTIVE[p.integrator]
     return replace(scheme, iterations=p.newton_iterations) if p.integrator == "bdf" else scheme
