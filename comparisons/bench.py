@@ -130,6 +130,63 @@ def channel_solve_refactor() -> Run:
     return _ring_solves(reuse=False)
 
 
+def _walls(backend: str) -> Callable[[], Run]:
+    """The system of the converged ladder's finest walls (wall spacing and ε 0.1 µm, 8,517 unknowns),
+    its rows assembled with ``backend``'s kernel and its mirror halves factorised
+    (:class:`lagrangian.stokeslets.ChannelStokeslets`), as a transit of the resolved cell makes it
+    before its far field.  The value is the pressure drop's relative residual of the Poiseuille
+    solve on it."""
+    from comparisons.scenes.channel import CellChannelParams
+
+    p = CellChannelParams(relaxation_time=2.0, mesh_size=0.8, wall_spacing=0.1)
+
+    def make() -> Run:
+        def run() -> tuple[float, int]:
+            channel = p.stokeslets(force_epsilon=p.cell_epsilon, backend=backend)
+            solution = channel.solve(p.pressure_drop)
+            return abs(channel.mean_pressure_drop(solution) / p.pressure_drop - 1.0), 1
+
+        return run
+
+    return make
+
+
+def _decomposition(which: str) -> Callable[[], Run]:
+    """The interpolative decomposition of the converged ladder's finest cell's first window (the
+    corridor's far entries' kernel rows seen from the box around the cell at its start, widened by the
+    scene's ``jacobian_window``), by :func:`lagrangian.far_field._skeleton` (``which="sketch"``) or by
+    scipy's ``interp_decomp`` (``"scipy"``), on one BLAS thread as in a transit.  The value is the decomposition's largest error relative
+    to the rows' largest entry."""
+    from comparisons.scenes.channel import CellChannelParams, build
+    from lagrangian import far_field
+
+    decompose = far_field.scipy_skeleton if which.startswith("scipy") else far_field._skeleton
+    p = CellChannelParams(relaxation_time=2.0, mesh_size=0.8, wall_spacing=0.1)
+
+    def make() -> Run:
+        @functools.cache
+        def rows() -> tuple[np.ndarray, float]:
+            # On the first call, the bench's untimed warm-up: the finest walls and their corridor.
+            setup = build(p)
+            model, X = setup.model, setup.model.rates.relaxation.unpack(setup.y0)[0]
+            sources = model.membrane.sources(X)
+            corridor = model.channel.far_field_for(sources)
+            box = corridor.window_box(sources, p.jacobian_window)
+            return corridor.far_rows(box, far_field.WINDOW_DISTANCE)[2], corridor.tolerance
+
+        def run() -> tuple[float, int]:
+            from threadpoolctl import threadpool_limits
+
+            matrix, tolerance = rows()
+            with threadpool_limits(1, user_api="blas"):  # as a transit makes its windows (blas_threads = 1)
+                skeleton, interpolation = decompose(matrix, tolerance)
+            return float(np.abs(interpolation @ matrix[skeleton] - matrix).max() / np.abs(matrix).max()), 1
+
+        return run
+
+    return make
+
+
 def _cell(call: str, backend: str = "numba", overrides: dict[str, Any] | None = None) -> Callable[[], Run]:
     """One right-hand side (``call="rhs"``) or Jacobian (``"jacobian"``) of the paper's cell
     (66 nodes, 1,068 wall points) at its start; ``backend`` sums the channel's Stokeslets
@@ -495,6 +552,22 @@ BENCHMARKS: dict[str, Benchmark] = {
                   doc="channel, ~1,000 wall points: one new force set after the one-time factorisation"),
         Benchmark("channel-solve-refactor", channel_solve_refactor, error="pressure_drop_rel", max_error=1e-9,
                   doc="the same, assembling and factorising again for each force set (baseline)"),
+        Benchmark("far-field-window-decomposition", _decomposition("sketch"), error="max_rel", max_error=1e-8,
+                  replaces="far-field-window-decomposition-scipy",
+                  doc="the interpolative decomposition of the finest cell's first window (its far entries' kernel "
+                      "rows seen from the box around the cell): a Gaussian sketch sized by its singular values, "
+                      "then one column-pivoted QR (lagrangian.far_field._skeleton)"),
+        Benchmark("far-field-window-decomposition-scipy", _decomposition("scipy"), error="max_rel", max_error=1e-8,
+                  doc="the same by scipy's randomized interp_decomp, seeded alike: the design before"),
+        Benchmark("channel-walls-resolved", _walls("numba"), error="pressure_drop_rel", max_error=1e-9,
+                  replaces="channel-walls-resolved-numpy-assembly",
+                  doc="the converged ladder's finest walls' system (8,517 unknowns): its rows by the compiled "
+                      "kernel (ChannelStokeslets.kernel_matrix) and its mirror halves' LUs, as the resolved "
+                      "transit makes them"),
+        Benchmark("channel-walls-resolved-numpy-assembly", _walls("numpy"), error="pressure_drop_rel",
+                  max_error=1e-9,
+                  doc="the same with the rows by numpy's broadcast kernel (lagrangian.stokeslets.velocity_matrix): "
+                      "the design before"),
     )
 }
 

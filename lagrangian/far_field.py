@@ -47,6 +47,11 @@ KernelMatrix = Callable[[np.ndarray, np.ndarray, "float | np.ndarray"], np.ndarr
 
 #: Seed of the randomized interpolative decompositions: the same skeleton in every process.
 DECOMPOSITION_SEED = 20_240_229
+#: The decomposition's first sketch, in rows, and how far its size must exceed the rank found
+#: (:func:`_skeleton`): a Gaussian sketch ``p`` past the rank misses the rest of the span by a
+#: factor that falls like ``10^-p`` (Halko, Martinsson & Tropp, Sec. 10); the windows' ranks,
+#: about a hundred, fit the first sketch.
+SKETCH_ROWS, OVERSAMPLING = 128, 16
 
 #: A corridor entry is far from a window when at least this far from its box (µm).  On the converged
 #: ladder's finest cell at its start, with the scene's 2 µm pad, it leaves 432 near entries and a
@@ -102,10 +107,59 @@ def _rows_seen_from(kernel: KernelMatrix, points: np.ndarray, epsilons: np.ndarr
 
 
 def _skeleton(rows: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(skeleton, interpolation)`` with ``rows ≈ interpolation @ rows[skeleton]`` to a relative
-    ``tolerance``: scipy's randomized interpolative decomposition, seeded (the unseeded default
-    moved the transit time by 1e-3 relative from run to run; the deterministic one, ``rand=False``,
-    cost five seconds more per channel and a larger rank)."""
+    r"""``(skeleton, interpolation)`` with ``rows ≈ interpolation @ rows[skeleton]`` to a relative
+    ``tolerance``: a randomized interpolative decomposition (Martinsson, Rokhlin & Tygert, Appl.
+    Comput. Harmon. Anal. 30, 2011; Halko, Martinsson & Tropp, SIAM Rev. 53, 2011, Sec. 5.2).
+
+    The rows' span is sketched from the other side, ``Y = G rowsᵀ`` with a seeded Gaussian ``G``
+    of ``l`` rows.  The sketch's singular values give the rank ``k`` (those above ``tolerance``
+    times the largest), and ``l`` doubles from :data:`SKETCH_ROWS` until it exceeds ``k`` by
+    :data:`OVERSAMPLING` ``p``.  Then LAPACK's column-pivoted QR of the first ``1.25 k + p`` rows of ``Y``
+    (``Y Π = Q R``) picks the skeleton, its pivots with ``|R_jj| > tolerance |R_00|``, and the other
+    rows are ``(R_11^{-1} R_12)ᵀ`` of them.  The pivoted QR is most of the cost (it runs at
+    matrix-vector speed), so it runs once, on as many of the sketch's rows as the rank asks for.  scipy's
+    ``interpolative.interp_decomp`` does the same in its randomized mode with a sketch it sizes by
+    trial: on the converged ladder's finest cell's windows, whose decompositions a transit makes about a
+    dozen times, it took about twice as long at the same rank and error (``pvcell bench --only
+    far-field-window-decomposition-scipy --only far-field-window-decomposition``), and about as long
+    on the corridor's, of three times the rank, made once per set of walls.  The seed
+    makes the skeleton the same in every process (the unseeded one moved the transit time by 1e-3
+    relative from run to run).
+    """
+    import scipy.linalg
+
+    n, m = rows.shape
+    most = min(n, m)
+    gauss = np.random.default_rng(DECOMPOSITION_SEED).standard_normal((most, m))  # the same bits whatever l is
+    l = min(SKETCH_ROWS, most)
+    sketch = gauss[:l] @ rows.T
+    while True:
+        singular = scipy.linalg.svdvals(scipy.linalg.qr(sketch.T, mode="r", check_finite=False)[0][:l],
+                                        check_finite=False)
+        rank = int(np.count_nonzero(singular > tolerance * singular[0])) if singular[0] > 0.0 else 0
+        if rank + OVERSAMPLING <= l or l == most:
+            break
+        sketch = np.vstack([sketch, gauss[l:min(2 * l, most)] @ rows.T])
+        l = len(sketch)
+    # The pivots' diagonal falls more slowly than the singular values: a fifth more rank on the
+    # finest corridor (352 against 309 at 1e-10), a few per cent on its windows.
+    used = min(l, rank + rank // 4 + OVERSAMPLING)
+    while True:
+        R, pivots = scipy.linalg.qr(sketch[:used], mode="r", pivoting=True, check_finite=False)
+        diagonal = np.abs(np.diag(R))
+        k = int(np.count_nonzero(diagonal > tolerance * diagonal[0])) if diagonal[0] > 0.0 else 0
+        if k + OVERSAMPLING <= used or used == l:
+            break
+        used = l  # the pivots found more rank than the singular values: the whole sketch
+    interpolation = np.empty((n, k))
+    interpolation[pivots[:k]] = np.eye(k)
+    interpolation[pivots[k:]] = scipy.linalg.solve_triangular(R[:k, :k], R[:k, k:], check_finite=False).T
+    return pivots[:k], interpolation
+
+
+def scipy_skeleton(rows: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_skeleton` by scipy's randomized ``interpolative.interp_decomp``, seeded alike: the
+    design before, kept for the bench's baseline row (``far-field-window-decomposition-scipy``)."""
     import scipy.linalg.interpolative as sli
 
     k, idx, proj = sli.interp_decomp(np.asfortranarray(rows.T), tolerance,
@@ -138,7 +192,7 @@ class FarFieldExchange:
     every force in ``Ω`` makes a field that is smooth on the scale ``D``: the
     rows of ``K(P_far, Y)`` for all ``Y ∈ Ω`` span a space of small dimension
     ``k``, and an interpolative decomposition (Cheng, Gimbutas, Martinsson &
-    Rokhlin, SIAM J. Sci. Comput. 26, 2005; ``scipy.linalg.interpolative``)
+    Rokhlin, SIAM J. Sci. Comput. 26, 2005; randomized: :func:`_skeleton`)
     picks ``k`` skeleton rows with ``K(P_far, Y) ≈ I K(Q, Y)`` to a relative
     ``tolerance``.  The kernel is even in the offset with symmetric 2x2
     blocks, so the far points' flow back at ``X`` is the transpose,
@@ -243,22 +297,34 @@ class FarFieldExchange:
         """The exchange of the box around ``X`` widened by ``pad`` on every side (within the
         corridor), its entries at least :data:`WINDOW_DISTANCE` from the box eliminated (module
         doc); this one itself where no entry is that far.  ``X`` must lie in the corridor."""
+        return self._nested(self.window_box(X, pad), WINDOW_DISTANCE)
+
+    def far_rows(self, box: tuple[float, float, float, float], distance: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(near, far, rows)``: this exchange's entries nearer ``box`` than ``distance`` and the
+        others, and the kernel's rows of the far ones seen from the box (what a window decomposes)."""
+        entries = np.arange(len(self.take))
+        gap = corridor_gap(self.points[self.take // 2], box)
+        far, near = entries[gap >= distance], entries[gap < distance]
+        if not len(far):
+            return near, far, np.empty((0, 0))
+        kernel, force_epsilon, shared = self._kernel
+        return near, far, _rows_seen_from(kernel, self.points, self.epsilons, self.take[far],
+                                          _box_samples(box, distance), force_epsilon, shared)
+
+    def window_box(self, X: np.ndarray, pad: float) -> tuple[float, float, float, float]:
+        """The box around ``X`` widened by ``pad`` on every side, within the corridor."""
         lo, hi = X.min(axis=0) - pad, X.max(axis=0) + pad
         x0, x1, y0, y1 = self.corridor
-        return self._nested((max(x0, lo[0]), min(x1, hi[0]), max(y0, lo[1]), min(y1, hi[1])), WINDOW_DISTANCE)
+        return max(x0, lo[0]), min(x1, hi[0]), max(y0, lo[1]), min(y1, hi[1])
 
     def _nested(self, box: tuple[float, float, float, float], distance: float) -> "FarFieldExchange":
         """This exchange with its entries at least ``distance`` from ``box`` eliminated: ``T``
         stands for the whole system's inverse (class doc)."""
         start = time.perf_counter()
-        entries = np.arange(len(self.take))
-        gap = corridor_gap(self.points[self.take // 2], box)
-        far, near = entries[gap >= distance], entries[gap < distance]
+        near, far, rows = self.far_rows(box, distance)
         if not len(far):
             return self
-        kernel, force_epsilon, shared = self._kernel
-        rows = _rows_seen_from(kernel, self.points, self.epsilons, self.take[far], _box_samples(box, distance),
-                               force_epsilon, shared)
         skeleton, interpolation = _skeleton(rows, self.tolerance)
         # Z = T W_w, column block by column block: W_w is the identity on the near entries, the
         # interpolation on the far ones and 1 on the pressure drop.  (np.take gathers the columns

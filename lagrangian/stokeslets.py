@@ -502,7 +502,7 @@ class ChannelStokeslets:
         n = 2 * len(self.points)
         rows = (2 * targets[:, None] + np.arange(2)).ravel()
         A = np.zeros((len(rows) + 1, n + 1))
-        A[:-1, :n] = velocity_matrix(self.points[targets], self.points, self.epsilon, self.mu)
+        self.kernel_matrix(self.points[targets], self.points, self.epsilon, out=A[:-1, :n])
         A[:-1, n] = -self._profile[rows]
         A[-1, :n] = self._pressure_row(self.points, self.epsilon)
         # Carry the inset lines' means back to the inlet and outlet (PressureLine).
@@ -521,10 +521,32 @@ class ChannelStokeslets:
         usable = x0 < x1 and y0 < y1 and far.any() and tolerance > 0.0
         self.far_field, self._far_field_settings = None, (corridor, distance, tolerance) if usable else None
 
-    def kernel_matrix(self, targets: np.ndarray, sources: np.ndarray, epsilon: float | np.ndarray) -> np.ndarray:
-        """:func:`velocity_matrix` in this channel's fluid (its ``μ``): the kernel the far field's
-        decompositions read (:mod:`lagrangian.far_field`)."""
-        return velocity_matrix(targets, sources, epsilon, self.mu)
+    def kernel_matrix(self, targets: np.ndarray, sources: np.ndarray, epsilon: float | np.ndarray,
+                      out: np.ndarray | None = None) -> np.ndarray:
+        """:func:`velocity_matrix` in this channel's fluid (its ``μ``), written into ``out`` if given:
+        the kernel of the system's rows (Eq. 65) and of the far field's decompositions
+        (:mod:`lagrangian.far_field`).
+
+        With the numba backend and one ``ε`` it is the compiled
+        :func:`lagrangian.compiled.stokeslet_matrix`, the same matrix to round-off: numpy's
+        broadcast kernel makes four temporaries the size of the matrix, and on the converged
+        ladder's finest walls (half the rows of 8,517 unknowns) it took most of the system's
+        assembly (``pvcell bench --only channel-walls-resolved`` times the walls' set-up).
+        One ``ε`` per source (graded walls) keeps numpy's.
+        """
+        if self.backend == "numba" and np.ndim(epsilon) == 0:
+            from lagrangian.compiled import stokeslet_matrix
+
+            if out is None:
+                out = np.empty((2 * len(targets), 2 * len(sources)))
+            stokeslet_matrix(np.ascontiguousarray(targets, dtype=float), np.ascontiguousarray(sources, dtype=float),
+                             float(epsilon), 1.0 / (4.0 * math.pi * self.mu), out)
+            return out
+        matrix = velocity_matrix(targets, sources, epsilon, self.mu)
+        if out is None:
+            return matrix
+        out[...] = matrix
+        return out
 
     def far_field_for(self, X: np.ndarray) -> "FarFieldExchange | None":
         """The far field's exchange (built on first use) if it covers the points ``X``, else ``None``."""

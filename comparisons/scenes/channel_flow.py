@@ -229,30 +229,32 @@ class ChannelParams:
         """What decides :meth:`stokeslets`' system: every field but :data:`NOT_WALLS`'."""
         return tuple((f.name, getattr(self, f.name)) for f in fields(ChannelParams) if f.name not in NOT_WALLS)
 
-    def stokeslets(self, force_epsilon: float | None = None) -> ChannelStokeslets:
+    def stokeslets(self, force_epsilon: float | None = None, backend: str = "numba") -> ChannelStokeslets:
         """The factorised regularized-Stokeslet channel of these parameters (module doc);
-        external forces get ``force_epsilon`` (by default the walls' ``ε``).  A new one at every
+        external forces get ``force_epsilon`` (by default the walls' ``ε``), and its kernels are
+        ``backend``'s (:class:`lagrangian.stokeslets.ChannelStokeslets`).  A new one at every
         call: :func:`shared_stokeslets` keeps one for the runs that follow."""
         g = self.geometry
-        channel = self._stokeslets(force_epsilon)
+        channel = self._stokeslets(force_epsilon, backend)
         if self.far_field_tolerance > 0.0:
             R, D = g.half_height, self.far_field_distance
             channel.compress_far_field((g.x_inlet + D, g.x_outlet - D, -R + D, R - D), D, self.far_field_tolerance)
         return channel
 
-    def _stokeslets(self, force_epsilon: float | None) -> ChannelStokeslets:
+    def _stokeslets(self, force_epsilon: float | None, backend: str) -> ChannelStokeslets:
         g = self.geometry
         if self.wall_grading > 0.0:
             return ChannelStokeslets.from_graded_walls(
                 g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, spacing=self.wall_spacing_at,
                 fine_spacing=self.wall_spacing, epsilon_ratio=self.epsilon_ratio, mu=self.mu, pressure_inset=self.pressure_inset,
                 offset_ratio=self.wall_offset_ratio, epsilon_slope=self.far_epsilon_ratio,
-                force_epsilon=self.epsilon if force_epsilon is None else force_epsilon, mirror=self.mirror_solve,
+                force_epsilon=self.epsilon if force_epsilon is None else force_epsilon, backend=backend,
+                mirror=self.mirror_solve,
             )
         return ChannelStokeslets.from_walls(
             g.wall_segments(), g.x_inlet, g.x_outlet, g.half_height, wall_spacing=self.wall_spacing,
             epsilon=self.epsilon, mu=self.mu, pressure_inset=self.pressure_inset,
-            wall_offset=self.wall_offset_ratio * self.epsilon, force_epsilon=force_epsilon,
+            wall_offset=self.wall_offset_ratio * self.epsilon, force_epsilon=force_epsilon, backend=backend,
             mirror=self.mirror_solve,
         )
 

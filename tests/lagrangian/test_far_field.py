@@ -108,3 +108,38 @@ def test_the_paper_s_cell_makes_no_window_its_jacobian_s_products_being_too_smal
     far = model.channel.far_field_for(model.membrane.sources(model.rates.relaxation.unpack(setup.y0)[0]))
     assert far is not None and model.jacobian_window > 0.0 and model.n_windows == 0
     assert not far.window_pays(2 * model.rates.relaxation.n_nodes)
+
+
+def _far_rows(n_far: int = 900, n_samples: int = 300) -> np.ndarray:
+    """Kernel rows of wall points 3 to 6 µm from a box, seen from samples inside it: smooth there,
+    of numerical rank far below either size (the far field's decomposition's matrices)."""
+    from lagrangian.stokeslets import velocity_matrix
+
+    rng = np.random.default_rng(11)
+    far = np.column_stack([rng.uniform(-6.0, 6.0, n_far // 2), rng.choice([-6.0, 6.0], n_far // 2)])
+    samples = rng.uniform(-3.0, 3.0, (n_samples // 2, 2))
+    return velocity_matrix(far, samples, 0.1, 1.0)
+
+
+@pytest.mark.parametrize("tolerance", [1e-6, 1e-10])
+def test_the_skeleton_interpolates_the_rows_to_its_tolerance_at_their_numerical_rank(tolerance):
+    from lagrangian.far_field import _skeleton
+
+    rows = _far_rows()
+    skeleton, interpolation = _skeleton(rows, tolerance)
+    singular = np.linalg.svd(rows, compute_uv=False)
+    rank = int(np.count_nonzero(singular > tolerance * singular[0]))
+    # The skeleton's rows are interpolated by themselves, exactly.
+    np.testing.assert_array_equal(interpolation[skeleton], np.eye(len(skeleton)))
+    # Its error, in the spectral norm relative to the rows': the pivoted QR's diagonal bounds the
+    # remainder's norm to within a factor of the rank-revealing bound, small in practice (measured
+    # 1.1e-10 and 9e-7 here); ten times the tolerance leaves room for that factor.
+    error = np.linalg.norm(interpolation @ rows[skeleton] - rows, 2) / singular[0]
+    assert error <= 10.0 * tolerance
+    # No rank wasted: at most a third over the singular values' count (the pivots' diagonal falls
+    # more slowly than the singular values: measured 78 against 73 and 46 against 41 here).
+    assert rank <= len(skeleton) <= 1.34 * rank + 2
+    # Seeded: the same skeleton and interpolation, to the bit, every time.
+    again = _skeleton(rows, tolerance)
+    np.testing.assert_array_equal(again[0], skeleton)
+    np.testing.assert_array_equal(again[1], interpolation)

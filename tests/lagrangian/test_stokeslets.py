@@ -502,3 +502,25 @@ def test_the_flow_field_through_the_far_field_is_the_exact_flow_inside_its_corri
     np.testing.assert_allclose(flow(np.concatenate([inside, outside])), u_exact, rtol=0,
                                atol=1e-12 * np.abs(u_exact).max())
     assert np.abs(flow(inside) - u_exact[:50]).max() > 0.0  # the compressed path was taken, not the exact one
+
+
+def test_the_compiled_system_is_numpy_s_to_round_off_and_solves_the_same_channel():
+    R = 5.0
+    walls = np.array([[[0.0, -R], [30.0, -R]], [[30.0, R], [0.0, R]]])
+    built = {backend: ChannelStokeslets.from_walls(walls, 0.0, 30.0, R, wall_spacing=0.5, epsilon=0.25, mu=0.5,
+                                                   pressure_inset=R / 2, backend=backend)
+             for backend in ("numba", "numpy")}
+    rows = {backend: channel._system_rows(np.arange(len(channel.points))) for backend, channel in built.items()}
+    # The same entries but for the order of the kernel's floating-point operations (a few ulps of the
+    # largest entry, the blob's value at a point itself).
+    np.testing.assert_allclose(rows["numba"], rows["numpy"], rtol=0, atol=1e-14 * np.abs(rows["numpy"]).max())
+    # The compiled kernel writes a strided view in place, as the system's rows ask.
+    targets, sources = built["numba"].points[:7], built["numba"].points[3:40]
+    out = np.zeros((2 * len(targets) + 1, 2 * len(sources) + 1))
+    built["numba"].kernel_matrix(targets, sources, 0.25, out=out[:-1, :-1])
+    expected = velocity_matrix(targets, sources, 0.25, 0.5)
+    np.testing.assert_allclose(out[:-1, :-1], expected, rtol=0, atol=1e-14 * np.abs(expected).max())
+    assert not out[-1].any() and not out[:, -1].any()
+    points, forces = np.array([[8.0, 0.5], [20.0, -2.0]]), np.array([[5.0, 0.0], [0.0, -3.0]])
+    a, b = (built[backend].solve(40.0, points, forces) for backend in ("numba", "numpy"))
+    np.testing.assert_allclose(a.forces, b.forces, rtol=0, atol=1e-9 * np.abs(b.forces).max())
