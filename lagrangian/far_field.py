@@ -48,9 +48,9 @@ KernelMatrix = Callable[[np.ndarray, np.ndarray, "float | np.ndarray"], np.ndarr
 #: Seed of the randomized interpolative decompositions: the same skeleton in every process.
 DECOMPOSITION_SEED = 20_240_229
 #: The decomposition's first sketch, in rows, and how far its size must exceed the rank found
-#: (:func:`_skeleton`): a Gaussian sketch ``p`` past the rank misses the rest of the span by a
-#: factor that falls like ``10^-p`` (Halko, Martinsson & Tropp, Sec. 10); the windows' ranks,
-#: about a hundred, fit the first sketch.
+#: (:func:`_skeleton`): a Gaussian sketch ``p`` rows past the rank holds the span to within a small
+#: factor of the next singular value with probability at least ``1 - 6 p^-p`` (Halko, Martinsson &
+#: Tropp, Sec. 10.3), 1 - 3e-19 at 16.  The windows' ranks, about a hundred, fit the first sketch.
 SKETCH_ROWS, OVERSAMPLING = 128, 16
 
 #: A corridor entry is far from a window when at least this far from its box (µm).  On the converged

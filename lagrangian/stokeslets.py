@@ -530,9 +530,10 @@ class ChannelStokeslets:
         With the numba backend and one ``ε`` it is the compiled
         :func:`lagrangian.compiled.stokeslet_matrix`, the same matrix to round-off: numpy's
         broadcast kernel makes four temporaries the size of the matrix, and on the converged
-        ladder's finest walls (half the rows of 8,517 unknowns) it took most of the system's
-        assembly (``pvcell bench --only channel-walls-resolved`` times the walls' set-up).
-        One ``ε`` per source (graded walls) keeps numpy's.
+        ladder's finest walls (half the rows of 8,517 unknowns) it was a third of the system's
+        set-up, its LUs the rest (``pvcell bench --only channel-walls-resolved-numpy-assembly
+        --only channel-walls-resolved`` times the two in turns).  One ``ε`` per source (graded
+        walls) keeps numpy's.
         """
         if self.backend == "numba" and np.ndim(epsilon) == 0:
             from lagrangian.compiled import stokeslet_matrix
