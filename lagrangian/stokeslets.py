@@ -538,6 +538,10 @@ class ChannelStokeslets:
         if self.backend == "numba" and np.ndim(epsilon) == 0:
             from lagrangian.compiled import stokeslet_matrix
 
+            if not math.isfinite(float(epsilon) * float(epsilon)):
+                # numpy's kernel squares ε in Python arithmetic, whose OverflowError the CLI reports as an
+                # input of no physical size; the compiled one would carry inf and NaN into the matrix.
+                raise OverflowError(f"the blob size ε = {float(epsilon):g} µm squared leaves the floating-point range")
             if out is None:
                 out = np.empty((2 * len(targets), 2 * len(sources)))
             stokeslet_matrix(np.ascontiguousarray(targets, dtype=float), np.ascontiguousarray(sources, dtype=float),

@@ -521,6 +521,10 @@ def test_the_compiled_system_is_numpy_s_to_round_off_and_solves_the_same_channel
     expected = velocity_matrix(targets, sources, 0.25, 0.5)
     np.testing.assert_allclose(out[:-1, :-1], expected, rtol=0, atol=1e-14 * np.abs(expected).max())
     assert not out[-1].any() and not out[:, -1].any()
+    # A blob of no physical size overflows as numpy's kernel does (the CLI's exit 2), not into NaN.
+    for channel in built.values():
+        with pytest.raises(OverflowError):
+            channel.kernel_matrix(targets, sources, 1e300)
     points, forces = np.array([[8.0, 0.5], [20.0, -2.0]]), np.array([[5.0, 0.0], [0.0, -3.0]])
     a, b = (built[backend].solve(40.0, points, forces) for backend in ("numba", "numpy"))
     np.testing.assert_allclose(a.forces, b.forces, rtol=0, atol=1e-9 * np.abs(b.forces).max())
