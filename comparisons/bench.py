@@ -138,7 +138,7 @@ def _walls(backend: str) -> Callable[[], Run]:
     solve on it."""
     from comparisons.scenes.channel import CellChannelParams
 
-    p = CellChannelParams(relaxation_time=2.0, mesh_size=0.8, wall_spacing=0.1)
+    p = CellChannelParams(**_RESOLVED)
 
     def make() -> Run:
         def run() -> tuple[float, int]:
@@ -161,7 +161,7 @@ def _decomposition(which: str) -> Callable[[], Run]:
     from lagrangian import far_field
 
     decompose = far_field.scipy_skeleton if which.startswith("scipy") else far_field._skeleton
-    p = CellChannelParams(relaxation_time=2.0, mesh_size=0.8, wall_spacing=0.1)
+    p = CellChannelParams(**_RESOLVED)
 
     def make() -> Run:
         @functools.cache
@@ -321,6 +321,9 @@ _BEFORE_NEWTON_CAP = {"newton_iterations": 4}
 _BEFORE_CONTACT = {"contact": "paper", **_BEFORE_INTEGRATOR}
 """The contact, Newton test and Jacobian of 9b6ab43 (before lagrangian.contact and lagrangian.bdf)."""
 
+#: The converged ladder's finest λ_T = 2 min cell (comparisons.studies.converged): mesh 0.8 µm (411 nodes),
+#: walls and ε 0.1 µm.
+_RESOLVED = {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1}
 _CREEPING = {"pressure_drop": 30.0, "relaxation_time": 2.0}
 """The speed issue's creeping transit, restated for the frictionless contact: the λ_T = 2 min cell at 30 Pa,
 below the poroelastic cell's blocking pressure (the report's blocking-pressure section), held at the entrance
@@ -409,8 +412,7 @@ BENCHMARKS: dict[str, Benchmark] = {
                   error="transit_time_min", replaces="channel-transit-creeping",
                   doc="the creeping transit with scipy's cap of four Newton corrections: what the longer cap saves"),
         Benchmark("channel-transit-2min-resolved-newton-4",
-                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1,
-                                                      **_BEFORE_NEWTON_CAP}, "transit_time_min"),
+                  scene_run("channel", "lagrangian", {**_RESOLVED, **_BEFORE_NEWTON_CAP}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-2min-resolved",
                   doc="the resolved transit with scipy's cap of four Newton corrections: what the longer cap saves"),
         Benchmark("channel-transit-2min-sampled-extremes",
@@ -439,35 +441,31 @@ BENCHMARKS: dict[str, Benchmark] = {
                   doc="the same transit on the finer mesh of the sensitivity study (195 nodes, 780 unknowns; "
                       "BDF's Newton matrix by lagrangian.block_lu.BlockSchurLU over the node references)"),
         Benchmark("channel-transit-2min-resolved",
-                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1},
-                            "transit_time_min"),
+                  scene_run("channel", "lagrangian", _RESOLVED, "transit_time_min"),
                   error="transit_time_min", max_seconds=600.0, replaces="channel-transit-2min-resolved-baseline",
                   min_speedup=3.0,
                   doc="the same transit with the cell's film resolved: mesh 0.8 µm (411 nodes), walls and ε 0.1 µm, "
                       "the finest level of the converged section's ladder (comparisons.studies.converged); targets: "
                       "10 min, and 3 times as fast as 9b6ab43's integrator on it timed in turns"),
         Benchmark("channel-transit-2min-resolved-corridor",
-                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1,
-                                                      "jacobian_window": 0.0}, "transit_time_min"),
+                  scene_run("channel", "lagrangian", {**_RESOLVED, "jacobian_window": 0.0}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-2min-resolved-baseline",
                   doc="the resolved transit with the flow Jacobian through the far field's corridor, not a window "
                       "around the cell (jacobian_window = 0): what lagrangian.far_field's windows save"),
         Benchmark("channel-transit-2min-resolved-dense-walls",
-                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1,
-                                                      **_BEFORE_MIRROR}, "transit_time_min"),
+                  scene_run("channel", "lagrangian", {**_RESOLVED, **_BEFORE_MIRROR}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-2min-resolved-baseline",
                   doc="the resolved transit with its walls' system as one LU of the whole (mirror_solve = false): "
                       "what lagrangian.mirror's halves save on the walls' set-up"),
         Benchmark("channel-transit-2min-resolved-baseline",
-                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1,
-                                                      **_BEFORE_INTEGRATOR, **_BEFORE_MIRROR}, "transit_time_min"),
+                  scene_run("channel", "lagrangian", {**_RESOLVED, **_BEFORE_INTEGRATOR, **_BEFORE_MIRROR},
+                            "transit_time_min"),
                   error="transit_time_min",
                   doc="the resolved transit with 9b6ab43's integrator (scipy's Newton test, the forces' Jacobian) and "
                       "its walls' system as one LU, on today's contact and far-field exchange: the speed issue's "
                       "baseline of the converged transit"),
         Benchmark("channel-transit-2min-resolved-shared-walls",
-                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "mesh_size": 0.8, "wall_spacing": 0.1},
-                            "transit_time_min", shared_walls=True),
+                  scene_run("channel", "lagrangian", _RESOLVED, "transit_time_min", shared_walls=True),
                   error="transit_time_min", replaces="channel-transit-2min-resolved",
                   doc="the same transit on the walls the run before it factorised (their system, LU and far-field "
                       "exchange kept: comparisons.scenes.channel_flow.shared_stokeslets), as the report's pool and a "
