@@ -155,12 +155,12 @@ def _decomposition(which: str) -> Callable[[], Run]:
     """The interpolative decomposition of the converged ladder's finest cell's first window (the
     corridor's far entries' kernel rows seen from the box around the cell at its start, widened by the
     scene's ``jacobian_window``), by :func:`lagrangian.far_field._skeleton` (``which="sketch"``) or by
-    scipy's ``interp_decomp`` (``"scipy"``), on one BLAS thread as in a transit.  The value is the decomposition's largest error relative
-    to the rows' largest entry."""
+    scipy's ``interp_decomp`` (``"scipy"``), on one BLAS thread as in a transit.  The value is the
+    decomposition's largest error relative to the rows' largest entry."""
     from comparisons.scenes.channel import CellChannelParams, build
     from lagrangian import far_field
 
-    decompose = far_field.scipy_skeleton if which.startswith("scipy") else far_field._skeleton
+    decompose = {"sketch": far_field._skeleton, "scipy": far_field.scipy_skeleton}[which]
     p = CellChannelParams(**_RESOLVED)
 
     def make() -> Run:
