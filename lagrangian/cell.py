@@ -46,6 +46,7 @@ from lagrangian.block_lu import SplitJacobian
 from lagrangian.contact import GAP_RESOLUTION, PaperContact, SegmentPoints, penetration
 from lagrangian.far_field import FarFieldExchange
 from lagrangian.rates import GroupedDifferences, NetworkRates, state_sparsity
+from lagrangian.ring import following
 from lagrangian.spreading import NodeMembrane, local_leak
 from lagrangian.stokeslets import ChannelStokeslets
 
@@ -219,7 +220,7 @@ class CellModel:
         # The local forces' reach (the network's triangles and the membrane's segments) for
         # the grouped differences of ``jacobian``: forces at the sources (those of the nodes
         # they carry), densities at the nodes, then rates.
-        ring = np.column_stack([self.loop, np.roll(self.loop, -1)])
+        ring = np.column_stack([self.loop, following(self.loop)])
         links = sp.csr_matrix((np.ones(2 * len(ring)), (ring.ravel(), ring[:, ::-1].ravel())),
                                         shape=(n, n))
         reach = state_sparsity(relaxation, links)

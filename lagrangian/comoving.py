@@ -81,6 +81,7 @@ import scipy.sparse as sp
 
 from lagrangian import membrane, walls
 from lagrangian.cell import LastResult
+from lagrangian.ring import following, preceding
 from lagrangian.spreading import NodeMembrane, polygon_area, polygon_centroid
 from lagrangian.stokeslets import ChannelStokeslets
 
@@ -119,7 +120,7 @@ def film_gaps(X: np.ndarray, half_width: float, x: float | None = None) -> tuple
     crossing of the vertical line, and ``half_width`` plus the lowest."""
     if x is None:
         x = polygon_centroid(X)[0]
-    a, b = X, np.roll(X, -1, axis=0)
+    a, b = X, following(X)
     crosses = (a[:, 0] - x) * (b[:, 0] - x) <= 0.0
     crosses &= a[:, 0] != b[:, 0]
     if not crosses.any():
@@ -285,12 +286,12 @@ class ComovingMembrane:
     def mean_gradient(X: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``∂(w(X)·v)/∂X`` at fixed ``v`` (one value per node), flattened as ``X.ravel()``: the
         length-weighted mean's change with the nodes through its weights alone (module doc)."""
-        e = np.roll(X, -1, axis=0) - X
+        e = following(X) - X
         L = np.linalg.norm(e, axis=1)
         w = membrane.node_lengths(L) / L.sum()
-        per_segment = ((0.5 * (v + np.roll(v, -1)) - w @ v) / L.sum())[:, None] * (e / L[:, None])
+        per_segment = ((0.5 * (v + following(v)) - w @ v) / L.sum())[:, None] * (e / L[:, None])
         # Segment j pulls node j back along its tangent and node j + 1 forward.
-        return (np.roll(per_segment, 1, axis=0) - per_segment).ravel()
+        return (preceding(per_segment) - per_segment).ravel()
 
     def _mobility(self, X: np.ndarray) -> np.ndarray:
         """The channel's mobility from the nodes' forces to their velocities (``Eᵀ M_S E`` through a

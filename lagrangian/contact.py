@@ -148,6 +148,8 @@ from typing import Callable
 import numpy as np
 import scipy.sparse as sp
 
+from lagrangian.ring import following, preceding
+
 
 __all__ = ["BARRIER_STIFFNESS_RATIO", "GAP_CLOSING", "GAP_RESOLUTION", "CONTACTS", "CONTACT_DOC", "BarrierContact",
            "FrictionlessBarrier", "PaperContact", "SegmentPoints", "node_tangents",
@@ -264,7 +266,7 @@ class SegmentPoints:
 
     def points(self, B: np.ndarray) -> np.ndarray:
         """The points on the membrane ``B`` (nodes counter-clockwise), shape ``(n q, 2)``."""
-        e = np.roll(B, -1, axis=0) - B
+        e = following(B) - B
         return (B[:, None, :] + self.t[None, :, None] * e[:, None, :]).reshape(-1, 2)
 
     def to_nodes(self, forces: np.ndarray) -> np.ndarray:
@@ -275,7 +277,7 @@ class SegmentPoints:
         """The trapezoidal weights of the points over the reference lengths (module doc)."""
         ds = np.asarray(reference_lengths, dtype=float)
         w = np.repeat(ds / self.q, self.q)
-        w[:: self.q] = 0.5 * (ds + np.roll(ds, 1)) / self.q
+        w[:: self.q] = 0.5 * (ds + preceding(ds)) / self.q
         return w
 
 
@@ -442,13 +444,13 @@ class BarrierContact(PaperContact):
         if len(self.corners):
             gap, nearest, u = _nearest_segments(P, self.corners, self.delta_w)
             owner = nearest // q
-            a, e = P[nearest], np.roll(P, -1, axis=0)[nearest] - P[nearest]
+            a, e = P[nearest], following(P)[nearest] - P[nearest]
             away = a + u[:, None] * e - self.corners
             for c in np.argsort(-gap):  # the smallest gap of each segment is written last
                 if gap[c] < segment[owner[c]]:
                     segment[owner[c]] = gap[c]
                     normal[owner[c]] = away[c] / max(gap[c], 1e-300)
-        previous = np.roll(rows, 1)
+        previous = preceding(rows)
         take_previous = segment[previous] < segment
         gaps = np.where(take_previous, segment[previous], segment)
         normals = np.where(take_previous[:, None], normal[previous], normal)
@@ -464,7 +466,7 @@ class BarrierContact(PaperContact):
 def node_tangents(B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each node's unit tangent along the closed membrane ``B``, the central difference
     ``τ_j = t_j / |t_j|`` with ``t_j = B_{j+1} - B_{j-1}``, and ``|t_j|``."""
-    t = np.roll(B, -1, axis=0) - np.roll(B, 1, axis=0)
+    t = following(B) - preceding(B)
     length = np.hypot(t[:, 0], t[:, 1])
     return t / length[:, None], length
 
@@ -515,7 +517,7 @@ def _nearest_segments(P: np.ndarray, V: np.ndarray, reach: float = math.inf
     needs only the points within ``d̂``."""
     distance = np.full(len(V), math.inf)
     nearest, u_nearest = np.zeros(len(V), dtype=int), np.zeros(len(V))
-    e = np.roll(P, -1, axis=0) - P
+    e = following(P) - P
     if math.isfinite(reach):
         lo, hi = P.min(axis=0) - reach, P.max(axis=0) + reach
         candidates = np.flatnonzero(np.all((V >= lo) & (V <= hi), axis=1))
@@ -630,7 +632,7 @@ def vertex_depth(B: np.ndarray, wall_vertices: np.ndarray, reach: float = math.i
     if len(wall_vertices) == 0:
         return -math.inf
     inside = Path(B).contains_points(wall_vertices)
-    a, ab = B, np.roll(B, -1, axis=0) - B
+    a, ab = B, following(B) - B
     q = wall_vertices[:, None, :]
     u = np.clip(np.einsum("pij,ij->pi", q - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
     distance = np.linalg.norm(a + u[..., None] * ab - q, axis=-1).min(axis=1)

@@ -85,7 +85,7 @@ it is not provided.  Relaxation removes only the elastic part
 ``k(A - 1)`` of the tension: the resting tension ``γ`` is active (cortical
 contraction) and stays.
 
-All functions are pure and vectorised over the nodes (``np.roll`` for the
+All functions are pure and vectorised over the nodes (:mod:`lagrangian.ring` for the
 closed curve); none checks for self-intersection.
 """
 
@@ -95,6 +95,8 @@ import math
 
 import numpy as np
 import scipy.sparse as sp
+
+from lagrangian.ring import following, preceding
 
 __all__ = [
     "energy",
@@ -113,7 +115,7 @@ def _segments(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     X = np.asarray(X, dtype=float)
     if X.ndim != 2 or X.shape[1] != 2 or X.shape[0] < 3:
         raise ValueError(f"a closed curve needs positions of shape (N >= 3, 2), got {X.shape}")
-    e = np.roll(X, -1, axis=0) - X
+    e = following(X) - X
     return e, np.hypot(e[:, 0], e[:, 1])
 
 
@@ -160,7 +162,7 @@ def node_lengths(ds: np.ndarray) -> np.ndarray:
         difference quotient); they sum to the length of the curve.
     """
     ds = np.asarray(ds, dtype=float)
-    return 0.5 * (ds + np.roll(ds, 1))
+    return 0.5 * (ds + preceding(ds))
 
 
 def tensions(X: np.ndarray, ds: np.ndarray, gamma: float, k: float) -> np.ndarray:
@@ -211,7 +213,7 @@ def forces(X: np.ndarray, ds: np.ndarray, gamma: float, k: float) -> np.ndarray:
     T = gamma + k * (L / ds - 1.0)
     # T τ = T e / L per segment; the node takes its outgoing minus its incoming one.
     pull = (T / L)[:, None] * e
-    return pull - np.roll(pull, 1, axis=0)
+    return pull - preceding(pull)
 
 
 def stiffness(X: np.ndarray, ds: np.ndarray, gamma: float, k: float) -> sp.csr_matrix:

@@ -119,6 +119,8 @@ from collections.abc import Callable
 import numpy as np
 import scipy.sparse as sp
 
+from lagrangian.ring import following, preceding
+
 __all__ = ["AreaRange", "CLOSURES", "MEMBRANES", "MEMBRANE_DOC", "NodeMembrane", "SegmentMembrane", "area_gradient",
            "interpolation_weights", "local_leak", "make_membrane", "points_per_segment", "polygon_area",
            "polygon_centroid"]
@@ -127,13 +129,13 @@ __all__ = ["AreaRange", "CLOSURES", "MEMBRANES", "MEMBRANE_DOC", "NodeMembrane",
 def polygon_area(boundary: np.ndarray) -> float:
     """Area of the closed polygon ``boundary`` (counter-clockwise: positive), µm²."""
     x, y = boundary[:, 0], boundary[:, 1]
-    return float(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    return float(0.5 * np.sum(x * following(y) - following(x) * y))
 
 
 def polygon_centroid(boundary: np.ndarray) -> np.ndarray:
     """Area centroid of the closed polygon ``boundary`` (counter-clockwise), µm."""
     x, y = boundary[:, 0], boundary[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    xn, yn = following(x), following(y)
     cross = x * yn - xn * y
     area = 0.5 * cross.sum()
     return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
@@ -169,7 +171,7 @@ class AreaRange:
 
 def area_gradient(boundary: np.ndarray) -> np.ndarray:
     """``g_j = ∂A/∂B_j = ½ (y_{j+1} - y_{j-1}, x_{j-1} - x_{j+1})`` of :func:`polygon_area` (module doc)."""
-    after, before = np.roll(boundary, -1, axis=0), np.roll(boundary, 1, axis=0)
+    after, before = following(boundary), preceding(boundary)
     return 0.5 * np.column_stack([after[:, 1] - before[:, 1], before[:, 0] - after[:, 0]])
 
 
@@ -247,8 +249,8 @@ class NodeMembrane:
         R = np.array([[0.0, 1.0], [-1.0, 0.0]])
         flux, length = float(np.sum(g * V)), float(size.sum())
         c = -flux / length
-        d_flux = 0.5 * (np.roll(V, 1, axis=0) - np.roll(V, -1, axis=0)) @ R  # rows: Rᵀ v = v R
-        d_length = 0.5 * (np.roll(n, 1, axis=0) - np.roll(n, -1, axis=0)) @ R
+        d_flux = 0.5 * (preceding(V) - following(V)) @ R  # rows: Rᵀ v = v R
+        d_length = 0.5 * (preceding(n) - following(n)) @ R
         dc = (-d_flux / length + flux * d_length / length**2).ravel()  # over the loop's coordinates
         nb = len(self.loop)
         J = np.zeros((2 * nb, 2 * nb))
@@ -420,10 +422,10 @@ class SegmentMembrane(NodeMembrane):
         """The points' quadrature weights ``w`` (shape ``(n_points,)``) and the nodes' lengths
         ``D`` (shape ``(n_loop,)``) at ``X`` (class doc)."""
         B = X[self.loop]
-        e = np.roll(B, -1, axis=0) - B
+        e = following(B) - B
         L = np.hypot(e[:, 0], e[:, 1])
         w = np.repeat(L / self.q, self.q)
-        w[self._at_node] = 0.5 * (L + np.roll(L, 1)) / self.q
+        w[self._at_node] = 0.5 * (L + preceding(L)) / self.q
         D = np.bincount(self._around.ravel(), weights=(w[:, None] * self._W).ravel(), minlength=len(B))
         return w, D
 
@@ -431,7 +433,7 @@ class SegmentMembrane(NodeMembrane):
         """The interior nodes, then ``q`` points on each segment (segment by segment, its start
         node first)."""
         B = X[self.loop]
-        e = np.roll(B, -1, axis=0) - B
+        e = following(B) - B
         on_segments = B[:, None, :] + self.t[None, :, None] * e[:, None, :]
         return np.concatenate([X[self.interior], on_segments.reshape(-1, 2)])
 
@@ -530,10 +532,10 @@ def local_leak(velocity, boundary: np.ndarray, node_velocity: np.ndarray, sample
     counts fluid that enters through one side and leaves through another,
     which an area constraint does not remove.
     """
-    e = np.roll(boundary, -1, axis=0) - boundary
+    e = following(boundary) - boundary
     normal = np.column_stack([e[:, 1], -e[:, 0]])  # outward, times L_j, for a counter-clockwise loop
     t = (np.arange(samples) + 0.5) / samples
     points = boundary[:, None, :] + t[None, :, None] * e[:, None, :]
     u = np.asarray(velocity(points.reshape(-1, 2))).reshape(len(boundary), samples, 2)
-    U = (1.0 - t)[None, :, None] * node_velocity[:, None, :] + t[None, :, None] * np.roll(node_velocity, -1, axis=0)[:, None, :]
+    U = (1.0 - t)[None, :, None] * node_velocity[:, None, :] + t[None, :, None] * following(node_velocity)[:, None, :]
     return np.einsum("jkd,jd->j", u - U, normal) / samples

@@ -98,6 +98,7 @@ import scipy.sparse as sp
 
 from lagrangian.far_field import FarFieldExchange, corridor_gap
 from lagrangian.mirror import DenseFactor, MirrorFactor, MirrorSymmetry, mirror_pairing
+from lagrangian.ring import preceding
 
 BACKENDS = ("numba", "numpy")
 
@@ -286,7 +287,7 @@ def _vertex_normals(segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         j = (i + 1) % len(segments)
         if np.allclose(segments[i, 1], segments[j, 0]):
             at_end[i] = (normal[i] + normal[j]) / (1.0 + normal[i] @ normal[j])
-    at_start = np.roll(at_end, 1, axis=0)
+    at_start = preceding(at_end)
     for i in range(len(segments)):
         if not np.allclose(segments[i - 1, 1], segments[i, 0]):
             at_start[i] = normal[i]

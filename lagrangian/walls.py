@@ -74,6 +74,7 @@ import math
 import numpy as np
 
 from lagrangian.diagnostics import NumericalFailure
+from lagrangian.ring import following
 
 __all__ = ["DEFAULT_CAUSE", "check_inside", "repulsion_density", "repulsion_forces", "repulsion_stiffness"]
 
@@ -286,7 +287,7 @@ def check_not_pierced(
     if inside.size == 0:
         return
     # Depth of each enclosed wall point: its distance to the nearest membrane segment.
-    a, b = X, np.roll(X, -1, axis=0)
+    a, b = X, following(X)
     ab = b - a
     q = wall_points[inside][:, None, :]
     u = np.clip(np.einsum("pij,ij->pi", q - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)

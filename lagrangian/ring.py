@@ -1,0 +1,24 @@
+"""A closed polygon's neighbours: each vertex's next and previous one along the ring.
+
+``following(a)[j] = a[j + 1]`` and ``preceding(a)[j] = a[j - 1]``, indices modulo
+``len(a)``, over the first axis: ``np.roll(a, -1, axis=0)`` and ``np.roll(a, 1, axis=0)``,
+the same values bit for bit (both only move data).  A right-hand side of the cell in the
+channel shifts its membrane's rings about twenty times, and ``np.roll``'s generic path
+(its axis normalisation and index arithmetic) cost about 25 µs a call against 4 µs for two
+slices joined, a tenth of an RKF45 window's right-hand side (cProfile of
+``pvcell run channel --set t_end=0.02 --set integrator=rkf45 --set step_extremes=false``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def following(a: np.ndarray) -> np.ndarray:
+    """Each entry's successor along the ring (first axis): ``np.roll(a, -1, axis=0)``."""
+    return np.concatenate((a[1:], a[:1]))
+
+
+def preceding(a: np.ndarray) -> np.ndarray:
+    """Each entry's predecessor along the ring (first axis): ``np.roll(a, 1, axis=0)``."""
+    return np.concatenate((a[-1:], a[:-1]))
