@@ -173,6 +173,10 @@ class Cache:
     # The counts and the observer's bars are shared by the threads of a report that runs several
     # bisections at once (comparisons.studies.blocking.ladders).
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
+    #: ``(name, args) -> Future or None``: a call of ``(name, args)`` another process has started (a full
+    #: report's pool, :meth:`comparisons.studies.channel.TransitPool.claim`), whose result :meth:`get`
+    #: waits for instead of computing it again.
+    pending: Callable[[str, tuple], Any] | None = field(default=None, repr=False, compare=False)
 
     def _path(self, name: str, args: tuple) -> Path:
         return Path(self.folder) / f"{key(name, *args)}.pickle"
@@ -212,10 +216,12 @@ class Cache:
         self._count("store", value)
 
     def get(self, name: str, args: tuple, compute: Callable[[], T]) -> T:
-        """``compute()``, or its stored value for ``(name, args)`` under the current code."""
+        """``compute()``, or its stored value for ``(name, args)`` under the current code, or the
+        result of the same call already started elsewhere (:attr:`pending`)."""
         found, value = self.lookup(name, args)
         if not found:
-            value = compute()
+            started = self.pending(name, args) if self.pending is not None else None
+            value = started.result() if started is not None else compute()
             self.store(name, args, value)
         return value
 
@@ -251,4 +257,5 @@ def memo(function: Callable[..., T]) -> Callable[..., T]:
         return ACTIVE.get(name, (args, kwargs), lambda: function(*args, **kwargs))
 
     wrapper.uncached = function  # type: ignore[attr-defined]
+    wrapper.cache_name = name  # type: ignore[attr-defined]
     return wrapper

@@ -35,6 +35,11 @@ def _transits(quick: bool) -> Iterator[None]:
     up front: :class:`comparisons.studies.channel.TransitPool`); nothing when quick, whose
     transits run serially inside the test suite.
 
+    The cell relaxing in free fluid computes in the report's own process, after the transits: its
+    runs are queued in the pool behind them (:meth:`~comparisons.studies.channel.TransitPool.prefetch_calls`),
+    so that the workers, idle once the transits are done, take them while the report's process is
+    still on the sections before (a cold report's last quarter ran on one core without).
+
     While the pool runs, the report's own process keeps one BLAS thread (and one thread of the
     compiled kernels, :func:`lagrangian.compiled.kernel_threads`): its sections share
     the cores with the pool's workers, and a second BLAS thread then spins on a core a worker
@@ -46,14 +51,21 @@ def _transits(quick: bool) -> Iterator[None]:
         return
     from threadpoolctl import threadpool_limits
 
-    from comparisons.studies import blocking, bretherton, channel, converged, drive, membrane, readings
+    from comparisons import cache
+    from comparisons.studies import (blocking, bretherton, cell_relaxation, channel, converged, drive, membrane,
+                                     readings)
     from lagrangian.compiled import kernel_threads
 
     points = (channel.transit_points(quick) + membrane.transit_points(quick) + readings.transit_points(quick)
               + bretherton.transit_points(quick) + converged.transit_points(quick) + blocking.transit_points(quick)
               + drive.transit_points(quick))
-    with threadpool_limits(1, user_api="blas"), kernel_threads(1), channel.transit_pool(points):
-        yield
+    with threadpool_limits(1, user_api="blas"), kernel_threads(1), channel.transit_pool(points) as pool:
+        pool.prefetch_calls(cell_relaxation.prefetch_calls(quick))
+        previous, cache.ACTIVE.pending = cache.ACTIVE.pending, pool.claim
+        try:
+            yield
+        finally:
+            cache.ACTIVE.pending = previous
 
 
 def write_report(out: Path, *, quick: bool = False, cache: Path | None = None, fresh: bool = False,

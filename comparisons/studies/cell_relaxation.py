@@ -65,14 +65,19 @@ def _base(quick: bool, **values) -> CellRelaxationParams:
     return replace(BASE, **values, **(QUICK_TIMES if quick else {}))
 
 
+def _truncation_points(quick: bool) -> tuple[tuple[float, ...], float, float, list[CellRelaxationParams]]:
+    ratios = QUICK_OUTER_RATIOS if quick else OUTER_RATIOS
+    mesh, dt = (4.0, 5e-4) if quick else (2.0, 1e-4)
+    return ratios, mesh, dt, [replace(BASE, **MEMBRANE_ONLY, fem_mesh_size=mesh, fem_outer_ratio=r, fem_dt=dt)
+                              for r in ratios]
+
+
 def truncation(quick: bool) -> dict:
     """FEM membrane-only rate against the outer disk's radius: its error against the exact rate, and its
     change against the largest disk (the truncation alone, the mesh's and the step's error removed),
     with that change's fitted exponent in ``R0/R∞``."""
-    ratios = QUICK_OUTER_RATIOS if quick else OUTER_RATIOS
-    mesh, dt = (4.0, 5e-4) if quick else (2.0, 1e-4)
-    runs = [run_fem(replace(BASE, **MEMBRANE_ONLY, fem_mesh_size=mesh, fem_outer_ratio=r, fem_dt=dt))
-            for r in ratios]
+    ratios, mesh, dt, points = _truncation_points(quick)
+    runs = [run_fem(p) for p in points]
     rates = np.array([r.extra["decay_rate_s"] for r in runs])
     change = np.abs(rates[:-1] - rates[-1]) / rates[-1]
     return {"ratio": list(ratios), "rate_rel": [r.errors["decay_rate_rel"] for r in runs],
@@ -80,11 +85,19 @@ def truncation(quick: bool) -> dict:
             "mesh": mesh, "dt": dt}
 
 
+def _membrane_only_points(quick: bool) -> list[CellRelaxationParams]:
+    return [replace(BASE, **MEMBRANE_ONLY, mesh_size=h) for h in (QUICK_PARTICLE_MESHES if quick else PARTICLE_MESHES)]
+
+
+def _membrane_only_fem(quick: bool) -> CellRelaxationParams:
+    return replace(BASE, **MEMBRANE_ONLY, **_settings(quick))
+
+
 def membrane_only(quick: bool) -> dict:
     """Both methods in the membrane-only limit against the exact rate (particle over the meshes)."""
     meshes = QUICK_PARTICLE_MESHES if quick else PARTICLE_MESHES
-    runs = [run_lagrangian(replace(BASE, **MEMBRANE_ONLY, mesh_size=h)) for h in meshes]
-    fem = run_fem(replace(BASE, **MEMBRANE_ONLY, **_settings(quick)))
+    runs = [run_lagrangian(p) for p in _membrane_only_points(quick)]
+    fem = run_fem(_membrane_only_fem(quick))
     spacing = [r.extra["mean_membrane_spacing_um"] for r in runs]
     own = [float(np.max(np.abs(r.series["amplitude"] - np.array(r.extra["discrete_membrane_only"]))))
            / BASE.amplitude for r in runs]
@@ -97,20 +110,46 @@ def _history_error(a: np.ndarray, reference: np.ndarray) -> float:
     return float(np.max(np.abs(np.asarray(a) - np.asarray(reference))) / BASE.amplitude)
 
 
+def _self_convergence_points(quick: bool, relaxation_time: float) -> list[CellRelaxationParams]:
+    """The FEM reference, then the coarser meshes at its outer disk and step."""
+    base = replace(_base(quick, relaxation_time=relaxation_time), **_settings(quick))
+    return [base] + [replace(base, fem_mesh_size=h) for h in (QUICK_FEM_MESHES if quick else FEM_MESHES)]
+
+
 def fem_self_convergence(quick: bool, relaxation_time: float = float("inf")) -> dict:
     """The whole cell on the FEM meshes against a finer one (same outer disk and step)."""
-    settings = _settings(quick)
-    meshes = QUICK_FEM_MESHES if quick else FEM_MESHES
-    finest = settings["fem_mesh_size"]
-    base = replace(_base(quick, relaxation_time=relaxation_time), **settings)
+    meshes, finest = QUICK_FEM_MESHES if quick else FEM_MESHES, _settings(quick)["fem_mesh_size"]
+    base, *points = _self_convergence_points(quick, relaxation_time)
     reference = run_fem(base).series["amplitude"]
-    errors = [_history_error(run_fem(replace(base, fem_mesh_size=h)).series["amplitude"], reference)
-              for h in meshes]
+    errors = [_history_error(run_fem(p).series["amplitude"], reference) for p in points]
     order = fit_order(meshes, errors)
     # The reference's own error, if e(h) = C h^p: the finest difference is C (h^p - h_ref^p).
     estimate = errors[-1] / ((meshes[-1] / finest) ** order - 1.0)
     return {"meshes": list(meshes), "finest": finest, "error": errors, "order": order,
             "reference_error": float(estimate)}
+
+
+def _particle_points(quick: bool, relaxation_time: float, meshes: tuple[float, ...] | None = None,
+                     reference: dict | None = None) -> tuple[CellRelaxationParams, list[CellRelaxationParams]]:
+    """The FEM reference and the particle runs of :func:`particle_convergence`."""
+    base = _base(quick, relaxation_time=relaxation_time)
+    meshes = (QUICK_PARTICLE_MESHES if quick else PARTICLE_MESHES) if meshes is None else meshes
+    return (replace(base, **(_settings(quick) if reference is None else reference)),
+            [replace(base, mesh_size=h) for h in meshes])
+
+
+def prefetch_calls(quick: bool) -> list[tuple]:
+    """Every run of the section, ``(function, args)``, for the full report's pool to start early
+    (:meth:`comparisons.studies.channel.TransitPool.prefetch_calls`): the section computes them
+    in the order :func:`build` asks for them."""
+    *_, truncated = _truncation_points(quick)
+    calls = [(run_fem, (p,)) for p in truncated]
+    calls += [(run_lagrangian, (p,)) for p in _membrane_only_points(quick)] + [(run_fem, (_membrane_only_fem(quick),))]
+    for lam in (float("inf"), RELAXATION_TIME):
+        fem, particles = _particle_points(quick, lam)
+        calls += [(run_fem, (p,)) for p in _self_convergence_points(quick, lam) + [fem]]
+        calls += [(run_lagrangian, (p,)) for p in particles]
+    return calls
 
 
 def particle_convergence(quick: bool, relaxation_time: float = float("inf"), *,
@@ -129,11 +168,10 @@ def particle_convergence(quick: bool, relaxation_time: float = float("inf"), *,
         The FEM reference's settings (``fem_mesh_size``, ``fem_outer_ratio``, ``fem_dt``) instead
         of the variant's.
     """
-    if meshes is None:
-        meshes = QUICK_PARTICLE_MESHES if quick else PARTICLE_MESHES
-    base = _base(quick, relaxation_time=relaxation_time)
-    fem = run_fem(replace(base, **(_settings(quick) if reference is None else reference)))
-    runs = [run_lagrangian(replace(base, mesh_size=h)) for h in meshes]
+    fem_point, points = _particle_points(quick, relaxation_time, meshes, reference)
+    meshes = tuple(p.mesh_size for p in points)
+    fem = run_fem(fem_point)
+    runs = [run_lagrangian(p) for p in points]
     spacing = [r.extra["mean_membrane_spacing_um"] for r in runs]
     errors = [_history_error(r.series["amplitude"], fem.series["amplitude"]) for r in runs]
     return {"meshes": list(meshes), "spacing": spacing, "error": errors, "order": fit_order(spacing, errors),

@@ -21,7 +21,7 @@ import math
 import threading
 from concurrent.futures import Future, as_completed
 from contextlib import contextmanager
-from typing import Iterator
+from typing import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -76,6 +76,11 @@ W_POSITION = 25.5
 COST_INTEGRATORS = ("bdf", "rkf45", "dopri54", "ros34pw2")
 QUICK_COST_INTEGRATORS = ("bdf", "rkf45")
 COST_T_END = 0.02  # min
+#: The cost runs' output samples over COST_T_END (none of them read but the last).  The readings'
+#: RKF45 windows (:mod:`comparisons.studies.readings`) take the same, so that the printed reading's
+#: window is this study's RKF45 run at the default rtol, run once for both: a run's numbers do not
+#: depend on its output interval (the steps are the same), its cache key does.
+COST_SAMPLES = 5
 #: The cost study's accuracy reference: bdf at this tolerance (its front position at COST_T_END).
 COST_REFERENCE_RTOL = 1e-5
 #: Tighter tolerances of the speed-against-accuracy chart, beside each scheme at the default rtol.
@@ -133,6 +138,7 @@ class TransitPool:
         self._executor, self._jobs, self._limit = executor, jobs, 1
         self._queue: deque = deque()
         self._futures: dict[tuple, Future] = {}
+        self._calls: dict[tuple, tuple] = {}  # a prefetched call's key -> (function, args)
         self._running = 0
         self._lock = threading.RLock()  # a done callback may run inside _fill, in its thread
 
@@ -155,6 +161,41 @@ class TransitPool:
             if not cache.ACTIVE.holds(CACHE_NAME, _cache_key(p, flag)):
                 self.submit(p, flag)
 
+    def prefetch_calls(self, calls: list[tuple[Callable, tuple]]) -> None:
+        """Queue, after the transits, each call ``(function, args)`` of a study's
+        :func:`comparisons.cache.memo` computation that the cache does not hold.
+
+        A section that computes in the report's own process (the cell relaxing in free fluid)
+        would otherwise run its calls one at a time at the report's end, when the transits are
+        done and a core has nothing to do.  When the section asks for a call
+        (:meth:`comparisons.cache.Cache.get`, through :meth:`claim`), it waits for one a worker
+        has started, and computes one still queued itself.
+        """
+        for function, args in calls:
+            name, stored = function.cache_name, (tuple(args), {})
+            if cache.ACTIVE.holds(name, stored):
+                continue
+            key = ("call", cache.key(name, *stored))
+            with self._lock:
+                if key not in self._futures:
+                    self._futures[key], self._calls[key] = Future(), (function.uncached, tuple(args))
+                    self._queue.append(key)
+        self._fill()
+
+    def claim(self, name: str, stored: tuple) -> Future | None:
+        """The future of the prefetched call ``(name, stored)`` (the cache's ``(args, kwargs)``) if a
+        worker has started it; ``None`` if it was never queued, or was still queued and is the
+        caller's to compute now (it leaves the queue)."""
+        key = ("call", cache.key(name, *stored))
+        with self._lock:
+            if key not in self._futures:
+                return None
+            if key in self._queue:
+                self._queue.remove(key)
+                del self._futures[key], self._calls[key]
+                return None
+            return self._futures[key]
+
     def boost(self) -> None:
         """Run ``jobs`` transits at once from now on."""
         self._limit = self._jobs
@@ -165,7 +206,8 @@ class TransitPool:
             while self._queue and self._running < self._limit:
                 key = self._queue.popleft()
                 self._running += 1
-                self._executor.submit(_run, *key).add_done_callback(
+                function, args = self._calls.get(key, (_run, key))
+                self._executor.submit(function, *args).add_done_callback(
                     lambda done, key=key: self._finished(key, done))
 
     def _finished(self, key: tuple, done: Future) -> None:
@@ -532,7 +574,7 @@ def _cost_points(quick: bool, base: CellChannelParams) -> list[CellChannelParams
     """The integrators at the default rtol, then the tighter ones, then the reference (last)."""
     t_end = base.t_end if quick else COST_T_END
     names = QUICK_COST_INTEGRATORS if quick else COST_INTEGRATORS
-    short = replace(base, t_end=t_end, output_interval=base.output_interval if quick else t_end / 5)
+    short = replace(base, t_end=t_end, output_interval=base.output_interval if quick else t_end / COST_SAMPLES)
     points = [replace(short, integrator=name) for name in names]
     points += [replace(short, integrator=name, rtol=rtol) for name, rtol in COST_TIGHT]
     return points + [replace(short, integrator="bdf", rtol=COST_REFERENCE_RTOL, atol=COST_REFERENCE_RTOL / 10)]

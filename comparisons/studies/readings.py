@@ -49,8 +49,8 @@ import numpy as np
 
 from comparisons.reporting import SectionText, number, percent, publish, section
 from comparisons.scenes.channel import CellChannelParams
-from comparisons.studies.channel import (CASES, FULL, QUICK, W_POSITION, _label, run_all, strain_energy_at_position,
-                                         transit_time)
+from comparisons.studies.channel import (CASES, COST_SAMPLES, COST_T_END, FULL, QUICK, W_POSITION, _label, run_all,
+                                         strain_energy_at_position, transit_time)
 
 #: μ of each unit reading (Pa·s); Table 1's 0.5 either way.
 UNITS = {"Pa·s": 0.5, "Pa·min": 0.5 * 60.0}
@@ -72,9 +72,8 @@ DIFFERENCE = 0.2
 PAPER_POROELASTIC_MIN = 30.0
 PAPER_RATIO = 10.0
 PAPER_RKF45_STEP_MIN = 5.53e-4
-#: The RKF45 window of each reading: the first COST_T_END of the λ_T = 2 min cell, in the reading's
-#: own time (stretched with μ).
-COST_T_END = 0.02
+#: The RKF45 window of each reading is the first COST_T_END of the λ_T = 2 min cell (the channel
+#: section's cost window, sampled alike), in the reading's own time (stretched with μ).
 
 
 def time_scale(overrides: dict) -> float:
@@ -157,7 +156,7 @@ def run_readings(quick: bool) -> dict[str, dict[float, dict]]:
 def _rkf45_points(quick: bool, names) -> list[CellChannelParams]:
     base = QUICK if quick else FULL
     return [replace(reading_params(name, 2.0, base), integrator="rkf45", t_end=COST_T_END * time_scale(READINGS[name]),
-                    output_interval=COST_T_END * time_scale(READINGS[name]) / 4) for name in names]
+                    output_interval=COST_T_END * time_scale(READINGS[name]) / COST_SAMPLES) for name in names]
 
 
 def rkf45_steps(quick: bool, names) -> dict[str, float]:

@@ -172,6 +172,40 @@ def test_a_lone_run_is_made_in_the_report_s_thread_and_in_the_pool_from_a_bisect
     assert where[1][0] == 2.0 and where[1][1].startswith("worker")
 
 
+def _square(x: float) -> float:
+    import threading
+    import time
+
+    _SQUARED.append((x, threading.current_thread().name))
+    time.sleep(0.2 if x == 2.0 else 0.0)  # the worker is still on 2 when the caller asks for 3
+    return x * x
+
+
+_SQUARED: list = []
+
+
+def test_a_prefetched_call_is_computed_once_by_a_worker_or_by_the_caller_who_finds_it_queued():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from comparisons import cache
+    from comparisons.studies import channel as study
+
+    square = cache.memo(_square)
+    _SQUARED.clear()
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="worker") as executor:
+        pool = study.TransitPool(executor, jobs=1)
+        previous = cache.use(cache.Cache(folder=None, pending=pool.claim))
+        try:
+            pool.prefetch_calls([(square, (2.0,)), (square, (3.0,)), (square, (3.0,))])  # one 3, not two
+            assert square(3.0) == 9.0  # still queued behind 2: taken off the queue, computed here
+            assert square(2.0) == 4.0  # started by the worker: its result, waited for
+        finally:
+            cache.use(previous)
+    assert sorted(_SQUARED) == [(2.0, "worker_0"), (3.0, "MainThread")]
+    # A call never prefetched is the caller's.
+    assert pool.claim(square.cache_name, ((5.0,), {})) is None
+
+
 def test_the_fig9_claim_s_command_gives_the_report_s_transit_to_the_last_bit(tmp_path):
     import json
     import subprocess
