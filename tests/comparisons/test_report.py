@@ -189,3 +189,14 @@ def test_a_missing_or_non_finite_number_shows_as_a_dash_and_a_finite_one_to_its_
     assert [number(None), number(float("nan")), number(float("inf")), percent(float("nan"))] == ["—"] * 4
     assert (number(0.026094), number(0.026094, 4), percent(0.02437), percent(0.02437, 2)) == (
         "0.0261", "0.02609", "2.4%", "2.44%")
+
+
+def test_the_cell_relaxation_prefetch_lists_calls_the_section_makes(cache_dir, report):
+    # The full report queues these in its pool (comparisons.report._transits): a call listed but never
+    # made would be a run computed for nothing.  Each is found among the quick report's stored results.
+    from comparisons import cache
+    from comparisons.studies import cell_relaxation
+
+    stored = {path.stem for path in (cache_dir / "quick").glob("*.pickle")}
+    keys = {cache.key(function.cache_name, tuple(args), {}) for function, args in cell_relaxation.prefetch_calls(True)}
+    assert len(keys) >= 10 and keys <= stored
