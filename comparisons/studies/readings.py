@@ -72,8 +72,6 @@ DIFFERENCE = 0.2
 PAPER_POROELASTIC_MIN = 30.0
 PAPER_RATIO = 10.0
 PAPER_RKF45_STEP_MIN = 5.53e-4
-#: The RKF45 window of each reading is the first COST_T_END of the λ_T = 2 min cell (the channel
-#: section's cost window, sampled alike), in the reading's own time (stretched with μ).
 
 
 def time_scale(overrides: dict) -> float:
@@ -154,6 +152,9 @@ def run_readings(quick: bool) -> dict[str, dict[float, dict]]:
 
 
 def _rkf45_points(quick: bool, names) -> list[CellChannelParams]:
+    """Each reading's RKF45 window: the first ``COST_T_END`` of the λ_T = 2 min cell in the reading's
+    own time (stretched with μ), sampled as the channel section's cost runs are, so that the printed
+    reading's window is that section's RKF45 run."""
     base = QUICK if quick else FULL
     return [replace(reading_params(name, 2.0, base), integrator="rkf45", t_end=COST_T_END * time_scale(READINGS[name]),
                     output_interval=COST_T_END * time_scale(READINGS[name]) / COST_SAMPLES) for name in names]
