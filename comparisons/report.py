@@ -38,7 +38,8 @@ def _transits(quick: bool) -> Iterator[None]:
     The cell relaxing in free fluid computes in the report's own process, after the transits: its
     runs are queued in the pool behind them (:meth:`~comparisons.studies.channel.TransitPool.prefetch_calls`),
     so that the workers, idle once the transits are done, take them while the report's process is
-    still on the sections before (a cold report's last quarter ran on one core without).
+    still on the sections before (measured with ``docs/report_timeline.py``: ``docs/benchmarks.md``,
+    "The cold report").
 
     While the pool runs, the report's own process keeps one BLAS thread (and one thread of the
     compiled kernels, :func:`lagrangian.compiled.kernel_threads`): its sections share

@@ -3,10 +3,10 @@
 ``following(a)[j] = a[j + 1]`` and ``preceding(a)[j] = a[j - 1]``, indices modulo
 ``len(a)``, over the first axis: ``np.roll(a, -1, axis=0)`` and ``np.roll(a, 1, axis=0)``,
 the same values bit for bit (both only move data).  A right-hand side of the cell in the
-channel shifts its membrane's rings about twenty times, and ``np.roll``'s generic path
-(its axis normalisation and index arithmetic) cost about 25 µs a call against 4 µs for two
-slices joined, a tenth of an RKF45 window's right-hand side (cProfile of
-``pvcell run channel --set t_end=0.02 --set integrator=rkf45 --set step_extremes=false``).
+channel shifts its membrane's rings many times, on arrays of a few dozen rows, where
+``np.roll``'s generic path (its axis normalisation and index arithmetic) costs several times
+two slices joined: cProfile of ``pvcell run channel --set t_end=0.02 --set integrator=rkf45
+--set step_extremes=false`` shows the share (``docs/benchmarks.md``, "The cold report").
 """
 
 from __future__ import annotations
