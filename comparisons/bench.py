@@ -251,7 +251,7 @@ def _cell_part(part: str, overrides: dict[str, Any] | None = None) -> Callable[[
             nodes, s = y[0], y[1]
             channel = model.channel
             X = model.membrane.sources(nodes)  # where the forces sit (the membrane's segments)
-            far = channel.far_field_for(X)
+            far = model._tile(X) or channel.far_field_for(X)  # the right-hand side's exchange
             points = far.points if far is not None else channel.points
             n_unknowns = len(far.take) + 1 if far is not None else channel.n_unknowns
             shape = (len(points), len(X))
@@ -413,6 +413,35 @@ BENCHMARKS: dict[str, Benchmark] = {
                   doc="the same transit with scipy's cap of four corrections on bdf's Newton iteration (the design "
                       "before comparisons.scenes.channel.NEWTON_ITERATIONS): the ratio, below 1, is what the longer "
                       "cap saves (lagrangian.bdf, 'How many iterations')"),
+        Benchmark("channel-transit-creeping-untiled",
+                  scene_run("channel", "lagrangian", {**_CREEPING, "far_field_tile": 0.0}, "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-creeping",
+                  doc="the creeping transit with every right-hand side and Jacobian through the corridor's "
+                      "exchange, not the far field's tiles (far_field_tile = 0): the ratio, below 1, is what the "
+                      "tiles save, their builds included (lagrangian.far_field)"),
+        Benchmark("channel-transit-2min-untiled",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "far_field_tile": 0.0},
+                            "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-2min",
+                  doc="the lambda_T = 2 min transit through the corridor's exchange (far_field_tile = 0): what the "
+                      "tiles save on a transit that builds its own"),
+        Benchmark("channel-transit-2min-resolved-untiled",
+                  scene_run("channel", "lagrangian", {**_RESOLVED, "far_field_tile": 0.0}, "transit_time_min"),
+                  error="transit_time_min", replaces="channel-transit-2min-resolved",
+                  doc="the resolved transit through the corridor's exchange (far_field_tile = 0), its 3,576 entries "
+                      "in every right-hand side: what the tiles save on the finest walls, their builds included"),
+        Benchmark("channel-transit-2min-resolved-untiled-shared-walls",
+                  scene_run("channel", "lagrangian", {**_RESOLVED, "far_field_tile": 0.0}, "transit_time_min",
+                            shared_walls=True),
+                  error="transit_time_min", replaces="channel-transit-2min-resolved-shared-walls",
+                  doc="channel-transit-2min-resolved-shared-walls through the corridor's exchange (far_field_tile = "
+                      "0): what the tiles save on the finest walls in the report's pool"),
+        Benchmark("channel-transit-2min-untiled-shared-walls",
+                  scene_run("channel", "lagrangian", {"relaxation_time": 2.0, "far_field_tile": 0.0},
+                            "transit_time_min", shared_walls=True),
+                  error="transit_time_min", replaces="channel-transit-2min-shared-walls",
+                  doc="channel-transit-2min-shared-walls through the corridor's exchange (far_field_tile = 0): what "
+                      "the tiles save in the report's pool, where a run finds them built by the runs before it"),
         Benchmark("channel-transit-creeping-newton-4",
                   scene_run("channel", "lagrangian", {**_CREEPING, **_BEFORE_NEWTON_CAP}, "transit_time_min"),
                   error="transit_time_min", replaces="channel-transit-creeping",
@@ -540,6 +569,8 @@ BENCHMARKS: dict[str, Benchmark] = {
                   error="front_x_final", doc="the same with the paper's Runge-Kutta-Fehlberg 4(5)"),
         Benchmark("cell-rhs", _cell("rhs"), error="max_abs",
                   doc="one right-hand side of the paper's cell: forces, channel solve, velocities (numba sums)"),
+        Benchmark("cell-rhs-untiled", _cell("rhs", overrides={"far_field_tile": 0.0}), error="max_abs",
+                  doc="the same through the corridor's exchange, not the far field's tile (far_field_tile = 0)"),
         Benchmark("cell-rhs-numpy", _cell("rhs", "numpy"), error="max_abs",
                   doc="the same with the numpy Stokeslet sums (baseline of the compiled exchange)"),
         Benchmark("cell-rhs-baseline", _cell("rhs", overrides={"far_field_tolerance": 0.0}), error="max_abs",
@@ -604,6 +635,7 @@ RATIOS = (("compiled kernel speed-up", "expansion-paper-numpy", "expansion-paper
           ("cost of the element relaxation over node (target <= 1.5)", "expansion-paper-element", "expansion-paper"),
           ("cost of the ucm relaxation over node (target <= 1.5)", "expansion-paper-ucm", "expansion-paper"),
           ("far-field exchange per cell right-hand side", "cell-rhs-baseline", "cell-rhs"),
+          ("far-field tile per cell right-hand side", "cell-rhs-untiled", "cell-rhs"),
           ("far-field exchange per cell Jacobian", "cell-jacobian-baseline", "cell-jacobian"),
           ("far-field wall solve", "cell-rhs-solve-baseline", "cell-rhs-solve"),
           ("far-field Stokeslet sums", "cell-rhs-sums-baseline", "cell-rhs-sums"))

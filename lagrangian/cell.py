@@ -161,8 +161,23 @@ class CellModel:
         has the reasons).  The run keeps its window while every source stays
         inside it and makes a new one when one leaves; only where a window
         pays for its build (:data:`lagrangian.far_field.WINDOW_MIN_FLOP`: the
-        converged ladder's finest cell, not the paper's).  0 goes through the
-        corridor's exchange, as the right-hand side does.
+        converged ladder's finest cell, not the paper's); elsewhere through
+        the far field's tile (``far_field_tile``).  0 goes through the
+        corridor's exchange.
+    far_field_tile : float
+        The flow of :meth:`evaluate` (every right-hand side and sample) goes
+        through the far field's tile that holds the sources, this long (µm)
+        across the corridor (:meth:`lagrangian.far_field.FarFieldExchange.tile`),
+        and through the corridor's exchange where none does (a cell longer
+        than three quarters of a tile) or with 0.  A tile keeps the corridor's
+        entries within :data:`lagrangian.far_field.WINDOW_DISTANCE` of its box
+        and a skeleton of the rest (on the paper's walls, with 28 µm, 330-540
+        of the corridor's 1,156), so a right-hand side costs a fraction of
+        the sums and of the product with ``T``.  A tile is exact to the
+        decomposition's tolerance: the right-hand side jumps by about that
+        (1e-9 of the velocity, measured) where the sources pass from one tile
+        to the next, far below any integrator's tolerance here.  28 µm holds
+        the cell (16-18 µm long on the paper's drive) with a quarter's overlap.
     """
 
     rates: NetworkRates
@@ -184,6 +199,7 @@ class CellModel:
     mobility_refresh: float = 0.0
     full_jacobian: bool = False
     jacobian_window: float = 0.0
+    far_field_tile: float = 0.0
     membrane: NodeMembrane | None = None
     contact: PaperContact | None = None
     wall_contact: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
@@ -315,7 +331,9 @@ class CellModel:
         """Node velocities (Eqs. 62-63), the reference rate (Eq. 35), the nodal forces on the
         fluid and the closure's multiplier (:mod:`lagrangian.spreading`)."""
         forces, density, reference_rate = self._nodal_forces(X, s)
-        U, pressure, speed = self.membrane.velocity(self.channel, self.pressure_drop, X, forces)
+        tile = self._tile(self.membrane.sources(X))
+        fluid = self.channel if tile is None else self.channel.through(tile)
+        U, pressure, speed = self.membrane.velocity(fluid, self.pressure_drop, X, forces)
         if pressure:
             forces = forces + pressure * self.membrane.pressure_load(X)
         U[self._interior] += density[self._interior] / self.xi
@@ -533,16 +551,27 @@ class CellModel:
         return dU, parts.mobility_times, self.membrane.gather(X, u)
 
     def _jacobian_exchange(self, sources: np.ndarray) -> FarFieldExchange | None:
-        """The far field's window the flow Jacobian goes through (``jacobian_window``): the run's
-        last one while it holds every source, else a new one around them; ``None`` (the channel's
-        own choice) without a window or a far field covering the sources."""
+        """The far field's window the flow Jacobian goes through (``jacobian_window``): where a
+        window pays for its build, the run's last one while it holds every source, else a new one
+        around them; elsewhere the tile of the right-hand side (:meth:`_tile`); ``None`` (the
+        channel's own choice) without a window or a far field covering the sources."""
         far = self.channel.far_field_for(sources) if self.jacobian_window > 0.0 else None
-        if far is None or not far.window_pays(2 * self.rates.relaxation.n_nodes):
+        if far is None:
             return None
+        if not far.window_pays(2 * self.rates.relaxation.n_nodes):
+            return self._tile(sources)
         if self._window is None or self._window[0] is not far or not self._window[1].covers(sources):
             self._window = (far, far.window(sources, self.jacobian_window))
             self.n_windows += 1
         return self._window[1]
+
+    def _tile(self, sources: np.ndarray) -> FarFieldExchange | None:
+        """The far field's tile that holds ``sources`` (``far_field_tile``), or ``None``: the
+        channel's own choice."""
+        if self.far_field_tile <= 0.0:
+            return None
+        far = self.channel.far_field_for(sources)
+        return None if far is None else far.tile(sources, self.far_field_tile)
 
     @property
     def newton_blocks(self) -> tuple[int, int]:

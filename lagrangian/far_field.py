@@ -1,13 +1,14 @@
 r"""The channel's far walls, compressed: once for the cell's corridor, then again around the cell.
 
-Two levels of one construction (:class:`FarFieldExchange`):
+Two levels of one construction (:class:`FarFieldExchange`), the second in two forms:
 
 * **The corridor** (:meth:`FarFieldExchange.of_channel`, attached by
   :meth:`lagrangian.stokeslets.ChannelStokeslets.compress_far_field`): the
   channel's points far from the box the cell moves in are eliminated once,
   with one solve of the whole wall system, and a right-hand side of the cell
   then costs sums over the near and skeleton points and a product with one
-  matrix ``T``.  The right-hand sides and the leak use it.
+  matrix ``T``.  The leak's flow uses it, and the right-hand sides where no
+  tile holds the cell.
 * **The window** (:meth:`FarFieldExchange.window`): the same elimination
   again, inside the corridor's reduced system, for a box around the cell
   where it is now.  The corridor's entries (its near points' components and
@@ -20,16 +21,29 @@ Two levels of one construction (:class:`FarFieldExchange`):
   leaves a few hundred of them (``pvcell bench --only cell-jacobian-resolved``
   times one Jacobian; ``docs/benchmarks.md`` has the comparison).
 
-Why the window is the Jacobian's and not the right-hand side's: a window is
-exact to the decomposition's tolerance only, and the right-hand side, which
-the integrator's error control reads, then jumps by that much where the
-window changes.  The Jacobian serves Newton's iteration only, whose converged
-step is the right-hand side's whatever the Jacobian's last digits.
-
 A window is valid for any sources inside its box: its caller keeps it while
 they stay there (:class:`lagrangian.cell.CellModel`, one run's own, so that a
 run's numbers do not depend on the runs before it on the same walls) and asks
-for a new one, around where they are then, when one leaves it.
+for a new one, around where they are then, when one leaves it.  Where a
+window is made depends on the run's history, so the window is the
+Jacobian's only: the Jacobian serves Newton's iteration, whose converged step
+is the right-hand side's whatever the Jacobian's last digits.
+
+* **The tiles** (:meth:`FarFieldExchange.tile`): windows of fixed boxes, a
+  tile's length along the channel and the corridor's height across it,
+  starting every quarter of that length.  The right-hand side goes through
+  the tile that holds the cell, the one starting last before its rear,
+  which depends on the state alone; a tile's matrices depend on its box
+  alone, and it is built once for every run on the same walls.  So a run's
+  numbers stay its own, and the right-hand side is a function of the state
+  exact to the decomposition's tolerance: it jumps by about that (1e-9 of the
+  velocity) where the cell passes from one tile to the next, which an
+  integrator at a relative tolerance of 1e-3 or 1e-4 does not see.  On the
+  paper's walls a 28 µm tile keeps 330-540 of the corridor's 1,156 entries,
+  and a right-hand side's exchange costs about half the corridor's
+  (``pvcell bench --only cell-rhs --only cell-rhs-untiled``).  The flow
+  Jacobian goes through the tile too where a window of its own does not pay
+  (:data:`WINDOW_MIN_FLOP`).
 """
 
 from __future__ import annotations
@@ -67,6 +81,9 @@ WINDOW_DISTANCE = 4.0
 #: 1.6 times as fast), but not over the few Jacobians it serves on the paper's cell
 #: (2 × 132 × 1,155² = 0.35 GFLOP: its transit took a tenth longer with windows).
 WINDOW_MIN_FLOP = 2e9
+#: A tile (:meth:`FarFieldExchange.tile`) starts every ``1/TILES_PER_WIDTH`` of its width, so that any
+#: cell up to three quarters of a tile long lies inside one.
+TILES_PER_WIDTH = 4
 
 
 def corridor_gap(points: np.ndarray, corridor: tuple[float, float, float, float]) -> np.ndarray:
@@ -245,6 +262,7 @@ class FarFieldExchange:
         self.take, self.T = take.astype(np.intp), T
         self.n_near, self.rank, self.n_far = counts
         self._kernel, self.tolerance, self.setup_s = kernel, float(tolerance), setup_s
+        self._tiles: dict[tuple[float, int], FarFieldExchange] = {}
 
     @classmethod
     def of_channel(cls, channel: "ChannelStokeslets", corridor: tuple[float, float, float, float],
@@ -292,6 +310,33 @@ class FarFieldExchange:
         """Whether a window is worth its build for a Jacobian of ``rows`` gathered rows
         (:data:`WINDOW_MIN_FLOP`)."""
         return 2.0 * rows * len(self.take) ** 2 >= WINDOW_MIN_FLOP
+
+    def tile(self, X: np.ndarray, width: float) -> "FarFieldExchange | None":
+        """The window of the tile that holds ``X``: the box ``[a_k, a_k + width]`` (within the
+        corridor) across the corridor's height, its entries at least :data:`WINDOW_DISTANCE` from
+        it eliminated (:meth:`window`'s construction), with ``a_k = x0 + k width /``
+        :data:`TILES_PER_WIDTH` and ``k`` the last start at or before ``X``'s left end; ``None``
+        if ``X`` is outside the corridor or reaches past that tile's end.
+
+        A tile is built on its first use and kept with this exchange, for every run on these
+        walls (the scene shares the channel, :func:`comparisons.scenes.channel_flow.shared_stokeslets`).
+        Which tile serves ``X`` depends on ``X`` alone, and a tile's matrices on its box alone
+        (the decomposition is seeded), so a run's numbers do not depend on the runs before it,
+        as a window built around the cell where it is would make them (module doc): that is
+        why the right-hand side can go through a tile and not through such a window.
+        """
+        if not self.covers(X):
+            return None
+        x0, x1, y0, y1 = self.corridor
+        k = int((float(X[:, 0].min()) - x0) // (width / TILES_PER_WIDTH))
+        start = x0 + k * (width / TILES_PER_WIDTH)
+        end = min(start + width, x1)
+        if float(X[:, 0].max()) > end:
+            return None
+        key = (float(width), k)
+        if key not in self._tiles:
+            self._tiles[key] = self._nested((start, end, y0, y1), WINDOW_DISTANCE)
+        return self._tiles[key]
 
     def window(self, X: np.ndarray, pad: float) -> "FarFieldExchange":
         """The exchange of the box around ``X`` widened by ``pad`` on every side (within the

@@ -588,7 +588,8 @@ class ChannelStokeslets:
                                external_forces=forces, solve_s=time.perf_counter() - start)
 
     def velocity_at_forces(self, pressure_drop: float, force_points: np.ndarray,
-                           forces: np.ndarray) -> tuple[np.ndarray, ChannelSolution]:
+                           forces: np.ndarray, far: "FarFieldExchange | None" = None
+                           ) -> tuple[np.ndarray, ChannelSolution]:
         """The fluid velocity at the external forces' own points, shape ``(n, 2)``, and the solution.
 
         The same numbers as ``velocity(solve(pressure_drop, X, F), X)`` (to round-off), for
@@ -601,35 +602,44 @@ class ChannelStokeslets:
         With a far field attached (:meth:`compress_far_field`) and every point of ``X`` in its
         corridor, the exchange goes through :class:`FarFieldExchange` (within its tolerance of
         this one); the solution's ``forces`` are then NaN, the far points' forces not being
-        formed.
+        formed.  ``far``, an exchange of the corridor's own (a window of it,
+        :meth:`FarFieldExchange.window`), is used in its place where it covers ``X``.
         """
         start = time.perf_counter()
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
         F = np.ascontiguousarray(forces, dtype=float).reshape(1, -1, 2)
-        U, u_max, wall_forces = self._exchange(np.array([float(pressure_drop)]), X, F)
+        U, u_max, wall_forces = self._exchange(np.array([float(pressure_drop)]), X, F, far)
         return U[0], ChannelSolution(u_max=float(u_max[0]), forces=wall_forces[0], force_points=X,
                                      external_forces=F[0], solve_s=time.perf_counter() - start)
 
     def velocity_at_force_sets(self, pressure_drops: np.ndarray, force_points: np.ndarray,
-                               force_sets: np.ndarray) -> np.ndarray:
+                               force_sets: np.ndarray, far: "FarFieldExchange | None" = None) -> np.ndarray:
         """:meth:`velocity_at_forces` of ``k`` force sets at the same points, shape ``(k, n, 2)``.
 
         Each set ``j`` with its own ``pressure_drops[j]``: the solve is linear, so this is
         ``k`` calls' numbers (to round-off), but the kernel's coefficients are computed once
         and the solve takes ``k`` right-hand sides (the cell's area constraint needs the flow of
-        a second load at every right-hand side, :mod:`lagrangian.spreading`).
+        a second load at every right-hand side, :mod:`lagrangian.spreading`).  ``far`` as for
+        :meth:`velocity_at_forces`.
         """
         X = np.ascontiguousarray(np.atleast_2d(force_points), dtype=float)
         drops = np.atleast_1d(np.asarray(pressure_drops, dtype=float))
         F = np.ascontiguousarray(force_sets, dtype=float).reshape(len(drops), -1, 2)
-        return self._exchange(drops, X, F)[0]
+        return self._exchange(drops, X, F, far)[0]
 
-    def _exchange(self, pressure_drops: np.ndarray, X: np.ndarray, F: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def through(self, far: "FarFieldExchange") -> "ThroughExchange":
+        """This channel with its exchange at forces that ``far`` covers going through ``far``
+        (:class:`ThroughExchange`): what a membrane strategy's ``velocity`` takes as its fluid."""
+        return ThroughExchange(self, far)
+
+    def _exchange(self, pressure_drops: np.ndarray, X: np.ndarray, F: np.ndarray,
+                  far: "FarFieldExchange | None" = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Velocities ``(k, n, 2)``, amplitudes ``(k,)`` and the channel's forces ``(k, n_points, 2)``
-        of the force sets ``F`` ``(k, n, 2)`` at ``X``, set ``j`` with ``pressure_drops[j]``."""
+        of the force sets ``F`` ``(k, n, 2)`` at ``X``, set ``j`` with ``pressure_drops[j]``; through
+        ``far`` where it covers ``X``, else the channel's own choice."""
         scale = 1.0 / (4.0 * math.pi * self.mu)
-        far = self.far_field_for(X)
+        if far is None or self.backend != "numba" or not far.covers(X):
+            far = self.far_field_for(X)
         if far is not None:
             return self._compressed_exchange(far, pressure_drops, X, F, scale)
         k = len(F)
@@ -1033,6 +1043,25 @@ class ChannelStokeslets:
         p_in = self.inlet_line.weights @ self.pressure(solution, self.inlet_line.points)
         p_out = self.outlet_line.weights @ self.pressure(solution, self.outlet_line.points)
         return float(p_in - p_out + gradient * (self.inlet_line.inset + self.outlet_line.inset))
+
+
+@dataclass(frozen=True)
+class ThroughExchange:
+    """A channel whose exchange with forces ``far`` covers goes through ``far`` (a window of its
+    corridor, :meth:`FarFieldExchange.window`), for the calls a membrane strategy makes of its
+    fluid (:meth:`lagrangian.spreading.NodeMembrane.velocity`); forces elsewhere get the
+    channel's own exchange."""
+
+    channel: ChannelStokeslets
+    far: FarFieldExchange
+
+    def velocity_at_forces(self, pressure_drop: float, force_points: np.ndarray, forces: np.ndarray
+                           ) -> tuple[np.ndarray, ChannelSolution]:
+        return self.channel.velocity_at_forces(pressure_drop, force_points, forces, self.far)
+
+    def velocity_at_force_sets(self, pressure_drops: np.ndarray, force_points: np.ndarray,
+                               force_sets: np.ndarray) -> np.ndarray:
+        return self.channel.velocity_at_force_sets(pressure_drops, force_points, force_sets, self.far)
 
 
 def _own_flows(X: np.ndarray, F: np.ndarray, epsilon: float) -> np.ndarray:

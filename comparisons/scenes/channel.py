@@ -316,8 +316,14 @@ class CellChannelParams(ChannelParams):
                                                    "(lagrangian.cell.CellModel)")
     jacobian_window: float = param(2.0, unit="µm", doc="the full Jacobian's flow part through a window of the "
                                                        "far field around the cell, this much wider than it on "
-                                                       "every side (lagrangian.far_field); 0: through the "
-                                                       "corridor's exchange, as the right-hand side")
+                                                       "every side, where one pays for its build (else through "
+                                                       "the far field's tile, far_field_tile; "
+                                                       "lagrangian.far_field); 0: through the corridor's exchange")
+    far_field_tile: float = param(28.0, unit="µm", doc="the flow of the right-hand side (and of the Jacobian "
+                                                    "on walls where a window of its own does not pay) through "
+                                                    "the far field's tile that holds the cell, this long "
+                                                    "(lagrangian.far_field.FarFieldExchange.tile); 0: through "
+                                                    "the corridor's exchange")
     blas_threads: int = param(1, doc="BLAS threads during the integration; 0: the BLAS library's own "
                                      "choice (module doc)")
     newton_elimination: bool = param(True, doc="bdf factorises its Newton matrix by eliminating the "
@@ -410,6 +416,8 @@ class CellChannelParams(ChannelParams):
         if not self.jacobian_window >= 0.0:
             raise InputError(f"jacobian_window = {self.jacobian_window} µm must be 0 (the corridor's exchange) "
                              f"or more")
+        if not self.far_field_tile >= 0.0:
+            raise InputError(f"far_field_tile = {self.far_field_tile} µm must be 0 (the corridor's exchange) or more")
         if CONTACTS[self.contact].has_admissible_set and not self.k_repulsive > 0.0:
             raise InputError(f"contact={self.contact} needs k_repulsive > 0 (got {self.k_repulsive}): without it "
                              f"nothing holds the membrane off the walls; contact=paper runs with no repulsion")
@@ -469,6 +477,7 @@ def build(p: CellChannelParams) -> CellSetup:
         wall_vertices=np.unique(g.wall_segments().reshape(-1, 2), axis=0),
         pierce_tolerance=p.delta_w, corner_radius=p.corner_radius,
         mobility_refresh=p.mobility_refresh_ratio * p.epsilon, jacobian_window=p.jacobian_window,
+        far_field_tile=p.far_field_tile,
     )
     return CellSetup(model, rates.relaxation.initial_state(points), mesh.triangles, law)
 

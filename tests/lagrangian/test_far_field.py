@@ -1,12 +1,13 @@
-"""The far field's window around the cell (lagrangian.far_field): the corridor's exchange to the
-decomposition's tolerance, kept by the cell while its sources stay inside."""
+"""The far field's window around the cell and its tiles (lagrangian.far_field): the corridor's exchange
+to the decomposition's tolerance, kept by the cell while its sources stay inside; a tile chosen by the
+sources alone."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lagrangian.far_field import WINDOW_DISTANCE, FarFieldExchange
+from lagrangian.far_field import TILES_PER_WIDTH, WINDOW_DISTANCE, FarFieldExchange
 from lagrangian.stokeslets import ChannelStokeslets
 
 
@@ -108,6 +109,80 @@ def test_the_paper_s_cell_makes_no_window_its_jacobian_s_products_being_too_smal
     far = model.channel.far_field_for(model.membrane.sources(model.rates.relaxation.unpack(setup.y0)[0]))
     assert far is not None and model.jacobian_window > 0.0 and model.n_windows == 0
     assert not far.window_pays(2 * model.rates.relaxation.n_nodes)
+
+
+#: A tile on the test channel: 8 µm, starting every 2 µm, so that the cluster's 4 µm box (x in 4-8)
+#: lies in the one from 4 to 12, whose walls past x = 16 are far from it.
+TILE = 8.0
+
+
+@pytest.mark.parametrize("force_epsilon", [0.125, 0.3])
+def test_a_tile_s_exchange_is_the_corridor_s_to_the_decomposition_s_tolerance(force_epsilon):
+    channel = _channel(force_epsilon)
+    X, F = _cluster(np.random.default_rng(3))
+    corridor = channel.far_field_for(X)
+    tile = corridor.tile(X, TILE)
+    assert tile is not corridor and tile.covers(X) and len(tile.take) < 0.8 * len(corridor.take)
+    U, solution = channel.velocity_at_forces(40.0, X, F)
+    U_tile, solution_tile = channel.velocity_at_forces(40.0, X, F, tile)
+    # As the window's test: 1e-10 on the rows, amplified by T (measured 1e-10 to 1e-9 of the largest
+    # velocity), and not the same numbers by accident.
+    np.testing.assert_allclose(U_tile, U, rtol=0, atol=1e-8 * np.abs(U).max())
+    assert np.abs(U_tile - U).max() > 0.0
+    assert solution_tile.u_max == pytest.approx(solution.u_max, rel=1e-8)
+    # The view a membrane strategy takes as its fluid gives the same numbers.
+    through = channel.through(tile)
+    np.testing.assert_array_equal(through.velocity_at_forces(40.0, X, F)[0], U_tile)
+    sets = np.stack([F, 2.0 * F])
+    np.testing.assert_array_equal(through.velocity_at_force_sets([40.0, 0.0], X, sets),
+                                  channel.velocity_at_force_sets([40.0, 0.0], X, sets, tile))
+
+
+def test_the_tile_depends_on_the_sources_alone_whatever_was_built_before():
+    X, F = _cluster(np.random.default_rng(3))
+    first, second = _channel(0.125), _channel(0.125)
+    # The second channel builds a tile elsewhere first: the cluster's tile is still the same bits.
+    assert second.far_field_for(X).tile(X + [12.0, 0.0], TILE) is not None
+    a, b = (c.velocity_at_forces(40.0, X, F, c.far_field_for(X).tile(X, TILE))[0] for c in (first, second))
+    np.testing.assert_array_equal(a, b)
+    corridor = first.far_field_for(X)
+    tile = corridor.tile(X, TILE)
+    # Kept: moved within the tile (its rear still past the tile's start) it is the same object, moved
+    # a tile's step downstream it is the next one.
+    step = TILE / TILES_PER_WIDTH
+    assert corridor.tile(X + [0.1, 0.0], TILE) is tile and corridor.tile(X + [step, 0.0], TILE) is not tile
+
+
+def test_sources_longer_than_a_tile_or_outside_the_corridor_get_none():
+    corridor = _channel(0.125).far_field_for(_cluster(np.random.default_rng(3))[0])
+    x0 = corridor.corridor[0]
+    # A tile holds anything up to (1 - 1/TILES_PER_WIDTH) of its width, whatever its position.
+    longest = TILE * (1.0 - 1.0 / TILES_PER_WIDTH)
+    for start in np.linspace(x0, x0 + 5.0, 11):
+        assert corridor.tile(np.array([[start, 0.0], [start + longest, 1.0]]), TILE) is not None
+    assert corridor.tile(np.array([[x0 + 0.1, 0.0], [x0 + 0.1 + TILE, 1.0]]), TILE) is None
+    assert corridor.tile(np.array([[x0 - 0.5, 0.0], [x0 + 1.0, 1.0]]), TILE) is None
+
+
+def test_the_cell_s_right_hand_side_and_jacobian_through_its_tile_are_the_corridor_s():
+    from dataclasses import replace
+
+    from comparisons.scenes.channel import CellChannelParams, build
+
+    p = CellChannelParams(mesh_size=3.0, wall_spacing=1.6)
+    tiled, corridor = build(p).model, build(replace(p, far_field_tile=0.0)).model
+    y = build(p).y0
+    sources = tiled.membrane.sources(tiled.rates.relaxation.unpack(y)[0])
+    far = tiled.channel.far_field_for(sources)
+    assert tiled._tile(sources) not in (None, far) and corridor._tile(sources) is None
+    f, g = tiled(0.0, y), corridor(0.0, y)
+    # The tile's tolerance on the flow, as above; the reference rates are the same code.
+    np.testing.assert_allclose(f, g, rtol=0, atol=1e-8 * np.abs(g).max())
+    assert np.abs(f - g).max() > 0.0
+    # The Jacobian's flow part goes through the tile too on walls where a window does not pay (as the
+    # window's test above, 5e-8 of the largest entry over the Jacobian's own round-off floor).
+    J, K = tiled.jacobian(0.0, y), corridor.jacobian(0.0, y)
+    np.testing.assert_allclose(J.dense, K.dense, rtol=0, atol=5e-8 * np.abs(K.dense).max())
 
 
 def _far_rows(n_far: int = 900, n_samples: int = 300) -> np.ndarray:
