@@ -696,12 +696,14 @@ def stokeslet_matrix(targets, sources, epsilon, scale, out):
                 out[2 * t + 1, 2 * k + 1] = a + b * dy * dy
 
 
-@njit(cache=True, fastmath=STOKESLET_MATH)
+@njit(cache=True, parallel=True, fastmath=STOKESLET_MATH, error_model="numpy")
 def stokeslet_sum_pair(targets, target_epsilon, sources, forces, epsilon, iso, dyad, iso_back, dyad_back, out):
     """:func:`stokeslet_sum` where the targets' own forces have their own blob sizes: the sum
     is the same, and each pair also keeps the coefficients with the target's ``ε`` for the
-    flow back (:func:`stokeslet_sum_back` with ``iso_back``, ``dyad_back``).  A pair whose two
-    sizes are equal computes its coefficients once.
+    flow back (:func:`stokeslet_sum_back` with ``iso_back``, ``dyad_back``).  A target whose
+    size is ``epsilon`` copies its row's coefficients; the others' rows take a second pass of
+    :func:`_coefficient_row` (the logarithm vectorised, as :func:`stokeslet_sum`'s: the film's
+    exchange, whose walls' ε differs from the forces', took its libm logarithm per pair).
 
     Parameters
     ----------
@@ -716,23 +718,21 @@ def stokeslet_sum_pair(targets, target_epsilon, sources, forces, epsilon, iso, d
     out : ndarray, shape (n_t, 2)
         Output, as in :func:`stokeslet_sum`.
     """
-    for t in range(targets.shape[0]):
-        ux, uy = 0.0, 0.0
-        own = target_epsilon[t]
-        for k in range(sources.shape[0]):
-            dx, dy = targets[t, 0] - sources[k, 0], targets[t, 1] - sources[k, 1]
-            r2 = dx * dx + dy * dy
-            a, b = _stokeslet_coefficients(r2, epsilon)
-            iso[t, k], dyad[t, k] = a, b
-            if own == epsilon:
-                iso_back[t, k], dyad_back[t, k] = a, b
+    sx, sy = _columns(sources)
+    fx, fy = _columns(forces)
+    n = targets.shape[0]
+    count, size = _blocks(n)
+    for block in prange(count):
+        scratch = np.empty((3, sources.shape[0]))
+        for t in range(block * size, min(n, (block + 1) * size)):
+            tx, ty = targets[t, 0], targets[t, 1]
+            _coefficient_row(tx, ty, sx, sy, epsilon, iso[t], dyad[t], scratch)
+            if target_epsilon[t] == epsilon:
+                iso_back[t, :] = iso[t]
+                dyad_back[t, :] = dyad[t]
             else:
-                iso_back[t, k], dyad_back[t, k] = _stokeslet_coefficients(r2, own)
-            fx, fy = forces[k, 0], forces[k, 1]
-            along = b * (fx * dx + fy * dy)
-            ux += a * fx + along * dx
-            uy += a * fy + along * dy
-        out[t, 0], out[t, 1] = ux, uy
+                _coefficient_row(tx, ty, sx, sy, target_epsilon[t], iso_back[t], dyad_back[t], scratch)
+            out[t, 0], out[t, 1] = _row_flow(tx, ty, sx, sy, fx, fy, iso[t], dyad[t])
 
 
 @njit(cache=True, fastmath=STOKESLET_MATH)

@@ -263,7 +263,9 @@ class ChannelParams:
 #: right-hand side, the two ``fem_`` sizes the other method's mesh.
 NOT_WALLS = ("pressure_drop", "fem_mesh_size", "fem_corner_size")
 
-#: The channel :func:`shared_stokeslets` keeps, under its key.
+#: How many channels :func:`shared_stokeslets` keeps, the last asked for.
+SHARED_CHANNELS = 3
+#: The channels :func:`shared_stokeslets` keeps, under their keys, the last asked for last.
 _SHARED: dict[tuple, ChannelStokeslets] = {}
 
 
@@ -284,19 +286,29 @@ def shared_stokeslets(p: ChannelParams, force_epsilon: float | None = None) -> C
     factors are made on first use, and made the same way every time (the
     decomposition's seed is fixed: :class:`lagrangian.stokeslets.FarFieldExchange`).
     So a run on a kept channel gives the same numbers, to the bit, as one on
-    a new channel (``tests/comparisons/test_channel.py``).  One channel is
-    kept, the last asked for: at the finest walls its factors take 0.3 GB (0.6 GB as one
-    LU of the whole, ``mirror_solve = false``).
+    a new channel (``tests/comparisons/test_channel.py``).  The tiles of the far
+    field (:meth:`lagrangian.far_field.FarFieldExchange.tile`) are kept with it.
+
+    :data:`SHARED_CHANNELS` channels are kept, the last asked for: the report's
+    queue goes walls by walls, but its sections' runs on the converged ladder's
+    three finest walls come back to each, and a worker that let the finest go
+    made it again (its factors, corridor and tiles, about half a minute).  At
+    the finest walls a channel takes about 0.3 GB of factors (0.6 GB as one LU of
+    the whole, ``mirror_solve = false``), its corridor's ``T`` 0.1 GB and its
+    tiles about as much again; the others a fraction of that.
     """
     key = (p.walls_key(), force_epsilon)
-    if key not in _SHARED:
-        _SHARED.clear()  # before the new one is made: never two in memory
+    if key in _SHARED:
+        _SHARED[key] = _SHARED.pop(key)  # the last asked for, last
+    else:
+        while len(_SHARED) >= SHARED_CHANNELS:  # before the new one is made: at most that many in memory
+            del _SHARED[next(iter(_SHARED))]
         _SHARED[key] = p.stokeslets(force_epsilon)
     return _SHARED[key]
 
 
 def forget_shared_stokeslets() -> None:
-    """Drop the channel :func:`shared_stokeslets` keeps (the next run builds its own)."""
+    """Drop the channels :func:`shared_stokeslets` keeps (the next run builds its own)."""
     _SHARED.clear()
 
 

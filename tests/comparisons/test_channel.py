@@ -441,7 +441,13 @@ def test_a_transit_on_the_walls_the_last_run_factorised_gives_its_numbers_to_the
     for name, values in fresh.trajectory.items():
         assert np.array_equal(values, again.trajectory[name]), name
     assert again.stats.n_accepted == fresh.stats.n_accepted
-    # Other walls get a channel of their own, and the kept one is let go.
-    finer = replace(p, wall_spacing=1.2)
-    assert channel_flow.shared_stokeslets(finer, force_epsilon=finer.cell_epsilon) is not kept
-    assert channel_flow._SHARED.keys() == {(finer.walls_key(), finer.cell_epsilon)}
+    # Other walls get a channel of their own; the kept ones stay, up to SHARED_CHANNELS, the least recently
+    # asked for let go first.
+    others = [replace(p, wall_spacing=w) for w in (1.2, 1.4, 1.8)][: channel_flow.SHARED_CHANNELS]
+    made = [channel_flow.shared_stokeslets(q, force_epsilon=q.cell_epsilon) for q in others[:-1]]
+    assert all(c is not kept for c in made)
+    assert channel_flow.shared_stokeslets(p, force_epsilon=p.cell_epsilon) is kept  # asked for again: kept
+    channel_flow.shared_stokeslets(others[-1], force_epsilon=others[-1].cell_epsilon)
+    assert len(channel_flow._SHARED) == channel_flow.SHARED_CHANNELS
+    assert (others[0].walls_key(), others[0].cell_epsilon) not in channel_flow._SHARED  # the least recent
+    assert channel_flow.shared_stokeslets(p, force_epsilon=p.cell_epsilon) is kept
