@@ -98,13 +98,22 @@ def command(name: str, relaxation_time: float) -> str:
 
 def measures(run: dict, p: CellChannelParams) -> dict:
     """What the issue asks of every run: transit or failure, gaps and length over the narrow section,
-    the largest strain energy density with the rear at :data:`W_POSITION`."""
+    the largest strain energy density with the rear at :data:`W_POSITION`.
+
+    The narrow section's samples are those with the rear in it, less the crossing's: a run that
+    passes ends with a sample at the crossing itself, its rear on the exit's line to the root
+    finder's tolerance (:mod:`comparisons.scenes.channel`), so inside or outside by round-off, and
+    the whole cell past the narrow section either way (its gap to the wide section's walls).  Counted
+    by the sign of that round-off, it moved a mean gap of a few samples by a factor of two and more
+    between two runs a part in 1e8 apart."""
     if "failure" in run:
         return {"transit_min": math.nan, "failure": run["failure"]}
     tr = run["extra"]["trajectory"]
     rear, front = np.asarray(tr["rear_x"]), np.asarray(tr["front_x"])
     gap = np.asarray(tr["min_gap"])
     narrow = (rear >= 0.0) & (rear <= p.transit_x)
+    if run["extra"]["status"] == "passed":
+        narrow[-1] = False
     result = {"transit_min": transit_time(run), "failure": None, "dt_mean_min": run["extra"]["dt_mean"] / 60.0,
               "area_drift": run["extra"]["area_drift"]}
     if narrow.any():

@@ -111,3 +111,27 @@ def test_each_reading_is_explained_by_its_own_measurements():
     failed = models((4.0, 15.0, 0.04, 36.0), (4.0, 15.0, 0.04, 36.0))
     failed[2.0]["failure"] = "step size collapsed at t = 132.3: bdf needs dt = 1e-9; likely cause: x"
     assert "step size collapsed at t = 132.3" in readings.explain("Pa·min, paper, node", failed, 0.05)
+
+
+def test_the_narrow_section_s_means_leave_out_the_crossing_s_sample_whichever_side_of_the_line_it_fell():
+    from comparisons.studies.channel import FULL
+
+    p = FULL
+    # Three samples in the narrow section, then the crossing: the rear on the exit's line, the cell past
+    # the narrow section (its gap to the wide section's walls, its length stretched on the way out).
+    rear = [-5.0, 10.0, 20.0, 30.0]
+    run = {"extra": {"status": "passed", "transit_time_min": 0.03, "dt_mean": 0.1, "area_drift": 0.0,
+                     "trajectory": {"t_min": [0.0, 0.01, 0.02, 0.03], "min_gap": [5.0, 0.1, 0.2, 0.3],
+                                    "front_x": [5.0, 28.0, 38.0, 48.0], "rear_x": rear}}}
+    means = []
+    for crossing in (p.transit_x - 1e-12, p.transit_x, p.transit_x + 1e-12):
+        run["extra"]["trajectory"]["rear_x"] = rear + [crossing]
+        run["extra"]["trajectory"]["t_min"] = [0.0, 0.01, 0.02, 0.03, 0.035]
+        run["extra"]["trajectory"]["min_gap"] = [5.0, 0.1, 0.2, 0.3, 9.0]
+        run["extra"]["trajectory"]["front_x"] = [5.0, 28.0, 38.0, 48.0, crossing + 25.0]
+        run["extra"]["trajectory"]["max_strain_energy"] = [0.0, 10.0, 20.0, 30.0, 40.0]
+        measured = readings.measures(run, p)
+        means.append((measured["mean_gap"], measured["length"], measured["min_gap"]))
+    # The same three samples every time: the mean gap (0.1 + 0.2 + 0.3) / 3 and the length 18.
+    assert means[0] == means[1] == means[2]
+    assert means[0][0] == pytest.approx(0.2, rel=1e-12) and means[0][1] == pytest.approx(18.0, rel=1e-12)
