@@ -175,8 +175,9 @@ class CellModel:
         of the corridor's 1,156), so a right-hand side costs a fraction of
         the sums and of the product with ``T``.  A tile is exact to the
         decomposition's tolerance: the right-hand side jumps by about that
-        (1e-9 of the velocity, measured) where the sources pass from one tile
-        to the next, far below any integrator's tolerance here.  28 µm holds
+        where the sources pass from one tile to the next (the tests hold a
+        tile's exchange within 1e-8 of the corridor's), far below any
+        integrator's tolerance here.  28 µm holds
         the cell (16-18 µm long on the paper's drive) with a quarter's overlap.
     """
 

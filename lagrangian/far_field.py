@@ -36,9 +36,10 @@ is the right-hand side's whatever the Jacobian's last digits.
   which depends on the state alone; a tile's matrices depend on its box
   alone, and it is built once for every run on the same walls.  So a run's
   numbers stay its own, and the right-hand side is a function of the state
-  exact to the decomposition's tolerance: it jumps by about that (1e-9 of the
-  velocity) where the cell passes from one tile to the next, which an
-  integrator at a relative tolerance of 1e-3 or 1e-4 does not see.  On the
+  exact to the decomposition's tolerance: it jumps by about that where the
+  cell passes from one tile to the next (the tests hold a tile's exchange
+  within 1e-8 of the corridor's), which an integrator at a relative
+  tolerance of 1e-3 or 1e-4 does not see.  On the
   paper's walls a 28 µm tile keeps 330-540 of the corridor's 1,156 entries,
   and a right-hand side's exchange costs about half the corridor's
   (``pvcell bench --only cell-rhs --only cell-rhs-untiled``).  The flow

@@ -76,9 +76,11 @@ right-hand side and a mobility cost sums over the near and skeleton points
 and a product with one smaller matrix instead of the whole solve (the
 equations and their accuracy are in its docstring; the choice and the
 candidates measured against it in :mod:`comparisons.scenes.channel_flow`).
-The flow Jacobian can go one level further, through a window of that
-exchange around the cell (:meth:`ChannelStokeslets.flow_jacobian_parts`'
-``far``; :mod:`lagrangian.far_field`'s module doc).
+The exchange can go one level further, through a window of the corridor:
+around the cell for the flow Jacobian (:meth:`ChannelStokeslets.flow_jacobian_parts`'
+``far``), or the fixed tile that holds the cell for the right-hand side
+(:meth:`ChannelStokeslets.velocity_at_forces`' ``far``, :meth:`ChannelStokeslets.through`;
+:mod:`lagrangian.far_field`'s module doc has why the two differ).
 :meth:`ChannelStokeslets.solve` always solves the whole system.
 
 Blob sizes may differ per point (``epsilon`` an array): the numpy kernels
