@@ -332,7 +332,7 @@ class CellModel:
         """Node velocities (Eqs. 62-63), the reference rate (Eq. 35), the nodal forces on the
         fluid and the closure's multiplier (:mod:`lagrangian.spreading`)."""
         forces, density, reference_rate = self._nodal_forces(X, s)
-        tile = self._tile(self.membrane.sources(X))
+        tile = self.far_field_tile_of(self.membrane.sources(X))
         fluid = self.channel if tile is None else self.channel.through(tile)
         U, pressure, speed = self.membrane.velocity(fluid, self.pressure_drop, X, forces)
         if pressure:
@@ -554,19 +554,19 @@ class CellModel:
     def _jacobian_exchange(self, sources: np.ndarray) -> FarFieldExchange | None:
         """The far field's window the flow Jacobian goes through (``jacobian_window``): where a
         window pays for its build, the run's last one while it holds every source, else a new one
-        around them; elsewhere the tile of the right-hand side (:meth:`_tile`); ``None`` (the
-        channel's own choice) without a window or a far field covering the sources."""
+        around them; elsewhere the tile of the right-hand side (:meth:`far_field_tile_of`);
+        ``None`` (the channel's own choice) without a window or a far field covering the sources."""
         far = self.channel.far_field_for(sources) if self.jacobian_window > 0.0 else None
         if far is None:
             return None
         if not far.window_pays(2 * self.rates.relaxation.n_nodes):
-            return self._tile(sources)
+            return self.far_field_tile_of(sources)
         if self._window is None or self._window[0] is not far or not self._window[1].covers(sources):
             self._window = (far, far.window(sources, self.jacobian_window))
             self.n_windows += 1
         return self._window[1]
 
-    def _tile(self, sources: np.ndarray) -> FarFieldExchange | None:
+    def far_field_tile_of(self, sources: np.ndarray) -> FarFieldExchange | None:
         """The far field's tile that holds ``sources`` (``far_field_tile``), or ``None``: the
         channel's own choice."""
         if self.far_field_tile <= 0.0:

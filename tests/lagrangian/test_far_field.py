@@ -174,7 +174,7 @@ def test_the_cell_s_right_hand_side_and_jacobian_through_its_tile_are_the_corrid
     y = build(p).y0
     sources = tiled.membrane.sources(tiled.rates.relaxation.unpack(y)[0])
     far = tiled.channel.far_field_for(sources)
-    assert tiled._tile(sources) not in (None, far) and corridor._tile(sources) is None
+    assert tiled.far_field_tile_of(sources) not in (None, far) and corridor.far_field_tile_of(sources) is None
     f, g = tiled(0.0, y), corridor(0.0, y)
     # The tile's tolerance on the flow, as above; the reference rates are the same code.
     np.testing.assert_allclose(f, g, rtol=0, atol=1e-8 * np.abs(g).max())
